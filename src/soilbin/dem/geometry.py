@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from soilbin.dem.kernel_args import KernelView
 from soilbin.dem.kernels_cpu import REDUCTION_CHUNKS
 from soilbin.dem.kinematics import KinematicsFixed, MeshKinematics, pose_at, rigid_motion_at
 from soilbin.dem.meshes import MeshGrid, TriangleMesh, mesh_grid_build, mesh_grid_candidates
@@ -88,6 +89,7 @@ class _MeshContacts:
     spare_history: np.ndarray
     load: np.ndarray
     corners: np.ndarray
+    mesh: KernelView  # the body's triangle mesh as the kernel takes it
     total: np.ndarray = field(default_factory=lambda: np.zeros(6))
     force: np.ndarray = field(default_factory=lambda: np.zeros(3))
     torque: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -120,7 +122,8 @@ class MeshContactSet:
                 history=np.zeros(shape + (history_width,)),
                 spare_key=np.full(shape, -1, np.int64), spare_normal=np.zeros(shape + (3,)),
                 spare_history=np.zeros(shape + (history_width,)),
-                load=np.zeros((REDUCTION_CHUNKS, 6)), corners=body.corners()))
+                load=np.zeros((REDUCTION_CHUNKS, 6)), corners=body.corners(),
+                mesh=KernelView(body.mesh)))
 
     def _poses_at(self, time: float) -> list:
         """Pose and velocity field of every mesh at ``time`` [s] (computed once per time)."""
@@ -153,12 +156,17 @@ class MeshContactSet:
                 st.corners_at_build = corners
 
     def compute(self, model, state, dt: float, time: float) -> None:
-        """Add every mesh's contact forces to ``state.force``/``state.torque``."""
+        """Add every mesh's contact forces to ``state.force``/``state.torque``.
+
+        ``model`` is best a :class:`~soilbin.dem.kernel_args.KernelView` of the model
+        (as the solver passes it): its arrays then reach the kernel without the slow
+        read-only typing.
+        """
         from soilbin.dem.kernels_cpu import mesh_forces
 
         for body, st, pose in zip(self.meshes, self._state, self._poses_at(time), strict=True):
             rot, trans, v0, omega, axis_point, torque_point = pose
-            m = body.mesh
+            m = st.mesh
             mesh_forces(state.position, state.velocity, state.angular_velocity, model.radius,
                         model.mass, model.inertia, model.material, model.pair_table,
                         m.vertices, m.triangles, m.triangle_normals, m.triangle_edges,

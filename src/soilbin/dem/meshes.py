@@ -57,6 +57,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 
 import soilbin.numba_setup  # noqa: F401  (threading layer and cache before numba)
+from soilbin.dem.kernel_args import readonly_view
 from soilbin.errors import InputError
 
 from numba import njit, prange  # noqa: E402  isort: skip
@@ -184,9 +185,7 @@ def mesh_from_arrays(*, vertices: np.ndarray, triangles: np.ndarray,
                   edge_vertices=edges.astype(np.int64), edge_triangle_start=e_start,
                   edge_triangle_ids=e_ids, vertex_triangle_start=v_start,
                   vertex_triangle_ids=v_ids)
-    for a in arrays.values():
-        a.flags.writeable = False
-    return TriangleMesh(name=name, **arrays)
+    return TriangleMesh(name=name, **{k: readonly_view(a) for k, a in arrays.items()})
 
 
 def mesh_load(path: str | Path, *, length_unit: Literal["mm", "m"],
@@ -470,9 +469,11 @@ def sphere_triangle_contact(px, py, pz, radius, tri, vertices, triangles, triang
             other = edge_triangle_ids[s] if kind == 1 else vertex_triangle_ids[s]
             if other == tri:
                 continue
+            if other < tri:  # a lower id shares the feature: tri does not report it, either way
+                return False, cx, cy, cz, 0.0, 0.0, 0.0, 0.0, kind, feature
             k2, f2, _, _, _, _ = triangle_closest_feature(
                 px, py, pz, vertices, triangles, triangle_edges, edge_vertices, other)
-            if k2 != kind or f2 != feature or other < tri:
+            if k2 != kind or f2 != feature:
                 return False, cx, cy, cz, 0.0, 0.0, 0.0, 0.0, kind, feature
     dist = math.sqrt(d2)
     if dist > 1e-12 * radius:

@@ -29,6 +29,7 @@ from soilbin.dem.contact.pair import (
     PAIR_YIELD,
 )
 from soilbin.dem.contact.rolling import ROLLING_CONSTANT_TORQUE, ROLLING_EPSD, ROLLING_NONE
+from soilbin.dem.kernel_args import readonly_view
 from soilbin.errors import InputError
 from soilbin.materials import (
     ContactPair,
@@ -44,12 +45,6 @@ RollingModelName = Literal["none", "constant_torque", "epsd"]
 NORMAL_MODELS = {"hertz_mindlin": NORMAL_HERTZ_MINDLIN, "hscm": NORMAL_HSCM}
 ROLLING_MODELS = {"none": ROLLING_NONE, "constant_torque": ROLLING_CONSTANT_TORQUE,
                   "epsd": ROLLING_EPSD}
-
-
-def _readonly(array: np.ndarray) -> np.ndarray:
-    array = np.ascontiguousarray(array)
-    array.flags.writeable = False
-    return array
 
 
 @dataclass(frozen=True, eq=False)
@@ -484,18 +479,19 @@ class DemModelBuilder:
         else:
             domain = self._domain
         model = DemModel(
-            radius=_readonly(radius), mass=_readonly(mass), inertia=_readonly(inertia),
-            inv_mass=_readonly(inv_mass), inv_inertia=_readonly(inv_inertia),
-            material=_readonly(material), pair_table=_readonly(table),
-            wall_point=_readonly(wall_point), wall_normal=_readonly(wall_normal),
-            wall_velocity=_readonly(wall_velocity), wall_material=_readonly(wall_material),
-            gravity=_readonly(np.asarray(self.gravity, dtype=np.float64)),
+            radius=readonly_view(radius), mass=readonly_view(mass),
+            inertia=readonly_view(inertia), inv_mass=readonly_view(inv_mass),
+            inv_inertia=readonly_view(inv_inertia),
+            material=readonly_view(material), pair_table=readonly_view(table),
+            wall_point=readonly_view(wall_point), wall_normal=readonly_view(wall_normal),
+            wall_velocity=readonly_view(wall_velocity), wall_material=readonly_view(wall_material),
+            gravity=readonly_view(np.asarray(self.gravity, dtype=np.float64)),
             normal_model=NORMAL_MODELS[self.normal_model],
             rolling_model=ROLLING_MODELS[self.rolling_model], no_pull=bool(self.no_pull),
-            domain_lo=_readonly(domain[0]), domain_hi=_readonly(domain[1]),
-            materials=tuple(self._materials), meshes=meshes, body=_readonly(body),
-            gravity_mass=_readonly(gravity_mass),
-            **({} if clumps is None else {key: _readonly(clumps[key]) for key in (
+            domain_lo=readonly_view(domain[0]), domain_hi=readonly_view(domain[1]),
+            materials=tuple(self._materials), meshes=meshes, body=readonly_view(body),
+            gravity_mass=readonly_view(gravity_mass),
+            **({} if clumps is None else {key: readonly_view(clumps[key]) for key in (
                 "clump_mass", "clump_inertia", "clump_sphere_start", "clump_sphere_index",
                 "clump_body_offset", "clump_template")}),
             clump_templates=() if clumps is None else clumps["templates"],

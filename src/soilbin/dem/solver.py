@@ -20,6 +20,7 @@ from typing import Literal
 import numpy as np
 
 from soilbin.dem import kernels_cpu
+from soilbin.dem.kernel_args import KernelView
 from soilbin.dem.neighbors import initial_slots, rebuild
 from soilbin.dem.state import DemState, NeighborList, history_width
 from soilbin.dem.timestep import choose_time_step, critical_time_step
@@ -98,6 +99,8 @@ class SolverDEM:
         if integrator not in ("verlet", "euler"):
             raise InputError(f"integrator = {integrator!r}: must be 'verlet' or 'euler'")
         self.model = model
+        # the model's arrays as the kernels take them (writeable owners: fast to pass)
+        self._kernel_model = KernelView(model)
         self.dt = choose_time_step(model, dt)
         self.critical_dt = critical_time_step(model)
         self.integrator = integrator
@@ -126,8 +129,8 @@ class SolverDEM:
             empty = NeighborList.empty(self.model.particle_count,
                                        initial_slots(self.model.radius, self.skin), self.skin,
                                        width=history_width(self.model))
-            state.neighbors = rebuild(state.position, self.model.radius, empty,
-                                      body=self.model.body)
+            state.neighbors = rebuild(state.position, self._kernel_model.radius, empty,
+                                      body=self._kernel_model.body)
             self._rebuilt = True
         if self.model.mesh_count and state.meshes is None:
             from soilbin.dem.geometry import MeshContactSet
@@ -138,14 +141,14 @@ class SolverDEM:
 
     def _rebuild(self, state: DemState) -> None:
         old = state.neighbors
-        state.neighbors = rebuild(state.position, self.model.radius, old, self._spare,
-                                  body=self.model.body)
+        state.neighbors = rebuild(state.position, self._kernel_model.radius, old, self._spare,
+                                  body=self._kernel_model.body)
         self._spare = old
         self._rebuilt = True
 
     def _forces(self, state: DemState, time: float) -> None:
         """Forces at the current positions, the meshes posed at ``time`` [s]."""
-        m, nb = self.model, state.neighbors
+        m, nb = self._kernel_model, state.neighbors
         if self._late.shape[0] != m.particle_count:
             self._late = np.zeros(m.particle_count, np.uint8)
             self._own = np.zeros((m.particle_count, 6))
@@ -179,7 +182,7 @@ class SolverDEM:
 
     def _kick_drift(self, state: DemState, dt_kick: float, dt_drift: float) -> float:
         """Kick and drift; return the largest squared displacement since the build."""
-        m = self.model
+        m = self._kernel_model
         if m.clump_count:
             kernels_cpu.clump_kick_drift(
                 state.clump_position, state.clump_velocity, state.clump_quaternion,
