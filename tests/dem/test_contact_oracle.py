@@ -22,7 +22,13 @@ from soilbin.dem.contact.pair import (
     PAIR_YIELD,
     contact_pair,
 )
-from soilbin.dem.contact.rolling import ROLLING_CONSTANT_TORQUE, ROLLING_EPSD, ROLLING_NONE
+from soilbin.dem.contact.rolling import (
+    ROLLING_CDT_LIGGGHTS,
+    ROLLING_CONSTANT_TORQUE,
+    ROLLING_EPSD,
+    ROLLING_NONE,
+    rolling_torque,
+)
 
 
 def _table(e_eff, g_eff, beta, mu, mu_r, y, unload, eta_r, zeta=0.0):
@@ -77,6 +83,8 @@ def oracle_pair(normal_model, rolling_model, dt, n, overlap, vr, wr, r_eff, m_ef
         mk = np.zeros(3)  # only the spring-dashpot model keeps rolling history
     if rolling_model == ROLLING_CONSTANT_TORQUE and np.linalg.norm(wroll) > 0:
         tr = -limit * wroll / np.linalg.norm(wroll)
+    elif rolling_model == ROLLING_CDT_LIGGGHTS and np.linalg.norm(wr) > 0:
+        tr = -limit * wroll / np.linalg.norm(wr)  # normalised by the whole |w|
     elif rolling_model == ROLLING_EPSD:
         kr = 2.25 * kn * mu_r**2 * r_eff**2
         if np.linalg.norm(mk) > 0:
@@ -92,7 +100,8 @@ def oracle_pair(normal_model, rolling_model, dt, n, overlap, vr, wr, r_eff, m_ef
 
 
 @pytest.mark.parametrize("normal_model", [NORMAL_HERTZ_MINDLIN, NORMAL_HSCM])
-@pytest.mark.parametrize("rolling_model", [ROLLING_NONE, ROLLING_CONSTANT_TORQUE, ROLLING_EPSD])
+@pytest.mark.parametrize("rolling_model", [ROLLING_NONE, ROLLING_CONSTANT_TORQUE, ROLLING_EPSD,
+                                           ROLLING_CDT_LIGGGHTS])
 def test_contact_pair_matches_numpy_oracle(normal_model, rolling_model):
     rng = np.random.default_rng(7)
     for _ in range(200):
@@ -157,3 +166,50 @@ def test_hscm_load_unload_reload_cycle():
     assert f == pytest.approx(k2 * (0.9e-4 - d0)) and d0b == d0
     f, d0c, _ = hscm_normal(0.5e-4, d0, r_eff, y, 1 / e**2)
     assert f == 0.0 and d0c == 0.5e-4
+
+
+def _rolling(model, n, w, mu_r=0.078, r_roll=3e-3, fn=0.05):
+    """Torque of a history-free rolling law [N m] (type C arguments unused)."""
+    out = rolling_torque(model, *n, *w, 0.0, 0.0, 0.0, 1e-5, mu_r, r_roll, fn, 1e3, 1e-9, 0.3)
+    assert out[3:] == (0.0, 0.0, 0.0)  # neither keeps history
+    return np.array(out[:3])
+
+
+def test_liggghts_cdt_equals_type_a_for_pure_rolling():
+    n = np.array([0.0, 0.6, 0.8])
+    w = np.array([3.0, -0.8, 0.6])  # w . n = 0: no twist
+    np.testing.assert_array_equal(_rolling(ROLLING_CDT_LIGGGHTS, n, w),
+                                  _rolling(ROLLING_CONSTANT_TORQUE, n, w))
+    # mu_r F_n R*, against -w
+    np.testing.assert_allclose(_rolling(ROLLING_CDT_LIGGGHTS, n, w),
+                               -0.078 * 0.05 * 3e-3 * w / np.linalg.norm(w), rtol=1e-15)
+
+
+def test_liggghts_cdt_is_weakened_by_twist():
+    # n = z; rolling part (3, 0, 0) rad/s, twist 4 rad/s: |w_t| / |w| = 3 / 5
+    n = np.array([0.0, 0.0, 1.0])
+    w = np.array([3.0, 0.0, 4.0])
+    m = _rolling(ROLLING_CDT_LIGGGHTS, n, w)
+    # by hand: mu_r F_n R* |w_t| / |w| = 0.078 * 0.05 * 3e-3 * 0.6 = 7.02e-6 N m
+    np.testing.assert_allclose(m, [-7.02e-6, 0.0, 0.0], rtol=1e-12, atol=0.0)
+    # type A gives the full 1.17e-5 N m for the same pair
+    np.testing.assert_allclose(_rolling(ROLLING_CONSTANT_TORQUE, n, w), [-1.17e-5, 0.0, 0.0],
+                               rtol=1e-12)
+    # pure twist: no torque (LIGGGHTS removes the whole, normal, torque)
+    np.testing.assert_allclose(_rolling(ROLLING_CDT_LIGGGHTS, n, np.array([0, 0, 4.0])), 0.0,
+                               atol=1e-30)
+    assert np.all(_rolling(ROLLING_CDT_LIGGGHTS, n, np.zeros(3)) == 0.0)
+
+
+def test_liggghts_cdt_is_tangential_and_opposes_rolling():
+    rng = np.random.default_rng(11)
+    for _ in range(100):
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        w = rng.normal(size=3) * 10
+        m = _rolling(ROLLING_CDT_LIGGGHTS, n, w)
+        w_t = w - (w @ n) * n
+        assert abs(m @ n) <= 1e-13 * np.linalg.norm(m)  # no torque about the normal (round-off)
+        assert m @ w_t < 0.0  # against the rolling
+        np.testing.assert_allclose(np.linalg.norm(m), 0.078 * 0.05 * 3e-3
+                                   * np.linalg.norm(w_t) / np.linalg.norm(w), rtol=1e-12)

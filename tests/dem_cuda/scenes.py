@@ -24,6 +24,7 @@ def build_scene(name: str):
 
     ``settling``: the settling benchmark at 4 x 4 x 3 (Hertz-Mindlin, friction, no pull).
     ``rolling_a``: Hertz-Mindlin, type A rolling resistance, a moving floor.
+    ``rolling_cdt``: as ``rolling_a`` with LIGGGHTS' cdt rolling law (``liggghts_cdt``).
     ``hscm``: HSCM with type C rolling resistance (EPSD), polydisperse.
     ``clumps``: three-sphere clumps falling onto the spheres, HSCM and EPSD.
     ``mesh``: the settling box built from a triangle mesh (refused on the GPU).
@@ -40,8 +41,9 @@ def build_scene(name: str):
         return build_settling(4, 4, nz=3)
     if name == "mesh":
         return build_settling(3, 3, nz=2, walls="mesh")
-    normal = "hertz_mindlin" if name == "rolling_a" else "hscm"
-    rolling = {"hscm": "epsd", "rolling_a": "constant_torque", "clumps": "epsd"}[name]
+    normal = "hertz_mindlin" if name in ("rolling_a", "rolling_cdt") else "hscm"
+    rolling = {"hscm": "epsd", "rolling_a": "constant_torque", "rolling_cdt": "liggghts_cdt",
+               "clumps": "epsd"}[name]
     b = DemModelBuilder(normal_model=normal, rolling_model=rolling)
     b.add_material(Material(name="soil", density=2600.0, shear_modulus=5e6, poisson_ratio=0.3,
                             yield_strength=2e6))
@@ -64,7 +66,7 @@ def build_scene(name: str):
         b.add_clumps(template=template_three_sphere(), positions=centres, material="soil",
                      velocities=[(0.0, 0.0, -1.5)] * 3)
     side = 4 * SPACING + 0.0001
-    floor_velocity = (0.02, 0.0, 0.0) if name == "rolling_a" else (0.0, 0.0, 0.0)
+    floor_velocity = (0.02, 0.0, 0.0) if name in ("rolling_a", "rolling_cdt") else (0.0, 0.0, 0.0)
     b.add_wall_plane(point=(0, 0, 0), normal=(0, 0, 1), material="soil",
                      velocity=floor_velocity)
     for point, normal_vec in (((0, 0, 0), (1, 0, 0)), ((side, 0, 0), (-1, 0, 0)),

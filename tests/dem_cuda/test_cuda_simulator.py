@@ -68,6 +68,8 @@ needs_simulator = pytest.mark.skipif(importlib.util.find_spec("numba.cuda") is N
 @pytest.mark.parametrize(("scene", "steps", "extra"), [
     # Hertz-Mindlin, friction, type A rolling, a moving floor; Verlet; callbacks
     ("rolling_a", 30, ["--callback-every", "10"]),
+    # the same with LIGGGHTS' cdt rolling law (the twist-weakened type A)
+    ("rolling_cdt", 30, []),
     # HSCM + type C rolling (EPSD), polydisperse; semi-implicit Euler; a tiny skin so
     # the list is rebuilt every few steps and the history has to survive each rebuild
     ("hscm", 30, ["--integrator", "euler", "--skin", "5e-5"]),

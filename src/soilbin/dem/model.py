@@ -28,7 +28,12 @@ from soilbin.dem.contact.pair import (
     PAIR_UNLOAD,
     PAIR_YIELD,
 )
-from soilbin.dem.contact.rolling import ROLLING_CONSTANT_TORQUE, ROLLING_EPSD, ROLLING_NONE
+from soilbin.dem.contact.rolling import (
+    ROLLING_CDT_LIGGGHTS,
+    ROLLING_CONSTANT_TORQUE,
+    ROLLING_EPSD,
+    ROLLING_NONE,
+)
 from soilbin.dem.kernel_args import readonly_view
 from soilbin.errors import InputError
 from soilbin.materials import (
@@ -40,11 +45,11 @@ from soilbin.materials import (
 from soilbin.units import GRAVITY
 
 NormalModelName = Literal["hertz_mindlin", "hscm"]
-RollingModelName = Literal["none", "constant_torque", "epsd"]
+RollingModelName = Literal["none", "constant_torque", "epsd", "liggghts_cdt"]
 
 NORMAL_MODELS = {"hertz_mindlin": NORMAL_HERTZ_MINDLIN, "hscm": NORMAL_HSCM}
 ROLLING_MODELS = {"none": ROLLING_NONE, "constant_torque": ROLLING_CONSTANT_TORQUE,
-                  "epsd": ROLLING_EPSD}
+                  "epsd": ROLLING_EPSD, "liggghts_cdt": ROLLING_CDT_LIGGGHTS}
 
 
 @dataclass(frozen=True, eq=False)
@@ -183,8 +188,10 @@ class DemModelBuilder:
     ----------
     normal_model : {"hertz_mindlin", "hscm"}
         Normal contact law for every contact.
-    rolling_model : {"none", "constant_torque", "epsd"}
-        Rolling resistance: none, type A (EDEM standard) or type C.
+    rolling_model : {"none", "constant_torque", "epsd", "liggghts_cdt"}
+        Rolling resistance: none, type A (EDEM standard), type C, or LIGGGHTS'
+        ``rolling_friction cdt`` (type A weakened by |w_roll| / |w| when the pair twists;
+        for cross-engine checks).
     gravity : tuple of 3 floats
         Gravitational acceleration [m/s^2].
     no_pull : bool

@@ -253,9 +253,10 @@ class _LabTestBase(ConfigModel):
     soil_plate: ContactPair = field(TABLE6_SOIL_65MN, description="soil-plate contact")
     normal_model: Literal["hscm", "hertz_mindlin"] = field(
         "hscm", description="normal contact law: hscm (hysteretic, as EDEM) or hertz_mindlin")
-    rolling_model: Literal["none", "constant_torque", "epsd"] = field(
+    rolling_model: Literal["none", "constant_torque", "epsd", "liggghts_cdt"] = field(
         "constant_torque",
-        description="rolling resistance: none, constant_torque (type A) or epsd (type C)")
+        description="rolling resistance: none, constant_torque (type A), epsd (type C) or "
+        "liggghts_cdt (LIGGGHTS' cdt, for cross-engine checks)")
     settle: SettleCriteria = field(SettleCriteria(), description="settling criteria")
     seed: int = field(0, unit="-", ge=0, description="random seed of the particle generation")
 

@@ -1,12 +1,24 @@
-"""Rolling resistance: type A (constant directional torque) and type C (EPSD).
+"""Rolling resistance: type A (constant directional torque), type C (EPSD), and
+LIGGGHTS' ``rolling_friction cdt`` for cross-engine checks.
 
 Following Ai, Chen, Rotter & Ooi (2011) Powder Technol. 206:269, with the rolling
 angular velocity w_r = (omega_1 - omega_2) minus its component along the normal (twist
 is not resisted), and the rolling radius R_r = R* (for a sphere on a wall R* = R, which is
-EDEM's standard rolling friction tau = -mu_r F_n R w_hat exactly; between two spheres it is
-LIGGGHTS' ``rolling_friction cdt``).
+EDEM's standard rolling friction tau = -mu_r F_n R w_hat exactly).
 
 Type A:  M = -mu_r R_r F_n w_r / |w_r|.
+
+LIGGGHTS cdt (``ROLLING_CDT_LIGGGHTS``, LIGGGHTS-PUBLIC ``rolling_model_cdt.h``): the
+torque is directed along the *whole* relative angular velocity w = omega_1 - omega_2 and
+its normal part is removed afterwards, M = -mu_r R_r F_n w_r / |w|, so
+|M| = mu_r R_r F_n |w_r| / |w|: the same as type A for pure rolling, weaker when the pair
+also twists about the normal (zero for pure twist). Between two spheres this is LIGGGHTS
+exactly (R_r = R1 R2 / (R1 + R2), F_n the elastic Hertz force). On a wall LIGGGHTS takes
+the lever R - delta/2 (the contact-point distance) instead of soilbin's R_r = R; that
+factor (1 - delta / (2 R)) is not matched here (the overlap is not an argument), and it is
+below 1e-3 for the 6 mm soil spheres of the cross-engine check (delta / R ~ 1e-3 under a
+heap). LIGGGHTS' wall branch uses the sphere's own spin only; soilbin's also subtracts a
+rotating mesh's spin (the same for fixed and translating walls).
 
 Type C (elastic-plastic spring-dashpot): a rolling spring k_r = 2.25 k_n mu_r^2 R_r^2 with
 history M_k (rotated with the contact frame), M_k -= k_r w_r dt, limited to
@@ -27,6 +39,7 @@ from numba import njit  # noqa: E402  isort: skip
 ROLLING_NONE = 0
 ROLLING_CONSTANT_TORQUE = 1  # type A
 ROLLING_EPSD = 2  # type C
+ROLLING_CDT_LIGGGHTS = 3  # LIGGGHTS rolling_friction cdt (for side-by-side checks)
 
 
 @njit(cache=True)
@@ -37,7 +50,8 @@ def rolling_torque(rolling_model, nx, ny, nz, wx, wy, wz, mx, my, mz, dt, mu_r, 
     Parameters
     ----------
     rolling_model : int
-        ``ROLLING_NONE``, ``ROLLING_CONSTANT_TORQUE`` (type A) or ``ROLLING_EPSD`` (type C).
+        ``ROLLING_NONE``, ``ROLLING_CONSTANT_TORQUE`` (type A), ``ROLLING_EPSD`` (type C)
+        or ``ROLLING_CDT_LIGGGHTS`` (LIGGGHTS cdt, no history).
     nx, ny, nz : float
         Unit contact normal [-].
     wx, wy, wz : float
@@ -75,6 +89,14 @@ def rolling_torque(rolling_model, nx, ny, nz, wx, wy, wz, mx, my, mz, dt, mu_r, 
     limit = mu_r * r_roll * max(normal_force, 0.0)
     if rolling_model == ROLLING_CONSTANT_TORQUE:
         rate = math.sqrt(rx * rx + ry * ry + rz * rz)
+        if rate == 0.0:
+            return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        scale = -limit / rate
+        return rx * scale, ry * scale, rz * scale, 0.0, 0.0, 0.0
+    if rolling_model == ROLLING_CDT_LIGGGHTS:
+        # LIGGGHTS normalises by the whole |w| (twist included), then drops the normal
+        # part: a twisting pair feels |w_r| / |w| of the full torque
+        rate = math.sqrt(wx * wx + wy * wy + wz * wz)
         if rate == 0.0:
             return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         scale = -limit / rate
