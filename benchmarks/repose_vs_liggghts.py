@@ -57,7 +57,13 @@ Known differences of the contact laws (the sources: LIGGGHTS-PUBLIC
 Usage::
 
     python benchmarks/repose_vs_liggghts.py [--count 3000] [--seed 0] [--end-time 8]
-        [--engine both|soilbin|liggghts] [--out DIR] [--json out.json]
+        [--engine both|soilbin|liggghts] [--soilbin-rolling constant_torque|liggghts_cdt]
+        [--out DIR] [--json out.json]
+
+``--soilbin-rolling liggghts_cdt`` runs soilbin with LIGGGHTS' cdt torque magnitude
+(``dem/contact/rolling.py``, ``ROLLING_CDT_LIGGGHTS``: the first difference listed above
+removed; the wall lever R - delta/2 is not matched, a factor 1 - delta/(2R)); the
+LIGGGHTS deck is the same either way.
 
 The LIGGGHTS box reaches above the cylinder's final height, so its height depends on
 ``--end-time``. A LIGGGHTS run repeats to the bit (seed 0, 7 s, twice: 20.448486 deg), but
@@ -152,14 +158,22 @@ def pairs(soil_soil: float, soil_plate: float) -> str:
     return f"{soil_soil} {soil_plate} {soil_plate} {soil_plate}"
 
 
-def cross_engine_config(*, count: int, seed: int):
-    """The soilbin repose configuration of the check (lengths scaled as the presets)."""
+SOILBIN_ROLLING = ("constant_torque", "liggghts_cdt")
+"""soilbin rolling laws of the check (``--soilbin-rolling``): type A, or LIGGGHTS' cdt."""
+
+
+def cross_engine_config(*, count: int, seed: int, rolling_model: str = "constant_torque"):
+    """The soilbin repose configuration of the check (lengths scaled as the presets).
+
+    ``rolling_model`` is soilbin's rolling law; it changes neither the time step, the
+    fill nor the LIGGGHTS deck.
+    """
     from soilbin.labtests.config import ReposeTestConfig
 
     f = (count / 3000.0) ** (1.0 / 3.0)
     return ReposeTestConfig.model_validate({
         "setup": "lifting_cylinder", "particle_count": count, "seed": seed,
-        "normal_model": "hertz_mindlin", "rolling_model": "constant_torque",
+        "normal_model": "hertz_mindlin", "rolling_model": rolling_model,
         "mix": {"templates": ["single"], "fractions": [1.0]},
         "plate_diameter_mm": 500.0 * f,
         "cylinder": {"inner_diameter_mm": 180.0 * f, "height_mm": 300.0 * f,
@@ -397,7 +411,8 @@ def run_soilbin_heap(config, *, dt: float, lift_start: float, end_time: float,
                    delimiter=",", comments="", header="x_m,y_m,z_m,radius_m", fmt="%.9g")
     result = measure_or_refusal(centres, radii, config, 0.5 * config.plate_diameter)
     step, t, ke, rke, zmax, zcm = rows[-1]
-    result.update(engine="soilbin", particles=int(centres.shape[0]), lift_start_s=lift_start,
+    result.update(engine="soilbin", rolling_model=config.rolling_model,
+                  particles=int(centres.shape[0]), lift_start_s=lift_start,
                   simulated_time_s=float(state.time), wall_time_s=wall,
                   final_thermo={"step": int(step), "time_s": t, "kinetic_energy_J": ke,
                                 "rotational_energy_J": rke, "zmax_m": zmax, "zcm_m": zcm},
@@ -432,6 +447,9 @@ def main(argv=None) -> int:
     parser.add_argument("--count", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--engine", choices=("both", "soilbin", "liggghts"), default="both")
+    parser.add_argument("--soilbin-rolling", choices=SOILBIN_ROLLING, default=SOILBIN_ROLLING[0],
+                        help="soilbin's rolling law (default %(default)s; LIGGGHTS always "
+                        "runs rolling_friction cdt)")
     parser.add_argument("--lift-start", type=float, default=LIFT_START,
                         help="when the cylinder starts to rise [s] (default %(default)g)")
     parser.add_argument("--end-time", type=float, default=END_TIME,
@@ -441,13 +459,15 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=None, help="keep the outputs here")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
-    config = cross_engine_config(count=args.count, seed=args.seed)
+    config = cross_engine_config(count=args.count, seed=args.seed,
+                                 rolling_model=args.soilbin_rolling)
     dt = args.dt if args.dt is not None else soilbin_time_step(config)
     # whole steps, so that both engines start the lift and stop at the same step
     lift_start = round(args.lift_start / dt) * dt
     end_time = lift_start + round((args.end_time - lift_start) / dt) * dt
     print(f"{args.count} spheres, seed {args.seed}, dt = {dt:.6g} s, lift from "
-          f"{lift_start:.4f} s, end {end_time:.4f} s", flush=True)
+          f"{lift_start:.4f} s, end {end_time:.4f} s, soilbin rolling "
+          f"{args.soilbin_rolling}", flush=True)
     results = {}
     runners = {"soilbin": run_soilbin_heap, "liggghts": run_liggghts_heap}
     for name in ("liggghts", "soilbin"):
@@ -463,7 +483,9 @@ def main(argv=None) -> int:
               "lift_start_s": lift_start, "end_time_s": end_time,
               "lift_speed_mm_per_s": config.cylinder.lift_speed_mm_per_s,
               "cylinder_diameter_mm": config.cylinder.inner_diameter_mm,
-              "plate_diameter_mm": config.plate_diameter_mm, "results": results}
+              "plate_diameter_mm": config.plate_diameter_mm,
+              "soilbin_rolling_model": args.soilbin_rolling,
+              "liggghts_rolling_model": "rolling_friction cdt", "results": results}
     angles = [results.get(k, {}).get("angle_deg") for k in ("soilbin", "liggghts")]
     if None not in angles:
         diff = angles[0] - angles[1]
