@@ -4,7 +4,8 @@
   ``<prefix>/lib``, which the dynamic loader does not search, so it is loaded here
   by full path first. The workqueue fallback was 25 % slower in the backend probe.
 * Cache: ``NUMBA_CACHE_DIR`` defaults to a writable user folder so that
-  ``cache=True`` kernels start warm on the next run.
+  ``cache=True`` kernels start warm on the next run; the kernels go into a sub-folder
+  named by a digest of their sources (:func:`kernel_source_digest`).
 
 Import this module (``import soilbin.numba_setup``) before importing ``numba``
 anywhere in soilbin: every kernel module does so.
@@ -30,8 +31,36 @@ def _load_tbb() -> bool:
     return False
 
 
-if "NUMBA_CACHE_DIR" not in os.environ:
-    os.environ["NUMBA_CACHE_DIR"] = str(Path.home() / ".cache" / "soilbin" / "numba")
+KERNEL_PACKAGES = ("dem", "sph")
+"""Subpackages whose modules hold Numba kernels and the scalar functions they inline."""
+
+
+def kernel_source_digest(root: Path | None = None) -> str:
+    """A short SHA-256 of every source file of :data:`KERNEL_PACKAGES` and of this module.
+
+    Numba checks a cached kernel only against its own file, not the files of the
+    ``@njit`` functions it calls (a changed contact law in ``dem/contact`` would run
+    stale from the cache of ``dem/kernels_cpu.py``). Keying the cache folder on all
+    kernel sources recompiles after any change. ``root``: the package folder (default:
+    this one's).
+    """
+    import hashlib
+
+    root = Path(__file__).resolve().parent if root is None else Path(root)
+    digest = hashlib.sha256((root / "numba_setup.py").read_bytes())
+    for package in KERNEL_PACKAGES:
+        for path in sorted((root / package).rglob("*.py")):
+            digest.update(str(path.relative_to(root)).encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+# NUMBA_CACHE_DIR (default: a writable user folder) / one sub-folder per kernel source;
+# a child process inherits the sub-folder already
+_digest = kernel_source_digest()
+_cache = Path(os.environ.get("NUMBA_CACHE_DIR") or Path.home() / ".cache" / "soilbin" / "numba")
+if _cache.name != _digest:
+    os.environ["NUMBA_CACHE_DIR"] = str(_cache / _digest)
 
 TBB_AVAILABLE = _load_tbb()
 
