@@ -15,10 +15,11 @@ its normal part is removed afterwards, M = -mu_r R_r F_n w_r / |w|, so
 also twists about the normal (zero for pure twist). Between two spheres this is LIGGGHTS
 exactly (R_r = R1 R2 / (R1 + R2), F_n the elastic Hertz force). On a wall LIGGGHTS takes
 the lever R - delta/2 (the contact-point distance) instead of soilbin's R_r = R; that
-factor (1 - delta / (2 R)) is not matched here (the overlap is not an argument), and it is
-below 1e-3 for the 6 mm soil spheres of the cross-engine check (delta / R ~ 1e-3 under a
-heap). LIGGGHTS' wall branch uses the sphere's own spin only; soilbin's also subtracts a
-rotating mesh's spin (the same for fixed and translating walls).
+factor (1 - delta / (2 R)) is not matched here (the overlap is not an argument); in the
+cross-engine repose check (6 mm spheres on the plate at 12 s, 2026-12-17) delta / (2 R) was
+6e-4 in the median and 2.3e-3 at most. LIGGGHTS' wall branch uses the sphere's own spin
+only; soilbin's also subtracts a rotating mesh's spin (the same for fixed and translating
+walls).
 
 Type C (elastic-plastic spring-dashpot): a rolling spring k_r = 2.25 k_n mu_r^2 R_r^2 with
 history M_k (rotated with the contact frame), M_k -= k_r w_r dt, limited to
