@@ -64,8 +64,6 @@ TRAY_GAP = 0.2
 FILL_GAP = 5e-4
 """Gap between the plate and the bottom of the fill box [m]."""
 
-PLATE_CELL = 0.025
-"""Edge length of the plate mesh's cells [m]."""
 
 
 def slip_plate_size(config: SlipTestConfig) -> tuple[float, float]:
@@ -227,9 +225,9 @@ def _build_stage(config: SlipTestConfig, *, fill, length: float, width: float, m
                             material=SOIL_MATERIAL_NAME, fixed_rotation=True)
     else:
         scene_add_particles(builder, fill=fill, templates=scene_templates(config))
-    plate = mesh_plate(size_x=length, size_y=width,
-                       cell_count_x=max(1, int(round(length / PLATE_CELL))),
-                       cell_count_y=max(1, int(round(width / PLATE_CELL))), name="slip-plate")
+    # two triangles: a flat plate needs no more, and a sphere over a fine mesh pays the
+    # narrow phase for every cell it overlaps (25 mm cells made the slip test 1.25x slower)
+    plate = mesh_plate(size_x=length, size_y=width, name="slip-plate")
     builder.add_wall_mesh(plate, material=PLATE_MATERIAL_NAME, motion=motion)
     # catches what leaves the plate, far enough below not to touch it at any angle
     builder.add_wall_plane(point=(0.0, 0.0, -(length + 0.05)), normal=(0.0, 0.0, 1.0),
