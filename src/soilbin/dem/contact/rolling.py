@@ -88,16 +88,12 @@ def rolling_torque(rolling_model, nx, ny, nz, wx, wy, wz, mx, my, mz, dt, mu_r, 
     ry = wy - wn * ny
     rz = wz - wn * nz
     limit = mu_r * r_roll * max(normal_force, 0.0)
-    if rolling_model == ROLLING_CONSTANT_TORQUE:
-        rate = math.sqrt(rx * rx + ry * ry + rz * rz)
-        if rate == 0.0:
-            return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-        scale = -limit / rate
-        return rx * scale, ry * scale, rz * scale, 0.0, 0.0, 0.0
-    if rolling_model == ROLLING_CDT_LIGGGHTS:
-        # LIGGGHTS normalises by the whole |w| (twist included), then drops the normal
-        # part: a twisting pair feels |w_r| / |w| of the full torque
-        rate = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if rolling_model == ROLLING_CONSTANT_TORQUE or rolling_model == ROLLING_CDT_LIGGGHTS:
+        if rolling_model == ROLLING_CONSTANT_TORQUE:
+            rate = math.sqrt(rx * rx + ry * ry + rz * rz)
+        else:  # LIGGGHTS normalises by the whole |w| (twist included), then drops the
+            # normal part: a twisting pair feels |w_r| / |w| of the full torque
+            rate = math.sqrt(wx * wx + wy * wy + wz * wz)
         if rate == 0.0:
             return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         scale = -limit / rate
