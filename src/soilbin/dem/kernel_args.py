@@ -1,12 +1,12 @@
 """Read-only arrays for users, their writeable owners for the Numba kernels.
 
 A scene's arrays (model, meshes) are read-only, so that a script cannot change a scene
-under a running solver. Numba, however, types a read-only argument through a slow Python
-path at every call (about 8 µs per argument, against well under 1 µs for a writeable
-one): on a 900-sphere settling scene that was 118 of the 272 µs of a time step, and the
-mesh contact call of the slip test took 160 µs where its work takes 27 µs. So each
-read-only array is a view of a private writeable owner (:func:`readonly_view`), and the
-drivers pass the owner (:class:`KernelView`). The kernels never write these arrays.
+under a running solver. Numba's Python-level ``typeof`` of a read-only array takes 8-10
+µs (a writeable one is typed in C), and a solver step passes some twenty of them: a
+896-sphere settling step took 153-225 µs with read-only arrays against 149-153 µs with
+writeable ones (alternated runs, ``benchmarks/RESULTS.md``). So each read-only array is
+a view of a private writeable owner (:func:`readonly_view`), and the drivers pass the
+owner (:class:`KernelView`). The kernels never write these arrays.
 """
 
 from __future__ import annotations
