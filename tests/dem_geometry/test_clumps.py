@@ -173,3 +173,20 @@ def test_two_sphere_mass_uses_issue_tolerance():
     v, ixx, iyy = two_sphere_union_exact(0.006, 0.004)
     assert abs(props.mass / (2600 * v) - 1) < 0.005  # the 0.5 % of issue 3
     assert abs(props.principal_moments[2] / (2600 * iyy) - 1) < 0.005
+
+
+def test_mass_properties_repeat_exactly_and_callers_cannot_spoil_them():
+    """A second call (served from the integral's memo) gives the same bits, whatever the
+    caller did to the first result's arrays; another density scales the inertia."""
+    from soilbin.dem.clumps import clump_mass_properties, template_three_sphere
+
+    first = clump_mass_properties(template_three_sphere(), density=2600.0)
+    keep = first.inertia_tensor.copy(), first.centre_of_mass.copy()
+    first.inertia_tensor[:] = 0.0
+    first.centre_of_mass[:] = 0.0
+    again = clump_mass_properties(template_three_sphere(), density=2600.0)
+    np.testing.assert_array_equal(again.inertia_tensor, keep[0])
+    np.testing.assert_array_equal(again.centre_of_mass, keep[1])
+    double = clump_mass_properties(template_three_sphere(), density=5200.0)
+    np.testing.assert_allclose(double.inertia_tensor, 2.0 * keep[0], rtol=1e-14)
+    assert double.volume == again.volume

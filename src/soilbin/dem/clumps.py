@@ -245,6 +245,11 @@ def _union_moments(centres, radii, y0, z0, h, n):
     return out
 
 
+_UNION_MOMENTS: dict[tuple, np.ndarray] = {}
+"""Moments of the sphere unions already integrated, by (centres, radii, grid count): a lab
+test asks for its templates' properties some twenty times (0.7 s of a repose run)."""
+
+
 def clump_mass_properties(template: ClumpTemplate, *, density: float = 1.0,
                           grid_count: int = MASS_GRID_COUNT) -> ClumpMassProperties:
     """Volume, centre of mass and inertia of the union of a template's spheres.
@@ -275,7 +280,14 @@ def clump_mass_properties(template: ClumpTemplate, *, density: float = 1.0,
     h = max(hi[1] - lo[1], hi[2] - lo[2]) / grid_count
     y0 = 0.5 * (lo[1] + hi[1]) - 0.5 * h * grid_count
     z0 = 0.5 * (lo[2] + hi[2]) - 0.5 * h * grid_count
-    mom = _union_moments(c, r, y0, z0, h, grid_count)
+    key = (c.tobytes(), r.tobytes(), grid_count)
+    mom = _UNION_MOMENTS.get(key)
+    if mom is None:
+        mom = _union_moments(c, r, y0, z0, h, grid_count)
+        if len(_UNION_MOMENTS) >= 256:
+            _UNION_MOMENTS.clear()
+        _UNION_MOMENTS[key] = mom
+    mom = mom.copy()
     volume = mom[0]
     com = mom[1:4] / volume
     # second moments about the centre of mass
