@@ -106,3 +106,25 @@ def test_kinematics_declared_in_toml(tmp_path):
     with pytest.raises(InputError, match="max_angle"):
         validate(MeshMotion, {"motion": {"kind": "tilt", "axis": [0, 1, 0],
                                          "angular_speed": 1.0, "max_angle": -1.0}})
+
+
+def test_translating_mesh_poses_equal_the_general_path():
+    """The contact set's shortcut for translating meshes gives pose_at's and
+    rigid_motion_at's values, bit for bit, before and after the start time."""
+    from soilbin.dem.geometry import MeshBody, MeshContactSet
+    from soilbin.dem.kinematics import rigid_motion_at
+    from soilbin.dem.meshes import mesh_cylinder
+
+    kin = KinematicsTranslation(velocity=(0.01, -0.02, 0.05), start_time=0.3)
+    body = MeshBody.create(mesh_cylinder(radius=0.05, height=0.1), material=0,
+                           kinematics=kin, torque_point=(0.01, 0.02, 0.03), reach=0.01)
+    meshes = MeshContactSet([body], particle_count=1, history_width=3)
+    for time in (0.0, 0.3, 0.30000001, 1.7):
+        rot, trans, v0, omega, axis_point, torque_point = meshes._poses_at(time)[0]
+        ref_rot, ref_trans = pose_at(kin, time=time)
+        ref_v0, ref_omega, ref_axis = rigid_motion_at(kin, time=time)
+        for got, want in ((rot, ref_rot), (trans, ref_trans), (v0, ref_v0), (omega, ref_omega),
+                          (axis_point, ref_axis),
+                          (torque_point, ref_rot @ body.torque_point + ref_trans)):
+            np.testing.assert_array_equal(got, want)
+            assert got.flags.c_contiguous and got.dtype == np.float64

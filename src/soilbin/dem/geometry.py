@@ -21,11 +21,22 @@ import numpy as np
 
 from soilbin.dem.kernel_args import KernelView
 from soilbin.dem.kernels_cpu import REDUCTION_CHUNKS
-from soilbin.dem.kinematics import KinematicsFixed, MeshKinematics, pose_at, rigid_motion_at
+from soilbin.dem.kinematics import (
+    KinematicsFixed,
+    KinematicsTranslation,
+    MeshKinematics,
+    pose_at,
+    rigid_motion_at,
+)
 from soilbin.dem.meshes import MeshGrid, TriangleMesh, mesh_grid_build, mesh_grid_candidates
 
 MESH_CONTACT_SLOTS = 6
 """Contacts one sphere can have with one mesh at a time (a corner of a box gives 3)."""
+
+_IDENTITY = np.eye(3)
+"""The rotation of every translating mesh (shared, never written) [-]."""
+_ZERO = np.zeros(3)
+"""Zero angular velocity and axis point of a translating mesh (shared, never written)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -130,8 +141,18 @@ class MeshContactSet:
         if self._poses[0] != time:
             poses = []
             for k, body in enumerate(self.meshes):
-                if self._poses[1] and isinstance(body.kinematics, KinematicsFixed):
+                kin = body.kinematics
+                if self._poses[1] and isinstance(kin, KinematicsFixed):
                     poses.append(self._poses[1][k])  # the same arrays at every time
+                    continue
+                if isinstance(kin, KinematicsTranslation):
+                    # pose_at and rigid_motion_at without their small per-step arrays
+                    # (a lifting cylinder takes its pose at every step)
+                    velocity = np.asarray(kin.velocity, float)
+                    trans = velocity * max(0.0, time - kin.start_time)
+                    poses.append((_IDENTITY, trans,
+                                  velocity if time >= kin.start_time else _ZERO, _ZERO, _ZERO,
+                                  body.torque_point + trans))
                     continue
                 rot, trans = body.pose(time)
                 v0, omega, axis_point = rigid_motion_at(body.kinematics, time=time)
@@ -148,7 +169,7 @@ class MeshContactSet:
                     and math.isfinite(st.corners_at_build[0, 0])):
                 continue  # gathered at this same pose: the corners have not moved
             rot, trans = pose[0], pose[1]
-            corners = st.corners @ rot.T + trans
+            corners = st.corners + trans if rot is _IDENTITY else st.corners @ rot.T + trans
             if force or not _largest_distance(corners, st.corners_at_build) < 0.5 * skin:
                 st.cand_start, st.cand_ids = mesh_grid_candidates(
                     body.grid, centres=position, radii=radius, skin=skin, rotation=rot,
