@@ -9,11 +9,15 @@ allowed range.
 
 from __future__ import annotations
 
-from typing import Self
+from typing import Literal, Self
 
 from pydantic import model_validator
 
 from soilbin.config import ConfigModel, field
+
+RollingModelName = Literal["none", "constant_torque", "epsd", "liggghts_cdt"]
+"""Rolling resistance laws by name: none, type A, type C, LIGGGHTS' cdt
+(``soilbin.dem.contact.rolling``); here so that configs can name them without Numba."""
 
 
 class Material(ConfigModel):

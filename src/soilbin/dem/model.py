@@ -39,13 +39,13 @@ from soilbin.errors import InputError
 from soilbin.materials import (
     ContactPair,
     Material,
+    RollingModelName,
     effective_shear_modulus,
     effective_youngs_modulus,
 )
 from soilbin.units import GRAVITY
 
 NormalModelName = Literal["hertz_mindlin", "hscm"]
-RollingModelName = Literal["none", "constant_torque", "epsd", "liggghts_cdt"]
 
 NORMAL_MODELS = {"hertz_mindlin": NORMAL_HERTZ_MINDLIN, "hscm": NORMAL_HSCM}
 ROLLING_MODELS = {"none": ROLLING_NONE, "constant_torque": ROLLING_CONSTANT_TORQUE,

@@ -33,7 +33,7 @@ from typing import Literal
 from pydantic import model_validator
 
 from soilbin.config import ConfigModel, field, load_toml
-from soilbin.materials import ContactPair, Material
+from soilbin.materials import ContactPair, Material, RollingModelName
 
 TemplateName = Literal["single", "two_sphere", "three_sphere"]
 """The reference templates of ``soilbin.dem.clumps``: ``single`` (a), ``two_sphere`` (b),
@@ -253,7 +253,7 @@ class _LabTestBase(ConfigModel):
     soil_plate: ContactPair = field(TABLE6_SOIL_65MN, description="soil-plate contact")
     normal_model: Literal["hscm", "hertz_mindlin"] = field(
         "hscm", description="normal contact law: hscm (hysteretic, as EDEM) or hertz_mindlin")
-    rolling_model: Literal["none", "constant_torque", "epsd", "liggghts_cdt"] = field(
+    rolling_model: RollingModelName = field(
         "constant_torque",
         description="rolling resistance: none, constant_torque (type A), epsd (type C) or "
         "liggghts_cdt (LIGGGHTS' cdt, for cross-engine checks)")

@@ -58,7 +58,7 @@ from soilbin.labtests.config import (
     ParticleMix,
     SettleCriteria,
 )
-from soilbin.materials import ContactPair, Material
+from soilbin.materials import ContactPair, Material, RollingModelName
 
 BIN_FORMAT = 1
 """Version of the bin preparation; part of the cache key (bump it when the procedure
@@ -126,7 +126,7 @@ class SoilBinConfig(ConfigModel):
         "soil_plate tables replace soil_soil / soil_tool; relative to the scene file")
     normal_model: Literal["hscm", "hertz_mindlin"] = field(
         "hscm", description="normal contact law")
-    rolling_model: Literal["none", "constant_torque", "epsd", "liggghts_cdt"] = field(
+    rolling_model: RollingModelName = field(
         "constant_torque", description="rolling resistance")
     target_bulk_density: float | None = field(
         None, unit="kg/m^3", gt=100, le=5000,
