@@ -84,6 +84,28 @@ def test_clump_mesh_run_is_deterministic_and_independent_of_threads():
     assert _run(2, blocks=5)[0] == first
 
 
+def test_run_fuses_closing_kicks_with_the_same_bits_as_single_steps():
+    """``run`` applies each step's closing half kick in the next step's pass; ``step``
+    applies it at once. Both give the same bits, and a callback sees closed velocities."""
+    fused, touched, _ = _run(2)
+    assert touched > 0
+    model, state = _clump_scene()
+    solver = SolverDEM(model, threads=2)
+    for _ in range(600):
+        solver.step(state)
+    assert _digest(state) == fused
+    model, state = _clump_scene()
+    seen = []
+    SolverDEM(model, threads=2).run(state, steps=600, callback_every=200,
+                                    callback=lambda st: seen.append(_digest(st)))
+    assert seen[-1] == fused
+    model, state = _clump_scene()
+    solver = SolverDEM(model, threads=2)
+    for _ in range(200):
+        solver.step(state)
+    assert seen[0] == _digest(state)
+
+
 def test_fixed_mesh_shortcut_equals_a_mesh_moving_at_zero_speed():
     """A fixed mesh skips the pose and corner checks; a translation at zero velocity takes
     the full path with the same pose (identity, zero): the same bits."""
@@ -112,7 +134,7 @@ def test_kick_drift_returns_the_chunk_maxima():
     out = np.zeros((kernels_cpu.REDUCTION_CHUNKS, 4))
     got = kernels_cpu.kick_drift(state.position.copy(), state.velocity.copy(),
                                  state.angular_velocity.copy(), rng.normal(size=(n, 3)),
-                                 rng.normal(size=(n, 3)), np.ones(n), np.ones(n), 1e-3, 1e-3,
+                                 rng.normal(size=(n, 3)), np.ones(n), np.ones(n), 0.0, 1e-3, 1e-3,
                                  state.neighbors.position_at_build, np.full(3, -1.0),
                                  np.full(3, 1.0), out)
     assert tuple(got) == tuple(out.max(axis=0))

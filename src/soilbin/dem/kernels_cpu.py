@@ -559,9 +559,13 @@ def late_forces(i, position, radius, gravity_mass, gravity, nbr_index, nbr_count
 
 
 @njit(parallel=True, cache=True)
-def kick_drift(position, velocity, omega, force, torque, inv_mass, inv_inertia, dt_kick,
-               dt_drift, position_at_build, domain_lo, domain_hi, out):
-    """v += dt_kick F/m, w += dt_kick T/I, then x += dt_drift v; with health checks.
+def kick_drift(position, velocity, omega, force, torque, inv_mass, inv_inertia, dt_close,
+               dt_kick, dt_drift, position_at_build, domain_lo, domain_hi, out):
+    """v += dt_close F/m, then v += dt_kick F/m (w alike, with T/I), then x += dt_drift v.
+
+    ``dt_close`` [s] is the previous step's closing half kick, fused into this pass (0 for
+    none): the two kicks are still added one after the other, so the result has the same
+    bits as two passes. Health checks as below.
 
     ``out[c]`` receives, for chunk c of the particles: the largest squared displacement
     since the neighbour build [m^2], the largest squared speed [m^2/s^2], 1 if any value
@@ -587,6 +591,10 @@ def kick_drift(position, velocity, omega, force, torque, inv_mass, inv_inertia, 
             im = inv_mass[i]
             ij = inv_inertia[i]
             if im > 0.0:  # spheres of clumps (inverse mass 0) move with their clump
+                if dt_close != 0.0:
+                    for d in range(3):
+                        velocity[i, d] += dt_close * force[i, d] * im
+                        omega[i, d] += dt_close * torque[i, d] * ij
                 for d in range(3):
                     velocity[i, d] += dt_kick * force[i, d] * im
                     omega[i, d] += dt_kick * torque[i, d] * ij
@@ -828,8 +836,12 @@ def mesh_forces(position, velocity, omega, radius, mass, inertia, material, pair
 @njit(parallel=True, cache=True)
 def clump_kick_drift(clump_position, clump_velocity, clump_quaternion, clump_momentum,
                      clump_mass, clump_inertia, sphere_start, sphere_index, body_offset,
-                     position, velocity, omega, force, torque, gravity, dt_kick, dt_drift):
+                     position, velocity, omega, force, torque, gravity, dt_close, dt_kick,
+                     dt_drift):
     """Rigid clumps: kick and drift each clump, then place its spheres.
+
+    ``dt_close`` [s] is a pending closing half kick applied first, as in :func:`kick_drift`
+    (the same bits as a separate pass).
 
     The force on a clump is its weight plus the contact forces on its spheres; its torque
     about the centre of mass adds the spheres' contact torques and (x_s - X) x F_s.
@@ -858,12 +870,22 @@ def clump_kick_drift(clump_position, clump_velocity, clump_quaternion, clump_mom
             tx += torque[s, 0] + ry * force[s, 2] - rz * force[s, 1]
             ty += torque[s, 1] + rz * force[s, 0] - rx * force[s, 2]
             tz += torque[s, 2] + rx * force[s, 1] - ry * force[s, 0]
+        lx = clump_momentum[c, 0]
+        ly = clump_momentum[c, 1]
+        lz = clump_momentum[c, 2]
+        if dt_close != 0.0:
+            clump_velocity[c, 0] += dt_close * fx / m
+            clump_velocity[c, 1] += dt_close * fy / m
+            clump_velocity[c, 2] += dt_close * fz / m
+            lx += dt_close * tx
+            ly += dt_close * ty
+            lz += dt_close * tz
         clump_velocity[c, 0] += dt_kick * fx / m
         clump_velocity[c, 1] += dt_kick * fy / m
         clump_velocity[c, 2] += dt_kick * fz / m
-        lx = clump_momentum[c, 0] + dt_kick * tx
-        ly = clump_momentum[c, 1] + dt_kick * ty
-        lz = clump_momentum[c, 2] + dt_kick * tz
+        lx += dt_kick * tx
+        ly += dt_kick * ty
+        lz += dt_kick * tz
         qw = clump_quaternion[c, 0]
         qx = clump_quaternion[c, 1]
         qy = clump_quaternion[c, 2]

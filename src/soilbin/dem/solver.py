@@ -180,19 +180,24 @@ class SolverDEM:
             state.meshes.compute(m, state, self.dt, time)
         state.forces_current = True
 
-    def _kick_drift(self, state: DemState, dt_kick: float, dt_drift: float) -> float:
-        """Kick and drift; return the largest squared displacement since the build."""
+    def _kick_drift(self, state: DemState, dt_kick: float, dt_drift: float,
+                    dt_close: float = 0.0) -> float:
+        """Kick and drift; return the largest squared displacement since the build.
+
+        ``dt_close`` [s]: a pending closing half kick, applied first in the same pass.
+        """
         m = self._kernel_model
         if m.clump_count:
             kernels_cpu.clump_kick_drift(
                 state.clump_position, state.clump_velocity, state.clump_quaternion,
                 state.clump_momentum, m.clump_mass, m.clump_inertia, m.clump_sphere_start,
                 m.clump_sphere_index, m.clump_body_offset, state.position, state.velocity,
-                state.angular_velocity, state.force, state.torque, m.gravity, dt_kick, dt_drift)
+                state.angular_velocity, state.force, state.torque, m.gravity, dt_close,
+                dt_kick, dt_drift)
         moved2, speed2, bad, outside = kernels_cpu.kick_drift(
             state.position, state.velocity, state.angular_velocity, state.force, state.torque,
-            m.inv_mass, m.inv_inertia, dt_kick, dt_drift, state.neighbors.position_at_build,
-            m.domain_lo, m.domain_hi, self._health)
+            m.inv_mass, m.inv_inertia, dt_close, dt_kick, dt_drift,
+            state.neighbors.position_at_build, m.domain_lo, m.domain_hi, self._health)
         if bad > 0 or outside > 0 or speed2 > self.speed_limit**2:
             self._raise_blow_up(state)
         return moved2
@@ -228,17 +233,32 @@ class SolverDEM:
     # -- public ----------------------------------------------------------------------
     def step(self, state: DemState) -> None:
         """Advance ``state`` by one time step (in place)."""
+        self._step(state, closing_pending=False)
+        if self.integrator == "verlet":
+            self._close(state)
+
+    def _close(self, state: DemState) -> None:
+        """The closing half kick of velocity Verlet: v(t) from v(t - dt/2)."""
+        self._kick_drift(state, 0.5 * self.dt, 0.0)
+
+    def _step(self, state: DemState, *, closing_pending: bool) -> None:
+        """One step; with velocity Verlet it leaves out the closing half kick.
+
+        ``closing_pending``: the previous step's closing half kick was left out too; it is
+        applied now, in the same pass as this step's opening kick (the same bits as two
+        passes, one pass over the particles fewer per step).
+        """
         self._ensure_neighbors(state)
         dt = self.dt
         half_skin2 = (0.5 * self.skin) ** 2
         if self.integrator == "verlet":
             if not state.forces_current:
                 self._forces(state, state.time)
-            moved2 = self._kick_drift(state, 0.5 * dt, dt)
+            moved2 = self._kick_drift(state, 0.5 * dt, dt,
+                                      dt_close=0.5 * dt if closing_pending else 0.0)
             if moved2 > half_skin2:
                 self._rebuild(state)
             self._forces(state, state.time + dt)
-            self._kick_drift(state, 0.5 * dt, 0.0)
         else:
             self._forces(state, state.time)
             moved2 = self._kick_drift(state, dt, dt)
@@ -275,13 +295,22 @@ class SolverDEM:
             from tqdm import tqdm
 
             bar = tqdm(total=steps, desc=description, unit="step", mininterval=0.5)
+        # velocity Verlet: each step's closing half kick rides on the next step's pass,
+        # and is applied on its own only before a callback and at the end
+        verlet = self.integrator == "verlet"
+        pending = False
         try:
             for k in range(steps):
-                self.step(state)
+                self._step(state, closing_pending=pending)
+                pending = verlet
                 if callback is not None and callback_every and (k + 1) % callback_every == 0:
+                    self._close(state)
+                    pending = False
                     callback(state)
                 if bar is not None and (k + 1) % 50 == 0:
                     bar.update(50)
+            if pending:
+                self._close(state)
         finally:
             if bar is not None:
                 bar.update(steps - bar.n)

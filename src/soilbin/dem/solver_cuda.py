@@ -344,7 +344,9 @@ class SolverDEMCuda:
             d["position"], a["radius"], d["index"], d["count"], d["owned"], d["mirror"],
             d["partner"], n, d["force"], d["torque"])
 
-    def _kick_drift(self, scene: _DeviceScene, dt_kick: float, dt_drift: float) -> None:
+    def _kick_drift(self, scene: _DeviceScene, dt_kick: float, dt_drift: float,
+                    dt_close: float = 0.0) -> None:
+        """Kick and drift; ``dt_close`` [s]: a pending closing half kick, applied first."""
         from soilbin.dem import kernels_cuda as k
 
         m, a, d = self.model, scene.model, scene.state
@@ -357,12 +359,12 @@ class SolverDEMCuda:
                 d["clump_momentum"], a["clump_mass"], a["clump_inertia"],
                 a["clump_sphere_start"], a["clump_sphere_index"], a["clump_body_offset"],
                 d["position"], d["velocity"], d["omega"], d["force"], d["torque"],
-                float(m.gravity[0]), float(m.gravity[1]), float(m.gravity[2]), dt_kick,
-                dt_drift, m.clump_count)
+                float(m.gravity[0]), float(m.gravity[1]), float(m.gravity[2]), dt_close,
+                dt_kick, dt_drift, m.clump_count)
         k.kick_drift[self._launch(n, k.THREADS_SMALL)](
             d["position"], d["velocity"], d["omega"], d["force"], d["torque"], a["inv_mass"],
-            a["inv_inertia"], dt_kick, dt_drift, d["position_at_build"], a["domain_lo"],
-            a["domain_hi"], n, d["health"])
+            a["inv_inertia"], dt_close, dt_kick, dt_drift, d["position_at_build"],
+            a["domain_lo"], a["domain_hi"], n, d["health"])
 
     def _rebuild_if_moved(self, scene: _DeviceScene) -> None:
         """Launch the neighbour build; it runs only if a particle moved > skin/2."""
@@ -398,17 +400,21 @@ class SolverDEMCuda:
             d["index"], d["count"], d["owned"], d["history"], d["position_at_build"], *gate)
         k.mirror_slots[per_particle](n, d["index"], d["count"], d["owned"], d["mirror"], *gate)
 
-    def _advance(self, state: DemState, scene: _DeviceScene) -> None:
-        """One step on the device; ``state`` only keeps the clock and the force flag."""
+    def _advance(self, state: DemState, scene: _DeviceScene, *, closing_pending: bool) -> None:
+        """One step on the device; ``state`` only keeps the clock and the force flag.
+
+        With velocity Verlet the closing half kick is left out (see :meth:`_close`);
+        ``closing_pending``: the previous step's was left out too and is applied now, in
+        this step's first pass, as in :meth:`soilbin.dem.solver.SolverDEM._step`.
+        """
         dt = self.dt
         if self.integrator == "verlet":
             if not state.forces_current:
                 self._forces(scene)
                 state.forces_current = True
-            self._kick_drift(scene, 0.5 * dt, dt)
+            self._kick_drift(scene, 0.5 * dt, dt, dt_close=0.5 * dt if closing_pending else 0.0)
             self._rebuild_if_moved(scene)
             self._forces(scene)
-            self._kick_drift(scene, 0.5 * dt, 0.0)
         else:
             self._forces(scene)
             self._kick_drift(scene, dt, dt)
@@ -477,10 +483,16 @@ class SolverDEMCuda:
             from tqdm import tqdm
 
             bar = tqdm(total=steps, desc=description, unit="step", mininterval=0.5)
+        verlet = self.integrator == "verlet"
+        pending = False  # a closing half kick left for the next pass (velocity Verlet)
         try:
             for k in range(steps):
-                self._advance(state, scene)
+                self._advance(state, scene, closing_pending=pending)
+                pending = verlet
                 due = callback is not None and callback_every and (k + 1) % callback_every == 0
+                if pending and (due or k + 1 == steps):
+                    self._kick_drift(scene, 0.5 * self.dt, 0.0)  # the closing half kick
+                    pending = False
                 if due or (k + 1) % self.check_every == 0 or k + 1 == steps:
                     self._check(state, scene)
                 if due:
