@@ -96,18 +96,20 @@ def test_restitution_above_one_is_refused(write_campaign, tmp_path, capsys, camp
 def test_default_campaign_is_the_reference_study():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        campaign = default_campaign(scale="tiny")
+        campaign = default_campaign(scale="default")
         designs = [build_design(campaign, t) for t in campaign.test]
     assert [t.target.value_deg for t in campaign.test] == [34.98, 26.98]
     assert [d.run_count for d in designs] == [17, 17]
     assert [d.point_types.count("center") for d in designs] == [5, 5]
+    tiny = default_campaign(scale="tiny")  # the pipeline test: 3 centre points
+    assert [build_design(tiny, t).run_count for t in tiny.test] == [15, 15]
     assert designs[0].actual[:, 0].min() == 0.35 and designs[0].actual[:, 0].max() == 0.75
     # unequal restitution levels 0.35/0.5/0.75 must be warned about (reference-study sec. 5)
     assert any("not equally spaced" in str(w.message) for w in caught)
     assert default_campaign(scale="default").verification_repeats == 10
 
 
-@pytest.mark.parametrize("scale,count", [("tiny", 800), ("default", 1000), ("full", 3000)])
+@pytest.mark.parametrize("scale,count", [("tiny", 300), ("default", 1000), ("full", 3000)])
 def test_default_campaign_heaps_scale_their_set_up(scale, count):
     from soilbin.calibration.virtual_tests import lab_test_config_data
     from soilbin.config import validate
@@ -120,6 +122,8 @@ def test_default_campaign_heaps_scale_their_set_up(scale, count):
     assert lab.resolved_particle_count == count
     assert lab.cylinder.inner_diameter_mm == pytest.approx(180.0 * factor, abs=1e-3)
     assert lab.plate_diameter_mm == pytest.approx(500.0 * factor, abs=1e-3)
+    # only the tiny pipeline test lowers the flat-layer floor of the heap measurement
+    assert lab.min_heap_diameters == (2.0 if scale == "tiny" else 3.0)
 
 
 def test_fingerprint_ignores_targets_but_not_levels(write_campaign, campaign_text):

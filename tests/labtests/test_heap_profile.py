@@ -114,6 +114,22 @@ def test_flat_thick_layer_refused():
                              z0=0.0)
 
 
+def test_low_heap_floor_is_a_setting_with_a_lower_bound(cone_heap):
+    # a cone 4 diameters high (d = 12 mm) whose surface falls 2.3 diameters, as a
+    # 300-particle heap stands: refused at the default floor of 3 diameters, measured with
+    # a floor of 2, and a floor below 1.5 is refused with the setting named
+    centres, radii = cone_heap(angle_deg=30.0, height=0.048, interior_count=200, seed=5)
+    with pytest.raises(InputError, match="no heap"):
+        measure_heap_profile(centres=centres, radii=radii, axis=(0.0, 0.0), z0=0.0)
+    low = measure_heap_profile(centres=centres, radii=radii, axis=(0.0, 0.0), z0=0.0,
+                               min_height_diameters=2.0)
+    assert low.height < 4 * 0.012
+    assert low.fitted_sector_count >= 1
+    with pytest.raises(InputError, match="min_height_diameters = 1.0"):
+        measure_heap_profile(centres=centres, radii=radii, axis=(0.0, 0.0), z0=0.0,
+                             min_height_diameters=1.0)
+
+
 def test_wrong_base_height_refused(cone_heap):
     centres, radii = cone_heap(angle_deg=35.0, seed=0)
     with pytest.raises(InputError, match="z0"):

@@ -356,13 +356,23 @@ REFERENCE_REPOSE_LEVELS = (("restitution", 0.35, 0.5, 0.75), ("rolling_friction"
 REFERENCE_SLIP_LEVELS = (("restitution", 0.28, 0.44, 0.6), ("rolling_friction", 0.04, 0.12,
                          0.2), ("static_friction", 0.4, 0.5, 0.6))
 DEFAULT_VERIFICATION_REPEATS = {"tiny": 3, "default": 10, "full": 10}
-DEFAULT_REPOSE_PARTICLES = {"tiny": 800, "default": 1000, "full": 3000}
-"""Heap size of the built-in campaign's angle-of-repose runs per scale [-]. Not the lab
-test's own presets (300 / 3000 / 12000): a 300-particle heap is refused by the heap
-measurement (its surface falls less than 3 particle diameters; 600 passed once, by 2.7
-mm), and 1000 particles is the smallest heap whose friction sweeps rose monotonically
-(``docs/validation.md``). The set-up scales with the count
+DEFAULT_REPOSE_PARTICLES = {"tiny": 300, "default": 1000, "full": 3000}
+"""Heap size of the built-in campaign's angle-of-repose runs per scale [-]. 1000 particles
+is the smallest heap whose friction sweeps rose monotonically (``docs/validation.md``); a
+heap of 300 stands only 2.5-3 particle diameters high, below the measurement's floor of 3
+(600 passed once, by 2.7 mm), so the tiny scale, a pipeline test and not a calibration,
+lowers the floor to :data:`TINY_HEAP_FLOOR_DIAMETERS`. The set-up scales with the count
 (:func:`soilbin.labtests.verification.repose_sweep_config`)."""
+
+TINY_CENTER_POINTS = 3
+"""Centre points of the tiny scale's designs [-]: the study's 5 made the tiny campaign
+3 min 09 s on 2 cores (2026-12-17), above its 3 min; 3 still leave 2 degrees of freedom of
+pure error for the lack-of-fit test."""
+
+TINY_HEAP_FLOOR_DIAMETERS = 2.0
+"""The tiny scale's heap floor (``min_heap_diameters``) [-]: 300-particle heaps stood 3.5
+(flattest design corner) to 4.0 diameters (steepest) high, and the surface of the centre
+point's fell 2.6 diameters (2026-12-17)."""
 
 
 def default_repose_settings(scale: Scale) -> dict:
@@ -375,20 +385,24 @@ def default_repose_settings(scale: Scale) -> dict:
     config = repose_sweep_config(ReposeTestConfig(setup="lifting_cylinder"),
                                  particle_count=count)
     c = config.cylinder
-    return {"setup": "lifting_cylinder", "particle_count": count,
-            "plate_diameter_mm": round(config.plate_diameter_mm, 3),
-            "cylinder": {"inner_diameter_mm": round(c.inner_diameter_mm, 3),
-                         "height_mm": round(c.height_mm, 3),
-                         "lift_height_mm": round(c.lift_height_mm, 3)}}
+    settings = {"setup": "lifting_cylinder", "particle_count": count,
+                "plate_diameter_mm": round(config.plate_diameter_mm, 3),
+                "cylinder": {"inner_diameter_mm": round(c.inner_diameter_mm, 3),
+                             "height_mm": round(c.height_mm, 3),
+                             "lift_height_mm": round(c.lift_height_mm, 3)}}
+    if scale == "tiny":
+        settings["min_heap_diameters"] = TINY_HEAP_FLOOR_DIAMETERS
+    return settings
 
 
 def default_campaign(*, scale: Scale = "default", test: str | None = None) -> CampaignSpec:
     """The built-in campaign: the reference study (both designs and targets) at ``scale``.
 
-    Two Box-Behnken designs of 17 runs (5 centre points) with the levels of the study's
-    Table 2 (restitution of the angle-of-repose design piecewise-coded, as its levels are
-    unequally spaced), targets 34.98 deg (angle of repose) and 26.98 deg (sliding angle),
-    lifting-cylinder heaps of :data:`DEFAULT_REPOSE_PARTICLES`, the slip test at the lab
+    Two Box-Behnken designs of 17 runs (5 centre points; the tiny pipeline test: 15 runs,
+    :data:`TINY_CENTER_POINTS`) with the levels of the study's Table 2 (restitution of the
+    angle-of-repose design piecewise-coded, as its levels are unequally spaced), targets
+    34.98 deg (angle of repose) and 26.98 deg (sliding angle), lifting-cylinder heaps of
+    :data:`DEFAULT_REPOSE_PARTICLES`, the slip test at the lab
     test's own ``scale``. ``test`` replaces both virtual tests (e.g. ``analytic_standin``
     for the machinery tests; its surfaces then follow the two tests).
     """
@@ -403,6 +417,8 @@ def default_campaign(*, scale: Scale = "default", test: str | None = None) -> Ca
     slip = {"id": "slip", "test": test or "slip", "pair": "soil_plate",
             "target": {"value_deg": 26.98, "count": 20},
             "factor": factors(REFERENCE_SLIP_LEVELS, False)}
+    if scale == "tiny":
+        repose["center_points"] = slip["center_points"] = TINY_CENTER_POINTS
     if test == "analytic_standin":
         repose["settings"] = {"surface": "repose"}
         slip["settings"] = {"surface": "slip"}

@@ -33,6 +33,10 @@ from typing import Literal
 from pydantic import model_validator
 
 from soilbin.config import ConfigModel, field, load_toml
+from soilbin.labtests.heap_profile import (
+    MIN_HEAP_HEIGHT_DIAMETERS,
+    MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED,
+)
 from soilbin.materials import ContactPair, Material, RollingModelName
 
 TemplateName = Literal["single", "two_sphere", "three_sphere"]
@@ -299,6 +303,11 @@ class ReposeTestConfig(_LabTestBase):
                                  description="fraction of the heap height left out at the apex")
     image_pixels_per_m: float = field(2000.0, unit="px/m", gt=0.0, le=100000.0,
                                       description="resolution of the rendered side view")
+    min_heap_diameters: float = field(
+        MIN_HEAP_HEIGHT_DIAMETERS, unit="-", ge=MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED,
+        description="a heap lower than this many particle diameters (or whose surface falls "
+        "less) is refused as a flat layer; 3 for calibration, lower only for pipeline tests "
+        "with a few hundred particles")
 
     @property
     def plate_diameter(self) -> float:

@@ -58,8 +58,13 @@ MIN_PARTICLE_COUNT = 50
 """Fewest spheres taken as a heap [-]; fewer cannot give a profile in 8 sectors."""
 
 MIN_HEAP_HEIGHT_DIAMETERS = 3.0
-"""A heap must stand at least this many particle diameters above its base, and its
-surface must fall by at least this much from apex to toe; else it is a flat layer [-]."""
+"""Default floor: a heap must stand at least this many particle diameters above its base,
+and its surface must fall by at least this much from apex to toe; else it is a flat layer
+[-]. Heaps of a few hundred particles stand 2.5-3 diameters high: a pipeline test may
+lower the floor (``min_height_diameters``), a calibration should not."""
+
+MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED = 1.5
+"""Lowest floor accepted [-]: below it a rough flat layer would pass as a heap."""
 
 REFERENCE_RADIUS_FRACTION = 0.5
 """The equal-area radial bins are ``bin_width`` wide at ``r_ref``, this fraction of the
@@ -216,7 +221,9 @@ def measure_heap_profile(*, centres: np.ndarray, radii: np.ndarray,
                          sector_count: int = SECTOR_COUNT,
                          toe_fraction: float = TOE_FRACTION,
                          apex_fraction: float = APEX_FRACTION,
-                         bin_width: float | None = None) -> HeapProfileResult:
+                         bin_width: float | None = None,
+                         min_height_diameters: float = MIN_HEAP_HEIGHT_DIAMETERS,
+                         ) -> HeapProfileResult:
     """Measure the angle of repose of a heap of spheres in angular sectors.
 
     Parameters
@@ -237,6 +244,9 @@ def measure_heap_profile(*, centres: np.ndarray, radii: np.ndarray,
     bin_width : float, optional
         Width ``w`` of the equal-area radial rings at the reference radius [m]; one
         particle diameter (twice the median radius) when omitted.
+    min_height_diameters : float
+        Floor of the heap height and of the surface relief, in particle diameters [-]
+        (at least :data:`MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED`).
 
     Returns
     -------
@@ -247,8 +257,8 @@ def measure_heap_profile(*, centres: np.ndarray, radii: np.ndarray,
     ------
     InputError
         Malformed arrays or settings, fewer than :data:`MIN_PARTICLE_COUNT` spheres, a
-        flat layer (height or surface relief below :data:`MIN_HEAP_HEIGHT_DIAMETERS`
-        particle diameters), or no sector with :data:`MIN_SECTOR_POINTS` points to fit.
+        flat layer (height or surface relief below ``min_height_diameters`` particle
+        diameters), or no sector with :data:`MIN_SECTOR_POINTS` points to fit.
 
     Examples
     --------
@@ -268,6 +278,11 @@ def measure_heap_profile(*, centres: np.ndarray, radii: np.ndarray,
 
     centres, radii, axis, z0 = _check_inputs(centres, radii, axis, z0)
     _check_settings(sector_count, toe_fraction, apex_fraction, bin_width)
+    if not (math.isfinite(min_height_diameters)
+            and min_height_diameters >= MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED):
+        raise InputError(f"min_height_diameters = {min_height_diameters!r} (particle "
+                         f"diameters): must be at least {MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED:g}")
+    floor = min_height_diameters
     n = centres.shape[0]
     if n < MIN_PARTICLE_COUNT:
         raise InputError(f"{n} spheres: a heap needs at least {MIN_PARTICLE_COUNT}")
@@ -280,11 +295,11 @@ def measure_heap_profile(*, centres: np.ndarray, radii: np.ndarray,
     azimuth = np.arctan2(dy, dx)
     top = centres[:, 2] + radii - z0
     height = float(top.max())
-    if height < MIN_HEAP_HEIGHT_DIAMETERS * diameter:
+    if height < floor * diameter:
         raise InputError(
             f"no heap: the highest sphere top stands {height:.4g} m above the base z0 = "
-            f"{z0:.4g} m, less than {MIN_HEAP_HEIGHT_DIAMETERS:g} particle diameters "
-            f"({MIN_HEAP_HEIGHT_DIAMETERS * diameter:.4g} m); is z0 right, or is this a flat "
+            f"{z0:.4g} m, less than {floor:g} particle diameters "
+            f"({floor * diameter:.4g} m); is z0 right, or is this a flat "
             "layer?")
 
     sector_width = 2.0 * math.pi / sector_count
@@ -316,11 +331,11 @@ def measure_heap_profile(*, centres: np.ndarray, radii: np.ndarray,
         angles[k] = math.atan(-slope)
 
     relief = float(np.median(reliefs))
-    if relief < MIN_HEAP_HEIGHT_DIAMETERS * diameter:
+    if relief < floor * diameter:
         raise InputError(
             f"no heap: the surface falls by only {relief:.4g} m (median over sectors) from "
-            f"its highest point to its outer edge, less than {MIN_HEAP_HEIGHT_DIAMETERS:g} "
-            f"particle diameters ({MIN_HEAP_HEIGHT_DIAMETERS * diameter:.4g} m): a flat layer, "
+            f"its highest point to its outer edge, less than {floor:g} "
+            f"particle diameters ({floor * diameter:.4g} m): a flat layer, "
             "or the wrong heap axis")
     fitted = np.isfinite(angles)
     if not np.any(fitted):

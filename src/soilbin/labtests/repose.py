@@ -252,7 +252,8 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
         profile = measure_heap_profile(centres=centres, radii=radii, axis=(0.0, 0.0), z0=0.0,
                                        sector_count=config.sector_count,
                                        toe_fraction=config.toe_fraction,
-                                       apex_fraction=config.apex_fraction)
+                                       apex_fraction=config.apex_fraction,
+                                       min_height_diameters=config.min_heap_diameters)
     except InputError as exc:
         raise SimulationError(f"repose test ({config.setup}): the heap cannot be measured: "
                               f"{exc}. {heap.message}".strip()) from exc
