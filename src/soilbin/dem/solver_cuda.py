@@ -403,9 +403,10 @@ class SolverDEMCuda:
     def _advance(self, state: DemState, scene: _DeviceScene, *, closing_pending: bool) -> None:
         """One step on the device; ``state`` only keeps the clock and the force flag.
 
-        With velocity Verlet the closing half kick is left out (see :meth:`_close`);
-        ``closing_pending``: the previous step's was left out too and is applied now, in
-        this step's first pass, as in :meth:`soilbin.dem.solver.SolverDEM._step`.
+        With velocity Verlet the closing half kick is left out (:meth:`run` applies it
+        before a callback and at the end); ``closing_pending``: the previous step's was
+        left out too and is applied now, in this step's first pass, as in
+        :meth:`soilbin.dem.solver.SolverDEM._step`.
         """
         dt = self.dt
         if self.integrator == "verlet":
