@@ -55,12 +55,48 @@ def kernel_source_digest(root: Path | None = None) -> str:
     return digest.hexdigest()[:16]
 
 
+STALE_CACHE_DAYS = 30
+"""A kernel-cache folder of another source digest is removed once it is this old [d]..."""
+KEPT_CACHES = 3
+"""... unless it is one of this many most recently modified ones [-]."""
+
+
+def prune_stale_caches(root: Path, *, now: float | None = None) -> list[Path]:
+    """Remove the kernel-cache folders of old soilbin sources under ``root``.
+
+    Every source change compiles into a new digest folder (~10 MB); without pruning they
+    pile up. A folder named like a digest (16 hex digits) goes if it was last modified
+    more than :data:`STALE_CACHE_DAYS` days before ``now`` [s since the epoch] and is
+    not among the :data:`KEPT_CACHES` newest. Anything else under ``root`` is left
+    alone; failures (a folder in use elsewhere, no permission) are ignored, as a cache
+    miss only costs a compilation. Returns the folders removed.
+    """
+    import shutil
+    import time
+
+    now = time.time() if now is None else now
+    try:
+        folders = [p for p in root.iterdir() if p.is_dir() and len(p.name) == 16
+                   and all(c in "0123456789abcdef" for c in p.name)]
+    except OSError:
+        return []
+    folders.sort(key=lambda p: p.stat().st_mtime, reverse=True)
+    removed = []
+    for folder in folders[KEPT_CACHES:]:
+        if now - folder.stat().st_mtime > STALE_CACHE_DAYS * 86400.0:
+            shutil.rmtree(folder, ignore_errors=True)
+            removed.append(folder)
+    return removed
+
+
 # NUMBA_CACHE_DIR (default: a writable user folder) / one sub-folder per kernel source;
 # a child process inherits the sub-folder already
 _digest = kernel_source_digest()
 _cache = Path(os.environ.get("NUMBA_CACHE_DIR") or Path.home() / ".cache" / "soilbin" / "numba")
 if _cache.name != _digest:
     os.environ["NUMBA_CACHE_DIR"] = str(_cache / _digest)
+    if not (_cache / _digest).exists():  # new sources: the time to drop old caches
+        prune_stale_caches(_cache)
 
 TBB_AVAILABLE = _load_tbb()
 

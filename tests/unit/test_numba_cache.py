@@ -25,3 +25,29 @@ def test_digest_changes_with_a_called_function_not_only_the_kernel_file(tmp_path
     other = copy / "cli.py"  # no kernels: no recompile
     other.write_text(other.read_text() + "\n# edited\n")
     assert kernel_source_digest(copy) == edited
+
+
+def test_old_cache_folders_are_pruned_but_the_newest_and_others_kept(tmp_path):
+    from soilbin.numba_setup import KEPT_CACHES, STALE_CACHE_DAYS, prune_stale_caches
+
+    now = 1.9e9
+    day = 86400.0
+    ages = [1, 40, 50, 60, 70, 5]  # days since last modified
+    folders = []
+    for k, age in enumerate(ages):
+        folder = tmp_path / f"{k:016x}"
+        folder.mkdir()
+        (folder / "kernel.nbi").write_bytes(b"x")
+        os.utime(folder, (now - age * day, now - age * day))
+        folders.append(folder)
+    other = tmp_path / "not-a-digest"  # anything else is left alone, however old
+    other.mkdir()
+    os.utime(other, (now - 400 * day, now - 400 * day))
+    removed = prune_stale_caches(tmp_path, now=now)
+    # kept: the KEPT_CACHES newest (1, 5, 40 days) whatever their age; removed: the
+    # others older than STALE_CACHE_DAYS (50, 60, 70 days)
+    assert KEPT_CACHES == 3 and STALE_CACHE_DAYS == 30
+    assert sorted(removed) == sorted(folders[2:5])
+    assert [f.exists() for f in folders] == [True, True, False, False, False, True]
+    assert other.exists()
+    assert prune_stale_caches(tmp_path / "missing", now=now) == []
