@@ -511,6 +511,17 @@ def rigid_angular_velocity(qw, qx, qy, qz, lx, ly, lz, i1, i2, i3):
 
 
 @njit(cache=True)
+def rigid_kick(vx, vy, vz, lx, ly, lz, fx, fy, fz, tx, ty, tz, mass, dt):
+    """A kick of a rigid body: ``V += dt F / M``, ``L += dt T`` over ``dt`` [s].
+
+    Velocity [m/s], angular momentum (world) [kg m^2/s], force [N], torque [N m], mass
+    [kg]; returns the new ``(vx, vy, vz, lx, ly, lz)``.
+    """
+    return (vx + dt * fx / mass, vy + dt * fy / mass, vz + dt * fz / mass,
+            lx + dt * tx, ly + dt * ty, lz + dt * tz)
+
+
+@njit(cache=True)
 def rigid_angular_momentum(qw, qx, qy, qz, wx, wy, wz, i1, i2, i3):
     """World angular momentum ``L = R I R^T omega`` from the world angular velocity.
 

@@ -32,7 +32,12 @@ Every kernel takes its sizes as arguments and guards ``i < n``; launch with
 import math
 
 import soilbin.numba_setup  # noqa: F401  (threading layer and cache before numba)
-from soilbin.dem.clumps import quat_rotate, rigid_angular_velocity, rigid_free_rotation
+from soilbin.dem.clumps import (
+    quat_rotate,
+    rigid_angular_velocity,
+    rigid_free_rotation,
+    rigid_kick,
+)
 from soilbin.dem.contact.frame import sphere_pair_frame, sphere_wall_frame
 from soilbin.dem.contact.pair import (
     PAIR_BETA,
@@ -603,22 +608,20 @@ def clump_kick_drift(clump_position, clump_velocity, clump_quaternion, clump_mom
             tx += torque[s, 0] + ry * force[s, 2] - rz * force[s, 1]
             ty += torque[s, 1] + rz * force[s, 0] - rx * force[s, 2]
             tz += torque[s, 2] + rx * force[s, 1] - ry * force[s, 0]
+        vx = clump_velocity[c, 0]
+        vy = clump_velocity[c, 1]
+        vz = clump_velocity[c, 2]
         lx = clump_momentum[c, 0]
         ly = clump_momentum[c, 1]
         lz = clump_momentum[c, 2]
-        if dt_close != 0.0:
-            clump_velocity[c, 0] += dt_close * fx / m
-            clump_velocity[c, 1] += dt_close * fy / m
-            clump_velocity[c, 2] += dt_close * fz / m
-            lx += dt_close * tx
-            ly += dt_close * ty
-            lz += dt_close * tz
-        clump_velocity[c, 0] += dt_kick * fx / m
-        clump_velocity[c, 1] += dt_kick * fy / m
-        clump_velocity[c, 2] += dt_kick * fz / m
-        lx += dt_kick * tx
-        ly += dt_kick * ty
-        lz += dt_kick * tz
+        if dt_close != 0.0:  # the pending closing half kick first: the bits of two passes
+            vx, vy, vz, lx, ly, lz = rigid_kick(vx, vy, vz, lx, ly, lz, fx, fy, fz, tx, ty, tz,
+                                                m, dt_close)
+        vx, vy, vz, lx, ly, lz = rigid_kick(vx, vy, vz, lx, ly, lz, fx, fy, fz, tx, ty, tz, m,
+                                            dt_kick)
+        clump_velocity[c, 0] = vx
+        clump_velocity[c, 1] = vy
+        clump_velocity[c, 2] = vz
         qw = clump_quaternion[c, 0]
         qx = clump_quaternion[c, 1]
         qy = clump_quaternion[c, 2]
