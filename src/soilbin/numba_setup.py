@@ -5,7 +5,8 @@
   by full path first. The workqueue fallback was 25 % slower in the backend probe.
 * Cache: ``NUMBA_CACHE_DIR`` defaults to a writable user folder so that
   ``cache=True`` kernels start warm on the next run; the kernels go into a sub-folder
-  named by a digest of their sources (:func:`kernel_source_digest`).
+  ``soilbin-<digest>`` named by a digest of their sources (:func:`kernel_source_digest`),
+  and the folders of old sources are pruned (:func:`prune_stale_caches`).
 
 Import this module (``import soilbin.numba_setup``) before importing ``numba``
 anywhere in soilbin: every kernel module does so.
@@ -55,48 +56,74 @@ def kernel_source_digest(root: Path | None = None) -> str:
     return digest.hexdigest()[:16]
 
 
+CACHE_PREFIX = "soilbin-"
+"""Kernel-cache folders are named ``soilbin-<digest>``; only such folders are pruned."""
 STALE_CACHE_DAYS = 30
-"""A kernel-cache folder of another source digest is removed once it is this old [d]..."""
+"""A kernel-cache folder of other sources is removed once unused this long [d] ..."""
 KEPT_CACHES = 3
-"""... unless it is one of this many most recently modified ones [-]."""
+"""... unless it is one of this many most recently used ones [-]."""
+
+
+def _is_cache_folder(path: Path) -> bool:
+    digest = path.name[len(CACHE_PREFIX):]
+    return (path.name.startswith(CACHE_PREFIX) and len(digest) == 16
+            and all(c in "0123456789abcdef" for c in digest))
 
 
 def prune_stale_caches(root: Path, *, now: float | None = None) -> list[Path]:
     """Remove the kernel-cache folders of old soilbin sources under ``root``.
 
-    Every source change compiles into a new digest folder (~10 MB); without pruning they
-    pile up. A folder named like a digest (16 hex digits) goes if it was last modified
-    more than :data:`STALE_CACHE_DAYS` days before ``now`` [s since the epoch] and is
-    not among the :data:`KEPT_CACHES` newest. Anything else under ``root`` is left
-    alone; failures (a folder in use elsewhere, no permission) are ignored, as a cache
-    miss only costs a compilation. Returns the folders removed.
+    Every source change compiles into a new folder (~10 MB); without pruning they pile
+    up. A ``soilbin-<digest>`` folder goes if it was last used (its modification time,
+    which each import of its sources renews) more than :data:`STALE_CACHE_DAYS` days
+    before ``now`` [s since the epoch] and is not among the :data:`KEPT_CACHES` most
+    recently used. Nothing else under ``root`` is touched. Failures (a folder another
+    process removed first, no permission) are ignored: a cache miss only costs a
+    compilation. Returns the folders removed.
     """
     import shutil
     import time
 
     now = time.time() if now is None else now
     try:
-        folders = [p for p in root.iterdir() if p.is_dir() and len(p.name) == 16
-                   and all(c in "0123456789abcdef" for c in p.name)]
+        entries = list(root.iterdir())
     except OSError:
         return []
-    folders.sort(key=lambda p: p.stat().st_mtime, reverse=True)
+    folders = []
+    for path in entries:
+        try:
+            if _is_cache_folder(path) and path.is_dir():
+                folders.append((path.stat().st_mtime, path))
+        except OSError:
+            continue  # gone meanwhile
+    folders.sort(reverse=True)
     removed = []
-    for folder in folders[KEPT_CACHES:]:
-        if now - folder.stat().st_mtime > STALE_CACHE_DAYS * 86400.0:
+    for mtime, folder in folders[KEPT_CACHES:]:
+        if now - mtime > STALE_CACHE_DAYS * 86400.0:
             shutil.rmtree(folder, ignore_errors=True)
             removed.append(folder)
     return removed
+
+
+def _use_cache_folder(root: Path, name: str) -> None:
+    """Point Numba at ``root / name``; mark it used, or prune old ones if it is new."""
+    folder = root / name
+    os.environ["NUMBA_CACHE_DIR"] = str(folder)
+    try:
+        if folder.exists():
+            os.utime(folder)  # "last used": what the pruning of other versions reads
+        else:  # new sources: the time to drop the caches of old ones
+            prune_stale_caches(root)
+    except OSError:
+        pass
 
 
 # NUMBA_CACHE_DIR (default: a writable user folder) / one sub-folder per kernel source;
 # a child process inherits the sub-folder already
 _digest = kernel_source_digest()
 _cache = Path(os.environ.get("NUMBA_CACHE_DIR") or Path.home() / ".cache" / "soilbin" / "numba")
-if _cache.name != _digest:
-    os.environ["NUMBA_CACHE_DIR"] = str(_cache / _digest)
-    if not (_cache / _digest).exists():  # new sources: the time to drop old caches
-        prune_stale_caches(_cache)
+if _cache.name != CACHE_PREFIX + _digest:
+    _use_cache_folder(_cache, CACHE_PREFIX + _digest)
 
 TBB_AVAILABLE = _load_tbb()
 

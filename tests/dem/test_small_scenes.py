@@ -106,6 +106,27 @@ def test_run_fuses_closing_kicks_with_the_same_bits_as_single_steps():
     assert seen[0] == _digest(state)
 
 
+def test_run_fuses_closing_kicks_for_free_spheres_too():
+    """The same for a bed of free spheres (the sphere kick, not the clump one)."""
+    from soilbin.benchcases.settling import build_settling
+
+    def arrays(st):
+        return np.concatenate([st.position, st.velocity, st.angular_velocity, st.force])
+
+    model, fused = build_settling(4, 4, nz=4)
+    seen = []
+    SolverDEM(model, dt=1.25e-4, skin=0.0025, threads=2).run(
+        fused, steps=400, callback_every=150, callback=lambda st: seen.append(arrays(st)))
+    model, single = build_settling(4, 4, nz=4)
+    solver = SolverDEM(model, dt=1.25e-4, skin=0.0025, threads=2)
+    for k in range(400):
+        solver.step(single)
+        if k + 1 == 150:
+            assert np.array_equal(arrays(single), seen[0])
+    assert np.array_equal(arrays(single), arrays(fused))
+    assert single.coordination_number(model) > 0  # the bed is in contact
+
+
 def test_fixed_mesh_shortcut_equals_a_mesh_moving_at_zero_speed():
     """A fixed mesh skips the pose and corner checks; a translation at zero velocity takes
     the full path with the same pose (identity, zero): the same bits."""

@@ -78,7 +78,8 @@ def build_scene(name: str):
 
 def run_scene(name: str, steps: int, device: str, *, integrator: str = "verlet",
               skin: float | None = None, callback_every: int = 0):
-    """Run a scene; return (model, state, seen) with the callback's recorded positions."""
+    """Run a scene; return (model, state, seen) with the callback's recorded positions and
+    velocities."""
     model, state = build_scene(name)
     if device == "cuda":
         from soilbin.dem.solver_cuda import SolverDEMCuda as Solver
@@ -87,7 +88,9 @@ def run_scene(name: str, steps: int, device: str, *, integrator: str = "verlet",
     dt = 1.25e-4 if name == "settling" else None  # else 20 % of the critical step
     solver = Solver(model, dt=dt, integrator=integrator, skin=skin)
     seen = []
-    solver.run(state, steps=steps, callback=lambda s: seen.append(s.position.copy()),
+    # positions and velocities: a callback must see the closing half kick applied
+    solver.run(state, steps=steps,
+               callback=lambda s: seen.append(np.concatenate([s.position, s.velocity])),
                callback_every=callback_every)
     return model, state, seen
 

@@ -9,7 +9,7 @@ from soilbin.numba_setup import kernel_source_digest
 
 
 def test_cache_folder_is_named_by_the_kernel_sources():
-    assert Path(os.environ["NUMBA_CACHE_DIR"]).name == kernel_source_digest()
+    assert Path(os.environ["NUMBA_CACHE_DIR"]).name == "soilbin-" + kernel_source_digest()
 
 
 def test_digest_changes_with_a_called_function_not_only_the_kernel_file(tmp_path):
@@ -32,22 +32,39 @@ def test_old_cache_folders_are_pruned_but_the_newest_and_others_kept(tmp_path):
 
     now = 1.9e9
     day = 86400.0
-    ages = [1, 40, 50, 60, 70, 5]  # days since last modified
+    ages = [1, 40, 50, 60, 70, 5]  # days since last used
     folders = []
     for k, age in enumerate(ages):
-        folder = tmp_path / f"{k:016x}"
+        folder = tmp_path / f"soilbin-{k:016x}"
         folder.mkdir()
         (folder / "kernel.nbi").write_bytes(b"x")
         os.utime(folder, (now - age * day, now - age * day))
         folders.append(folder)
-    other = tmp_path / "not-a-digest"  # anything else is left alone, however old
-    other.mkdir()
-    os.utime(other, (now - 400 * day, now - 400 * day))
+    # anything else is left alone, however old: another tool's folder, a bare digest
+    others = [tmp_path / "not-a-digest", tmp_path / f"{7:016x}"]
+    for other in others:
+        other.mkdir()
+        os.utime(other, (now - 400 * day, now - 400 * day))
     removed = prune_stale_caches(tmp_path, now=now)
     # kept: the KEPT_CACHES newest (1, 5, 40 days) whatever their age; removed: the
     # others older than STALE_CACHE_DAYS (50, 60, 70 days)
     assert KEPT_CACHES == 3 and STALE_CACHE_DAYS == 30
     assert sorted(removed) == sorted(folders[2:5])
     assert [f.exists() for f in folders] == [True, True, False, False, False, True]
-    assert other.exists()
+    assert all(other.exists() for other in others)
     assert prune_stale_caches(tmp_path / "missing", now=now) == []
+
+
+def test_using_a_cache_folder_marks_it_used(tmp_path):
+    from soilbin.numba_setup import _use_cache_folder
+
+    before = os.environ["NUMBA_CACHE_DIR"]
+    folder = tmp_path / "soilbin-0123456789abcdef"
+    folder.mkdir()
+    os.utime(folder, (1e9, 1e9))
+    try:
+        _use_cache_folder(tmp_path, folder.name)
+        assert os.environ["NUMBA_CACHE_DIR"] == str(folder)
+        assert folder.stat().st_mtime > 1.5e9
+    finally:
+        os.environ["NUMBA_CACHE_DIR"] = before

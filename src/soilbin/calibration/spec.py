@@ -358,9 +358,9 @@ REFERENCE_SLIP_LEVELS = (("restitution", 0.28, 0.44, 0.6), ("rolling_friction", 
 DEFAULT_VERIFICATION_REPEATS = {"tiny": 3, "default": 10, "full": 10}
 DEFAULT_REPOSE_PARTICLES = {"tiny": 300, "default": 1000, "full": 3000}
 """Heap size of the built-in campaign's angle-of-repose runs per scale [-]. 1000 particles
-is the smallest heap whose friction sweeps rose monotonically (``docs/validation.md``); a
-heap of 300 stands only 2.5-3 particle diameters high, below the measurement's floor of 3
-(600 passed once, by 2.7 mm), so the tiny scale, a pipeline test and not a calibration,
+is the smallest heap whose friction sweeps rose monotonically (``docs/validation.md``); the
+surface of a heap of 300 falls only ~2.6 particle diameters, below the measurement's floor
+of 3 (600 passed once, by 2.7 mm), so the tiny scale, a pipeline test and not a calibration,
 lowers the floor to :data:`TINY_HEAP_FLOOR_DIAMETERS`. The set-up scales with the count
 (:func:`soilbin.labtests.verification.repose_sweep_config`)."""
 

@@ -296,7 +296,8 @@ class SolverDEM:
 
             bar = tqdm(total=steps, desc=description, unit="step", mininterval=0.5)
         # velocity Verlet: each step's closing half kick rides on the next step's pass,
-        # and is applied on its own only before a callback and at the end
+        # and is applied on its own only before a callback and at the end (so between
+        # those the speed-limit check sees v(t + dt/2), not v(t))
         verlet = self.integrator == "verlet"
         pending = False
         try:

@@ -491,10 +491,13 @@ class SolverDEMCuda:
                 self._advance(state, scene, closing_pending=pending)
                 pending = verlet
                 due = callback is not None and callback_every and (k + 1) % callback_every == 0
-                if pending and (due or k + 1 == steps):
-                    self._kick_drift(scene, 0.5 * self.dt, 0.0)  # the closing half kick
+                check = due or (k + 1) % self.check_every == 0 or k + 1 == steps
+                if pending and check:
+                    # the closing half kick: whatever the check downloads (a blow-up's
+                    # state, the callback's) has v(t), as step() by step() would
+                    self._kick_drift(scene, 0.5 * self.dt, 0.0)
                     pending = False
-                if due or (k + 1) % self.check_every == 0 or k + 1 == steps:
+                if check:
                     self._check(state, scene)
                 if due:
                     self._download(state, scene)

@@ -60,8 +60,8 @@ MIN_PARTICLE_COUNT = 50
 MIN_HEAP_HEIGHT_DIAMETERS = 3.0
 """Default floor: a heap must stand at least this many particle diameters above its base,
 and its surface must fall by at least this much from apex to toe; else it is a flat layer
-[-]. Heaps of a few hundred particles stand 2.5-3 diameters high: a pipeline test may
-lower the floor (``min_height_diameters``), a calibration should not."""
+[-]. The surface of a heap of a few hundred particles falls only 2.5-3 diameters: a
+pipeline test may lower the floor (``min_height_diameters``), a calibration should not."""
 
 MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED = 1.5
 """Lowest floor accepted [-]: below it a rough flat layer would pass as a heap."""
@@ -299,7 +299,9 @@ def measure_heap_profile(*, centres: np.ndarray, radii: np.ndarray,
         raise InputError(
             f"no heap: the highest sphere top stands {height:.4g} m above the base z0 = "
             f"{z0:.4g} m, less than {floor:g} particle diameters "
-            f"({floor * diameter:.4g} m); is z0 right, or is this a flat "
+            f"({floor * diameter:.4g} m; the floor min_height_diameters, the lab-test "
+            f"setting min_heap_diameters, at least {MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED:g}); "
+            "is z0 right, or is this a flat "
             "layer?")
 
     sector_width = 2.0 * math.pi / sector_count
@@ -335,7 +337,9 @@ def measure_heap_profile(*, centres: np.ndarray, radii: np.ndarray,
         raise InputError(
             f"no heap: the surface falls by only {relief:.4g} m (median over sectors) from "
             f"its highest point to its outer edge, less than {floor:g} "
-            f"particle diameters ({floor * diameter:.4g} m): a flat layer, "
+            f"particle diameters ({floor * diameter:.4g} m; the floor min_height_diameters, "
+            f"the lab-test setting min_heap_diameters, at least "
+            f"{MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED:g}): a flat layer, "
             "or the wrong heap axis")
     fitted = np.isfinite(angles)
     if not np.any(fitted):
