@@ -19,24 +19,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from soilbin.dem.kernel_args import KernelView
+from soilbin.dem.kernel_args import KernelView, kernel_array
 from soilbin.dem.kernels_cpu import REDUCTION_CHUNKS
 from soilbin.dem.kinematics import (
+    IDENTITY_ROTATION,
     KinematicsFixed,
-    KinematicsTranslation,
     MeshKinematics,
     pose_at,
     rigid_motion_at,
 )
 from soilbin.dem.meshes import MeshGrid, TriangleMesh, mesh_grid_build, mesh_grid_candidates
 
+_IDENTITY = kernel_array(IDENTITY_ROTATION)
+"""The writeable owner of the shared identity rotation, as the poses hold it [-]."""
+
 MESH_CONTACT_SLOTS = 6
 """Contacts one sphere can have with one mesh at a time (a corner of a box gives 3)."""
 
-_IDENTITY = np.eye(3)
-"""The rotation of every translating mesh (shared, never written) [-]."""
-_ZERO = np.zeros(3)
-"""Zero angular velocity and axis point of a translating mesh (shared, never written)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,19 +144,14 @@ class MeshContactSet:
                 if self._poses[1] and isinstance(kin, KinematicsFixed):
                     poses.append(self._poses[1][k])  # the same arrays at every time
                     continue
-                if isinstance(kin, KinematicsTranslation):
-                    # pose_at and rigid_motion_at without their small per-step arrays
-                    # (a lifting cylinder takes its pose at every step)
-                    velocity = np.asarray(kin.velocity, float)
-                    trans = velocity * max(0.0, time - kin.start_time)
-                    poses.append((_IDENTITY, trans,
-                                  velocity if time >= kin.start_time else _ZERO, _ZERO, _ZERO,
-                                  body.torque_point + trans))
-                    continue
                 rot, trans = body.pose(time)
-                v0, omega, axis_point = rigid_motion_at(body.kinematics, time=time)
-                poses.append((np.ascontiguousarray(rot), trans, v0, omega, axis_point,
-                              rot @ body.torque_point + trans))
+                v0, omega, axis_point = rigid_motion_at(kin, time=time)
+                turned = (body.torque_point if rot is IDENTITY_ROTATION
+                          else rot @ body.torque_point)
+                # the kernel gets writeable owners of the shared read-only arrays (fast)
+                poses.append((kernel_array(np.ascontiguousarray(rot)), trans,
+                              kernel_array(v0), kernel_array(omega), kernel_array(axis_point),
+                              turned + trans))
             self._poses = (time, poses)
         return self._poses[1]
 
@@ -169,7 +163,8 @@ class MeshContactSet:
                     and math.isfinite(st.corners_at_build[0, 0])):
                 continue  # gathered at this same pose: the corners have not moved
             rot, trans = pose[0], pose[1]
-            corners = st.corners + trans if rot is _IDENTITY else st.corners @ rot.T + trans
+            corners = (st.corners + trans if rot is _IDENTITY
+                       else st.corners @ rot.T + trans)
             if force or not _largest_distance(corners, st.corners_at_build) < 0.5 * skin:
                 st.cand_start, st.cand_ids = mesh_grid_candidates(
                     body.grid, centres=position, radii=radius, skin=skin, rotation=rot,

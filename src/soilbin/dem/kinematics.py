@@ -30,6 +30,7 @@ from pydantic import Field, field_validator
 
 import soilbin.numba_setup  # noqa: F401  (threading layer and cache before numba)
 from soilbin.config import ConfigModel, field
+from soilbin.dem.kernel_args import readonly_view
 
 from numba import njit  # noqa: E402  isort: skip
 
@@ -109,6 +110,13 @@ class MeshMotion(ConfigModel):
     motion: MeshKinematics
 
 
+IDENTITY_ROTATION = readonly_view(np.eye(3))
+"""The rotation of every fixed or translating mesh (one shared read-only array) [-]: a
+lifting cylinder takes its pose at every step, so no small arrays are made for it."""
+ZERO_VECTOR = readonly_view(np.zeros(3))
+"""A shared read-only zero vector (no translation, velocity or axis point) [m, m/s]."""
+
+
 def _axis_angle_matrix(axis: Vector, angle: float) -> np.ndarray:
     """Rodrigues rotation matrix of ``angle`` [rad] about the unit ``axis``."""
     k = np.asarray(axis, float)
@@ -141,15 +149,16 @@ def pose_at(kinematics: MeshKinematics, *, time: float) -> tuple[np.ndarray, np.
     Returns
     -------
     rotation : ndarray of shape (3, 3)
-        ``R(t)`` [-].
+        ``R(t)`` [-] (:data:`IDENTITY_ROTATION`, read-only, for a fixed or translating
+        mesh).
     translation : ndarray of shape (3,)
         ``d(t)`` [m].
     """
     if isinstance(kinematics, KinematicsFixed):
-        return np.eye(3), np.zeros(3)
+        return IDENTITY_ROTATION, ZERO_VECTOR
     if isinstance(kinematics, KinematicsTranslation):
         moving = max(0.0, time - kinematics.start_time)
-        return np.eye(3), np.asarray(kinematics.velocity, float) * moving
+        return IDENTITY_ROTATION, np.asarray(kinematics.velocity, float) * moving
     angle, _ = _angle_and_rate(kinematics, time)
     R = _axis_angle_matrix(kinematics.axis, angle)
     p = np.asarray(kinematics.point, float)
@@ -172,7 +181,7 @@ def rigid_motion_at(kinematics: MeshKinematics, *, time: float
     axis_point : ndarray of shape (3,)
         ``c(t)``, the current position of the axis point [m].
     """
-    zero = np.zeros(3)
+    zero = ZERO_VECTOR
     if isinstance(kinematics, KinematicsFixed):
         return zero, zero, zero
     if isinstance(kinematics, KinematicsTranslation):

@@ -160,7 +160,8 @@ def _check_inputs(centres, radii, axis, z0):
     return centres, radii, axis, float(z0)
 
 
-def _check_settings(sector_count, toe_fraction, apex_fraction, bin_width):
+def _check_settings(sector_count, toe_fraction, apex_fraction, bin_width,
+                    min_height_diameters=MIN_HEAP_HEIGHT_DIAMETERS):
     if not (isinstance(sector_count, int | np.integer) and 1 <= sector_count <= 360):
         raise InputError(f"sector_count = {sector_count!r}: must be an integer in [1, 360]")
     for name, value in (("toe_fraction", toe_fraction), ("apex_fraction", apex_fraction)):
@@ -172,6 +173,10 @@ def _check_settings(sector_count, toe_fraction, apex_fraction, bin_width):
                          "leaves less than 10 % of the heap height to fit; at most 0.9")
     if bin_width is not None and not (math.isfinite(bin_width) and bin_width > 0):
         raise InputError(f"bin_width = {bin_width!r} m: must be a positive length")
+    if not (math.isfinite(min_height_diameters)
+            and min_height_diameters >= MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED):
+        raise InputError(f"min_height_diameters = {min_height_diameters!r} (particle "
+                         f"diameters): must be at least {MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED:g}")
 
 
 def _ring_index(radial, r_ref, bin_width):
@@ -277,11 +282,7 @@ def measure_heap_profile(*, centres: np.ndarray, radii: np.ndarray,
     from scipy.stats import theilslopes
 
     centres, radii, axis, z0 = _check_inputs(centres, radii, axis, z0)
-    _check_settings(sector_count, toe_fraction, apex_fraction, bin_width)
-    if not (math.isfinite(min_height_diameters)
-            and min_height_diameters >= MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED):
-        raise InputError(f"min_height_diameters = {min_height_diameters!r} (particle "
-                         f"diameters): must be at least {MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED:g}")
+    _check_settings(sector_count, toe_fraction, apex_fraction, bin_width, min_height_diameters)
     floor = min_height_diameters
     n = centres.shape[0]
     if n < MIN_PARTICLE_COUNT:
