@@ -60,13 +60,21 @@ def build_scene(scale: str, motion: str = "lift"):
     return config, model, state
 
 
+def used_rows(array: np.ndarray, used: np.ndarray) -> np.ndarray:
+    """``array[i, :used[i]]`` of every row i, end to end: the slots in use, whatever the
+    width of the array and whatever stale values lie past them."""
+    return np.concatenate([array[i, :c] for i, c in enumerate(used)]
+                          or [np.zeros((0,) + array.shape[2:], array.dtype)])
+
+
 def state_digest(state) -> str:
     """SHA-256 of the arrays that evolve (bit-for-bit comparison of two runs)."""
     h = hashlib.sha256()
     arrays = [state.position, state.velocity, state.angular_velocity, state.force,
               state.torque, state.clump_position, state.clump_velocity,
               state.clump_quaternion, state.clump_momentum, state.wall_history,
-              state.neighbors.history, state.neighbors.index]
+              used_rows(state.neighbors.history, state.neighbors.owned),
+              used_rows(state.neighbors.index, state.neighbors.count)]
     if state.meshes is not None:
         arrays += list(state.meshes.arrays().values())
         arrays += [np.concatenate(pair) for pair in state.meshes.loads()]

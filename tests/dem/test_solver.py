@@ -1,12 +1,15 @@
 """The DEM solver: determinism, neighbour history, time step and blow-up handling, input errors."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from soilbin.benchcases.settling import build_settling
 from soilbin.dem.model import DemModelBuilder
-from soilbin.dem.neighbors import rebuild
+from soilbin.dem.neighbors import OWNED_SLOT_MARGIN, rebuild
 from soilbin.dem.solver import SolverDEM
+from soilbin.dem.state import NeighborList
 from soilbin.errors import InputError, SimulationError
 from soilbin.materials import ContactPair, Material
 
@@ -193,3 +196,34 @@ def test_blow_up_names_particle_time_and_cause():
         SolverDEM(model, speed_limit=5.0).run(state, steps=5000)
     message = str(info.value)
     assert "particle 0" in message and "t = " in message and "Likely cause" in message
+
+
+def test_owned_slots_sized_at_the_first_build_and_widened_with_the_history():
+    """History and partner rows hold only owned pairs: the first build sizes them to the
+    largest owned count; a build whose rows own more widens them and still carries every
+    pair's history bit for bit."""
+    model, state = _run_settling(6, 1500, 1)
+    old = state.neighbors
+    assert old.owned_slots < old.slots
+    assert old.owned_slots >= old.owned.max()
+    assert old.partner.shape[:2] == old.history.shape[:2]
+    first = rebuild(state.position, model.radius,
+                    NeighborList.empty(model.particle_count, old.slots, old.skin,
+                                       width=old.history.shape[2]))
+    assert first.owned_slots == first.owned.max() + OWNED_SLOT_MARGIN
+    # a wider skin makes the rows own more pairs than the slots hold
+    wide = rebuild(state.position, model.radius, dataclasses.replace(old, skin=4 * old.skin))
+    assert wide.owned.max() > old.owned_slots
+    assert wide.owned_slots == wide.owned.max() + OWNED_SLOT_MARGIN
+    assert wide.partner.shape[:2] == wide.history.shape[:2]
+    carried = 0
+    for i in range(model.particle_count):
+        before = {int(old.index[i, s]): old.history[i, s] for s in range(old.owned[i])}
+        for s in range(wide.owned[i]):
+            j = int(wide.index[i, s])
+            if j in before:
+                assert np.array_equal(wide.history[i, s], before[j])
+                carried += np.any(before[j] != 0)
+            else:
+                assert not np.any(wide.history[i, s])
+    assert carried > 100

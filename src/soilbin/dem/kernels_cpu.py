@@ -110,15 +110,20 @@ def build_neighbor_list(position, radius, body, skin, lo, cell_size, dims, cell_
     reads the owned slots contiguously. The history of an owned pair moves from its old
     slot to its new one, bit for bit; new pairs start with zero history. If a row needs
     more slots than ``new_index`` has, ``new_count`` still counts them and the caller grows
-    the list and builds again.
+    the list and builds again. Likewise if a row owns more pairs than ``new_history`` has
+    slots (it is narrower than the list, see ``NeighborList.history``): their history is
+    then not carried, and the caller grows the history and builds again.
 
     Returns
     -------
-    int
+    largest : int
         The largest neighbour count of any particle.
+    largest_owned : int
+        The largest owned count of any particle.
     """
     n = position.shape[0]
     slots = new_index.shape[1]
+    owned_slots = new_history.shape[1]
     width = new_history.shape[2]
     for i in prange(n):
         xi = position[i, 0]
@@ -164,14 +169,15 @@ def build_neighbor_list(position, radius, body, skin, lo, cell_size, dims, cell_
                             new_index[i, slots - back] = j
                             continue
                         new_index[i, front] = j
-                        found = -1
-                        for s in range(old_owned[i]):
-                            if old_index[i, s] == j:
-                                found = s
-                                break
-                        for h in range(width):
-                            new_history[i, front, h] = (old_history[i, found, h]
-                                                        if found >= 0 else 0.0)
+                        if front < owned_slots:
+                            found = -1
+                            for s in range(old_owned[i]):
+                                if old_index[i, s] == j:
+                                    found = s
+                                    break
+                            for h in range(width):
+                                new_history[i, front, h] = (old_history[i, found, h]
+                                                            if found >= 0 else 0.0)
                         front += 1
         if front + back <= slots:
             # the others behind the owned ones, in increasing index (the order in which
@@ -186,9 +192,11 @@ def build_neighbor_list(position, radius, body, skin, lo, cell_size, dims, cell_
         new_owned[i] = front
         new_count[i] = front + back
     largest = 0
+    largest_owned = 0
     for i in range(n):
         largest = max(largest, new_count[i])
-    return largest
+        largest_owned = max(largest_owned, new_owned[i])
+    return largest, largest_owned
 
 
 @njit(parallel=True, cache=True)

@@ -51,6 +51,18 @@ def grid_for(position: np.ndarray, cell_min: float) -> tuple[np.ndarray, float, 
         cell_size *= 1.26
 
 
+OWNED_SLOT_MARGIN = 2
+"""Owned-pair slots (``NeighborList.owned_slots``) kept beyond the largest owned count
+when they are sized [-].
+
+Only the owner of a pair keeps its history and partner share, so those arrays need only
+as many slots as the largest owned count, about half the list's. The force pass reads
+every row's owned history; the narrower the rows, the fewer cache lines they span (7 %
+less force-pass time on the settled 50k bed, ``benchmarks/RESULTS.md``). The first build
+sizes them; a row that outgrows them widens them at a later build.
+"""
+
+
 def initial_slots(radius: np.ndarray, skin: float) -> int:
     """Neighbour slots per particle to start with (grown on demand)."""
     ratio = (float(radius.max()) + skin / 2) / float(radius.min())
@@ -84,22 +96,33 @@ def rebuild(position: np.ndarray, radius: np.ndarray, neighbors: NeighborList,
     lo, cell_size, dims = grid_for(position, 2.0 * float(radius.max()) + skin)
     cell_start, cell_items = bin_particles(position, lo, cell_size, dims)
     slots = neighbors.slots
+    owned_slots = neighbors.owned_slots
     n = position.shape[0]
+    width = neighbors.history.shape[2]
     if body is None:
         body = np.arange(n, dtype=np.int32)
     while True:
-        if spare is not None and spare.history.shape == neighbors.history.shape[:1] + (
-                slots,) + neighbors.history.shape[2:] and spare is not neighbors:
+        if (spare is not None and spare is not neighbors and spare.slots == slots
+                and spare.owned_slots == owned_slots and spare.history.shape[2] == width):
             fresh, spare = spare, None
         else:
-            fresh = NeighborList.empty(n, slots, skin, width=neighbors.history.shape[2])
-        largest = build_neighbor_list(position, radius, body, skin, lo, cell_size, dims,
-                                      cell_start, cell_items, neighbors.index, neighbors.owned,
-                                      neighbors.history, fresh.index, fresh.count, fresh.owned,
-                                      fresh.history)
-        if largest <= slots:
+            fresh = NeighborList.empty(n, slots, skin, width=width, owned_slots=owned_slots)
+        largest, largest_owned = build_neighbor_list(
+            position, radius, body, skin, lo, cell_size, dims, cell_start, cell_items,
+            neighbors.index, neighbors.owned, neighbors.history, fresh.index, fresh.count,
+            fresh.owned, fresh.history)
+        if largest <= slots and largest_owned <= owned_slots:
             break
-        slots = int(largest * 1.25) + 1
+        if largest > slots:
+            slots = int(largest * 1.25) + 1
+        if largest_owned > owned_slots:
+            owned_slots = largest_owned + OWNED_SLOT_MARGIN
+    if neighbors.builds == 0 and owned_slots > largest_owned + OWNED_SLOT_MARGIN:
+        # the first build sizes the owned slots to the rows (an empty list has as many as
+        # the list); later builds only widen them
+        fresh.history = np.ascontiguousarray(
+            fresh.history[:, :largest_owned + OWNED_SLOT_MARGIN])
+        fresh.partner = np.zeros((n, fresh.owned_slots, 6))
     mirror_slots(fresh.index, fresh.count, fresh.owned, fresh.mirror)
     fresh.position_at_build[:] = position
     fresh.skin = skin

@@ -40,13 +40,16 @@ class NeighborList:
     owned : ndarray of shape (n,), int32
         How many of them have a higher index: those pairs are owned by the row's particle
         and listed first in its row.
-    history : ndarray of shape (n, slots, width)
+    history : ndarray of shape (n, owned_slots, width)
         Contact history (width from :func:`history_width`), seen from the row's
         particle. A pair (i, j) with i < j is owned by i: only the owner's slot carries
-        its history.
+        its history. This and ``partner`` have ``owned_slots`` slots per row (at least
+        every ``owned[i]``), fewer than ``slots``: the force pass reads every row's owned
+        history, and a narrower row packs it into fewer cache lines
+        (``neighbors.OWNED_SLOT_MARGIN``).
     mirror : ndarray of shape (n, slots), int32
         For a slot (i, s) with j < i, the slot of i in row j (-1 otherwise).
-    partner : ndarray of shape (n, slots, 6)
+    partner : ndarray of shape (n, owned_slots, 6)
         Scratch: force [N] and torque [N m] that an owned contact puts on the partner.
     position_at_build : ndarray of shape (n, 3)
         Positions when the list was built [m].
@@ -67,21 +70,29 @@ class NeighborList:
     builds: int = 0
 
     @classmethod
-    def empty(cls, particle_count: int, slots: int, skin: float,
-              width: int = HISTORY_SIZE) -> NeighborList:
-        """An empty list with ``slots`` neighbour slots and ``width`` history columns."""
+    def empty(cls, particle_count: int, slots: int, skin: float, width: int = HISTORY_SIZE,
+              owned_slots: int | None = None) -> NeighborList:
+        """An empty list: ``slots`` neighbour slots, ``owned_slots`` (default ``slots``)
+        owned-pair slots, ``width`` history columns."""
+        owned_slots = slots if owned_slots is None else owned_slots
         return cls(index=np.zeros((particle_count, slots), np.int32),
                    count=np.zeros(particle_count, np.int32),
                    owned=np.zeros(particle_count, np.int32),
-                   history=np.zeros((particle_count, slots, width)),
+                   history=np.zeros((particle_count, owned_slots, width)),
                    mirror=np.full((particle_count, slots), -1, np.int32),
-                   partner=np.zeros((particle_count, slots, 6)),
+                   partner=np.zeros((particle_count, owned_slots, 6)),
                    position_at_build=np.full((particle_count, 3), np.inf), skin=skin)
 
     @property
     def slots(self) -> int:
         """Neighbour slots per particle."""
         return int(self.index.shape[1])
+
+    @property
+    def owned_slots(self) -> int:
+        """Owned-pair slots per particle, of ``history`` and ``partner`` (>= every owned
+        count)."""
+        return int(self.history.shape[1])
 
 
 @dataclass
