@@ -206,7 +206,9 @@ def build_neighbor_list(position, radius, body, n, skin, lo_x, lo_y, lo_z, cell_
     the others from the back then moved behind them, an owned pair's history copied bit
     for bit from its old slot in the same row). A row that needs more slots than it has
     counts them all in ``new_count`` and raises ``health[HEALTH_LARGEST]``; the host
-    refuses to go on when that exceeds the slots.
+    refuses to go on when that exceeds the slots. The CPU build also puts the owned pairs
+    that touch first, for its branch predictor; the order only changes the rounding of
+    the sums.
     """
     if health[HEALTH_DISP2] <= threshold:
         return

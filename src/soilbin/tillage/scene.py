@@ -395,10 +395,10 @@ def build_tillage(scene: TillageScene, soil_bin) -> TillageSetup:
     # the bin's model has the same particles and materials: the same critical step
     dt = soil_bin.config.time_step_fraction * critical_time_step(soil_bin.model).seconds
     steps_entry = max(1, int(round(plan["entry_end"] / dt)))
-    # whole steps that reach the end of the averaging window
-    steps_work = max(1, int(math.ceil((plan["average_end"] - plan["entry_end"]) / dt
-                                      - 1e-6)))
     entry = steps_entry * dt
+    # whole steps that reach the end of the averaging window, counted from the end of the
+    # whole entry steps (rounding those may have ended the entry up to dt / 2 early)
+    steps_work = max(1, int(math.ceil((plan["average_end"] - entry) / dt - 1e-6)))
     # sink rate for the whole number of steps: the pose is continuous at the switch
     sink = plan["sink_speed"] * plan["entry_end"] / entry
     v, omega = kin.forward_speed_m_per_s, kin.angular_velocity_rad_per_s
