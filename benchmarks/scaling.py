@@ -10,13 +10,69 @@ neighbour-list arrays), neighbour builds. No LIGGGHTS run: for the same-run comp
                                  [--json FILE]
 
 Lattice side NX gives NX*NX*14 particles: 27 -> 10,206; 85 -> 101,150; 267 -> 998,046.
+
+The first 600 steps are free fall and the first contacts. ``--settled`` measures a settled
+bed instead (what a soil bin is): the 10k bed after the case's 4000 steps, tiled T x T side
+by side in a box T times as wide; ``--sizes`` are then the tile counts T (1 -> 10,206;
+3 -> 91,854; 10 -> 1,020,600). Each run first takes ``--warmup`` steps (the contact
+histories build up again: the tiles start with an empty list), then times ``--steps``:
+
+    python benchmarks/scaling.py --settled --sizes 1 3 10 --steps 200
 """
 
 import argparse
 import json
 import time
 
-from soilbin.benchcases.settling import run_settling
+import numpy as np
+
+from soilbin.benchcases.settling import (
+    SKIN,
+    SPACING,
+    TIME_STEP,
+    build_settling,
+    memory_bytes,
+    run_settling,
+    warm_up,
+)
+
+SETTLED_SIDE = 27
+"""Lattice side of the settled bed that ``--settled`` tiles (10,206 particles)."""
+
+
+def settled_bed(steps: int = 4000):
+    """The state of the 10k settling case after ``steps`` steps (one thread)."""
+    from soilbin.dem.solver import make_solver
+
+    model, state = build_settling(SETTLED_SIDE)
+    make_solver(model, dt=TIME_STEP, skin=SKIN, threads=1).run(state, steps=steps)
+    return state
+
+
+def run_tiled(bed, tiles: int, steps: int, threads: int, warmup: int) -> dict:
+    """Time ``steps`` steps of ``bed`` tiled ``tiles`` x ``tiles`` (after ``warmup``)."""
+    from soilbin.dem.solver import make_solver
+
+    warm_up(threads)
+    model, state = build_settling(SETTLED_SIDE * tiles)
+    side = SETTLED_SIDE * SPACING
+    offsets = [np.array([tx * side, ty * side, 0.0]) for ty in range(tiles)
+               for tx in range(tiles)]
+    state.position[:] = np.concatenate([bed.position + o for o in offsets])
+    state.velocity[:] = np.concatenate([bed.velocity] * len(offsets))
+    state.angular_velocity[:] = np.concatenate([bed.angular_velocity] * len(offsets))
+    solver = make_solver(model, dt=TIME_STEP, skin=SKIN, threads=threads)
+    solver.run(state, steps=warmup)
+    builds = state.neighbors.builds
+    start = time.perf_counter()
+    solver.run(state, steps=steps)
+    wall = time.perf_counter() - start
+    n = model.particle_count
+    memory = memory_bytes(model, state)
+    return {"particles": n, "threads": solver.threads, "steps": steps, "wall_s": wall,
+            "particle_steps_per_s": n * steps / wall, "memory_bytes_per_particle": memory / n,
+            "neighbor_builds": state.neighbors.builds - builds,
+            "coordination": state.coordination_number(model)}
 
 
 def main() -> None:
@@ -25,10 +81,25 @@ def main() -> None:
     p.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     p.add_argument("--steps", type=int, default=600)
     p.add_argument("--json", default=None, help="also write the rows to this JSON file")
+    p.add_argument("--settled", action="store_true",
+                   help="tile the settled 10k bed (--sizes are tile counts) instead of "
+                        "timing the first steps of a lattice")
+    p.add_argument("--warmup", type=int, default=100,
+                   help="--settled: steps before the timed ones [-]")
     args = p.parse_args()
     rows = []
     print(f"# {time.strftime('%Y-%m-%d %H:%M')}")
     print("particles threads steps particle_steps_per_s bytes_per_particle neighbor_builds")
+    if args.settled:
+        bed = settled_bed()
+        for tiles in args.sizes:
+            for threads in args.threads:
+                r = run_tiled(bed, tiles, args.steps, threads, args.warmup)
+                rows.append(r)
+                print(f"{r['particles']} {r['threads']} {r['steps']} "
+                      f"{r['particle_steps_per_s']:.3g} {r['memory_bytes_per_particle']:.0f} "
+                      f"{r['neighbor_builds']}", flush=True)
+        args.sizes = []
     for nx in args.sizes:
         for threads in args.threads:
             r = run_settling(nx, args.steps, threads=threads)

@@ -138,6 +138,11 @@ def _array_bytes(obj) -> int:
     return total
 
 
+def memory_bytes(model, state) -> int:
+    """Bytes of the model's, the state's and its neighbour list's arrays."""
+    return _array_bytes(model) + _array_bytes(state) + _array_bytes(state.neighbors)
+
+
 def warm_up(threads: int | None = None, device: str = "cpu") -> None:
     """Compile (or load from cache) the kernels on a tiny copy of the case."""
     from soilbin.dem.solver import make_solver
@@ -161,7 +166,7 @@ def run_settling(nx: int, steps: int = 4000, *, threads: int | None = None,
     solver.run(state, steps=steps - 1, progress=progress, description="settling")
     wall = time.perf_counter() - start
     n = model.particle_count
-    memory = _array_bytes(model) + _array_bytes(state) + _array_bytes(state.neighbors)
+    memory = memory_bytes(model, state)
     return SettlingResult(
         particles=n, steps=steps, threads=getattr(solver, "threads", 0), wall_s=wall,
         particle_steps_per_s=n * (steps - 1) / wall,
