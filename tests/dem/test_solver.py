@@ -227,3 +227,24 @@ def test_owned_slots_sized_at_the_first_build_and_widened_with_the_history():
             else:
                 assert not np.any(wide.history[i, s])
     assert carried > 100
+
+
+def test_rows_list_their_touching_owned_pairs_first():
+    """The build orders each row's owned pairs: touching (at the build) before the rest,
+    so that the force pass's touching test is predictable; every pair within reach is
+    still listed once."""
+    model, state = _run_settling(6, 1500, 1)
+    nb = rebuild(state.position, model.radius, state.neighbors)
+    x, r = state.position, model.radius
+    rows_with_both = 0
+    for i in range(model.particle_count):
+        owned = nb.index[i, :nb.owned[i]]
+        touching = np.linalg.norm(x[owned] - x[i], axis=1) < r[i] + r[owned]
+        # no separated pair before a touching one
+        assert not np.any(~touching[:-1] & touching[1:]), (i, touching)
+        rows_with_both += touching.any() and not touching.all()
+        # and every pair within reach is listed once
+        higher = np.arange(i + 1, model.particle_count)
+        reach = np.linalg.norm(x[higher] - x[i], axis=1) < r[i] + r[higher] + nb.skin
+        assert sorted(owned.tolist()) == higher[reach].tolist()
+    assert rows_with_both > 50, "the settled bed should have rows that both touch and not"
