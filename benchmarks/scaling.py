@@ -7,7 +7,7 @@ neighbour-list arrays), neighbour builds. No LIGGGHTS run: for the same-run comp
 ``run_settling.py``. Usage:
 
     python benchmarks/scaling.py [--sizes 27 85 267] [--threads 1 2] [--steps 600]
-                                 [--json FILE]
+                                 [--json FILE] [--settled [--warmup 100]]
 
 Lattice side NX gives NX*NX*14 particles: 27 -> 10,206; 85 -> 101,150; 267 -> 998,046.
 
@@ -77,7 +77,9 @@ def run_tiled(bed, tiles: int, steps: int, threads: int, warmup: int) -> dict:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--sizes", type=int, nargs="+", default=[27, 85, 267])
+    p.add_argument("--sizes", type=int, nargs="+", default=None,
+                   help="lattice sides (default 27 85 267), or with --settled tile counts "
+                        "(default 1 3 10)")
     p.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     p.add_argument("--steps", type=int, default=600)
     p.add_argument("--json", default=None, help="also write the rows to this JSON file")
@@ -87,6 +89,8 @@ def main() -> None:
     p.add_argument("--warmup", type=int, default=100,
                    help="--settled: steps before the timed ones [-]")
     args = p.parse_args()
+    if args.sizes is None:
+        args.sizes = [1, 3, 10] if args.settled else [27, 85, 267]
     rows = []
     print(f"# {time.strftime('%Y-%m-%d %H:%M')}")
     print("particles threads steps particle_steps_per_s bytes_per_particle neighbor_builds")

@@ -56,9 +56,12 @@ def _clump_scene(motion=LIFT):
 
 def _digest(state) -> str:
     h = hashlib.sha256()
+    nb = state.neighbors
+    # the owned slots only: what lies past them is stale and depends on array reuse
+    history = np.concatenate([nb.history[i, :c] for i, c in enumerate(nb.owned)])
     for a in [state.position, state.velocity, state.angular_velocity, state.force,
               state.torque, state.clump_quaternion, state.clump_momentum, state.wall_history,
-              state.neighbors.history, *state.meshes.arrays().values(),
+              history, *state.meshes.arrays().values(),
               *[np.concatenate(pair) for pair in state.meshes.loads()]]:
         h.update(np.ascontiguousarray(a).tobytes())
     return h.hexdigest()

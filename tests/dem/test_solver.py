@@ -211,7 +211,29 @@ def test_owned_slots_sized_at_the_first_build_and_widened_with_the_history():
                     NeighborList.empty(model.particle_count, old.slots, old.skin,
                                        width=old.history.shape[2]))
     assert first.owned_slots == first.owned.max() + OWNED_SLOT_MARGIN
-    # a wider skin makes the rows own more pairs than the slots hold
+    # a slightly wider skin: the rows own more pairs than the owned slots hold, while the
+    # list's slots still suffice (the owned slots alone are widened)
+    for factor in (1.2, 1.4, 1.6, 1.8, 2.0):
+        wider = rebuild(state.position, model.radius,
+                        dataclasses.replace(old, skin=factor * old.skin))
+        if wider.owned_slots > old.owned_slots:
+            break
+    assert wider.slots == old.slots and wider.owned_slots > old.owned_slots, factor
+    assert wider.owned_slots >= wider.owned.max()
+    for i in range(model.particle_count):
+        before = {int(old.index[i, s]): old.history[i, s] for s in range(old.owned[i])}
+        for s in range(wider.owned[i]):
+            j = int(wider.index[i, s])
+            assert np.array_equal(wider.history[i, s], before.get(j, 0.0 * old.history[i, 0]))
+    # a list as wide as its slots (as a GPU download or an older file gives) is fitted
+    pad = old.slots - old.owned_slots
+    n, width = model.particle_count, old.history.shape[2]
+    wide_rows = dataclasses.replace(
+        old, history=np.concatenate([old.history, np.zeros((n, pad, width))], axis=1),
+        partner=np.zeros((n, old.slots, 6)))
+    fitted = rebuild(state.position, model.radius, wide_rows)
+    assert fitted.owned_slots == fitted.owned.max() + OWNED_SLOT_MARGIN
+    # a much wider skin makes the rows own more pairs than the slots hold
     wide = rebuild(state.position, model.radius, dataclasses.replace(old, skin=4 * old.skin))
     assert wide.owned.max() > old.owned_slots
     assert wide.owned_slots == wide.owned.max() + OWNED_SLOT_MARGIN

@@ -178,11 +178,7 @@ def build_neighbor_list(position, radius, body, skin, lo, cell_size, dims, cell_
             touching = 0
             for k in range(front):
                 j = new_index[i, k]
-                ddx = position[j, 0] - xi
-                ddy = position[j, 1] - yi
-                ddz = position[j, 2] - zi
-                reach = ri + radius[j]
-                if ddx * ddx + ddy * ddy + ddz * ddz < reach * reach:
+                if spheres_touch(position, radius, i, j):
                     m = k
                     while m > touching:
                         new_index[i, m] = new_index[i, m - 1]

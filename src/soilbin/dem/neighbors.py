@@ -58,8 +58,10 @@ when they are sized [-].
 Only the owner of a pair keeps its history and partner share, so those arrays need only
 as many slots as the largest owned count, about half the list's. The force pass reads
 every row's owned history; the narrower the rows, the fewer cache lines they span (7 %
-less force-pass time on the settled 50k bed, ``benchmarks/RESULTS.md``). The first build
-sizes them; a row that outgrows them widens them at a later build.
+less force-pass time on the settled 50k bed, ``benchmarks/RESULTS.md``). A build sizes
+them when they are more than twice this margin too wide (the first build, a list loaded
+from a file or copied from the GPU) and widens them, by at least a quarter, when a row
+outgrows them; never beyond the list's slots.
 """
 
 
@@ -102,8 +104,10 @@ def rebuild(position: np.ndarray, radius: np.ndarray, neighbors: NeighborList,
     if body is None:
         body = np.arange(n, dtype=np.int32)
     while True:
-        if (spare is not None and spare is not neighbors and spare.slots == slots
-                and spare.owned_slots == owned_slots and spare.history.shape[2] == width):
+        if (spare is not None and spare is not neighbors
+                and spare.index.shape == (n, slots)
+                and spare.history.shape == (n, owned_slots, width)
+                and spare.partner.shape[:2] == (n, owned_slots)):
             fresh, spare = spare, None
         else:
             fresh = NeighborList.empty(n, slots, skin, width=width, owned_slots=owned_slots)
@@ -116,13 +120,14 @@ def rebuild(position: np.ndarray, radius: np.ndarray, neighbors: NeighborList,
         if largest > slots:
             slots = int(largest * 1.25) + 1
         if largest_owned > owned_slots:
-            owned_slots = largest_owned + OWNED_SLOT_MARGIN
-    if neighbors.builds == 0 and owned_slots > largest_owned + OWNED_SLOT_MARGIN:
-        # the first build sizes the owned slots to the rows (an empty list has as many as
-        # the list); later builds only widen them
-        fresh.history = np.ascontiguousarray(
-            fresh.history[:, :largest_owned + OWNED_SLOT_MARGIN])
-        fresh.partner = np.zeros((n, fresh.owned_slots, 6))
+            owned_slots = min(slots, max(largest_owned + OWNED_SLOT_MARGIN,
+                                         int(owned_slots * 1.25) + 1))
+    fitted = min(slots, largest_owned + OWNED_SLOT_MARGIN)
+    if owned_slots > fitted + OWNED_SLOT_MARGIN:
+        # far too wide (an empty list has as many as the list; a loaded or downloaded list
+        # may too): fit them to the rows, leaving a margin so that they rarely widen again
+        fresh.history = np.ascontiguousarray(fresh.history[:, :fitted])
+        fresh.partner = np.zeros((n, fitted, 6))
     mirror_slots(fresh.index, fresh.count, fresh.owned, fresh.mirror)
     fresh.position_at_build[:] = position
     fresh.skin = skin

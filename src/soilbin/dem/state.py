@@ -44,8 +44,8 @@ class NeighborList:
         Contact history (width from :func:`history_width`), seen from the row's
         particle. A pair (i, j) with i < j is owned by i: only the owner's slot carries
         its history. This and ``partner`` have ``owned_slots`` slots per row (at least
-        every ``owned[i]``), fewer than ``slots``: the force pass reads every row's owned
-        history, and a narrower row packs it into fewer cache lines
+        every ``owned[i]``, at most ``slots``, usually about half): the force pass reads
+        every row's owned history, and a narrower row packs it into fewer cache lines
         (``neighbors.OWNED_SLOT_MARGIN``).
     mirror : ndarray of shape (n, slots), int32
         For a slot (i, s) with j < i, the slot of i in row j (-1 otherwise).
