@@ -199,14 +199,13 @@ def test_blow_up_names_particle_time_and_cause():
 
 
 def test_owned_slots_sized_at_the_first_build_and_widened_with_the_history():
-    """History and partner rows hold only owned pairs: the first build sizes them to the
+    """History rows hold only owned pairs: the first build sizes them to the
     largest owned count; a build whose rows own more widens them and still carries every
     pair's history bit for bit."""
     model, state = _run_settling(6, 1500, 1)
     old = state.neighbors
     assert old.owned_slots < old.slots
     assert old.owned_slots >= old.owned.max()
-    assert old.partner.shape[:2] == old.history.shape[:2]
     first = rebuild(state.position, model.radius,
                     NeighborList.empty(model.particle_count, old.slots, old.skin,
                                        width=old.history.shape[2]))
@@ -229,15 +228,13 @@ def test_owned_slots_sized_at_the_first_build_and_widened_with_the_history():
     pad = old.slots - old.owned_slots
     n, width = model.particle_count, old.history.shape[2]
     wide_rows = dataclasses.replace(
-        old, history=np.concatenate([old.history, np.zeros((n, pad, width))], axis=1),
-        partner=np.zeros((n, old.slots, 6)))
+        old, history=np.concatenate([old.history, np.zeros((n, pad, width))], axis=1))
     fitted = rebuild(state.position, model.radius, wide_rows)
     assert fitted.owned_slots == fitted.owned.max() + OWNED_SLOT_MARGIN
     # a much wider skin makes the rows own more pairs than the slots hold
     wide = rebuild(state.position, model.radius, dataclasses.replace(old, skin=4 * old.skin))
     assert wide.owned.max() > old.owned_slots
     assert wide.owned_slots == wide.owned.max() + OWNED_SLOT_MARGIN
-    assert wide.partner.shape[:2] == wide.history.shape[:2]
     carried = 0
     for i in range(model.particle_count):
         before = {int(old.index[i, s]): old.history[i, s] for s in range(old.owned[i])}

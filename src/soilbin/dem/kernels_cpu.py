@@ -234,10 +234,10 @@ def mirror_slots(nbr_index, nbr_count, nbr_owned, mirror):
 
 @njit(parallel=True, cache=True)
 def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mass, material,
-                   pair_table, nbr_index, nbr_count, nbr_owned, mirror, history, partner,
-                   wall_point, wall_normal, wall_velocity, wall_material, wall_history, gravity,
-                   normal_model, rolling_model, no_pull, dt, block_start, late, own, wall_near,
-                   force, torque):
+                   pair_table, nbr_index, nbr_owned, history, wall_point, wall_normal,
+                   wall_velocity, wall_material, wall_history, gravity, normal_model,
+                   rolling_model, no_pull, dt, block_start, late, late_slot, late_particles,
+                   late_start, late_buffer, own, wall_near, force, torque):
     """Force [N] and torque [N m] on every sphere: weight, particle and wall contacts.
 
     A pair (i, j) with i < j is owned by i and evaluated once, from i's side; only owner
@@ -250,12 +250,15 @@ def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mas
     blocks: R_j = its weight plus the reactions of the pairs its lower-index neighbours
     own, in increasing owner index, then O_j = its own pairs in slot order and its walls,
     and F_j = R_j + O_j. An owner adds the reaction straight into ``force[j]`` when j's
-    lower-index neighbours all lie in the owner's block (the sweep reaches them in
-    increasing index, and no other thread writes j). Otherwise j is *late*: the owner
-    leaves the reaction in ``partner[i, s]``, j keeps O_j in ``own[j]``, and a second
-    pass sums R_j from the partner slots, which the neighbour build sorts by increasing
-    index. One block (one thread) has no late particle; with more, only the first rows of
-    each block are late, and the result is the same bit for bit for any thread count.
+    lower-index neighbours all lie in j's block (the sweep reaches them in increasing
+    index, and no other thread writes j). Otherwise j is *late* (``late[j]``, set with
+    the other ``late_*`` arrays by :func:`late_pairs` for these blocks): the owner leaves
+    the reaction in ``late_buffer[late_slot[i, s]]``, j keeps O_j in ``own[j]``, and a
+    second pass sums R_j from j's contiguous, owner-ordered run of the buffer, and clears
+    it. The entries of pairs that do not touch stay +0.0, which leaves each sum's bits
+    unchanged. One block (one thread) has no late particle; with more, only the first
+    rows of each block are late, and the result is the same bit for bit for any thread
+    count.
 
     Plane walls: ``wall_near[i]`` (:func:`near_walls`) has bit k set when wall k may touch
     sphere i before the next neighbour build; the loop visits only those, in increasing
@@ -278,12 +281,6 @@ def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mas
             torque[i, 0] = 0.0
             torque[i, 1] = 0.0
             torque[i, 2] = 0.0
-            late[i] = 0
-            if lo > 0:  # nothing lies before the first block
-                for s in range(nbr_owned[i], nbr_count[i]):
-                    if nbr_index[i, s] < lo:
-                        late[i] = 1
-                        break
         for i in range(lo, hi):
             xi = position[i, 0]
             yi = position[i, 1]
@@ -410,13 +407,14 @@ def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mas
                         history[i, s, 4] = h4
                         history[i, s, 5] = h5
                         history[i, s, 6] = h6
-                    if j >= hi or late[j]:
-                        partner[i, s, 0] = -cfx
-                        partner[i, s, 1] = -cfy
-                        partner[i, s, 2] = -cfz
-                        partner[i, s, 3] = cj * qx - trx
-                        partner[i, s, 4] = cj * qy - try_
-                        partner[i, s, 5] = cj * qz - trz
+                    if late[j]:  # every j of a later block is
+                        e = late_slot[i, s]
+                        late_buffer[e, 0] = -cfx
+                        late_buffer[e, 1] = -cfy
+                        late_buffer[e, 2] = -cfz
+                        late_buffer[e, 3] = cj * qx - trx
+                        late_buffer[e, 4] = cj * qy - try_
+                        late_buffer[e, 5] = cj * qz - trz
                     else:
                         force[j, 0] += -cfx
                         force[j, 1] += -cfy
@@ -448,19 +446,39 @@ def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mas
                 torque[i, 0] += tx
                 torque[i, 1] += ty
                 torque[i, 2] += tz
-    for b in prange(blocks):
-        for i in range(block_start[b], block_start[b + 1]):
-            if late[i]:
-                late_forces(i, position, radius, gravity_mass, gravity, nbr_index, nbr_count,
-                            nbr_owned, mirror, partner, own, force, torque)
+    for r in prange(late_particles.shape[0]):
+        # F_i = R_i + O_i of late particle i: the weight, then its lower-index neighbours'
+        # reactions in increasing owner index (+0.0 where they do not touch)
+        i = late_particles[r]
+        fx = gravity_mass[i] * gravity[0]
+        fy = gravity_mass[i] * gravity[1]
+        fz = gravity_mass[i] * gravity[2]
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        for e in range(late_start[r], late_start[r + 1]):
+            fx += late_buffer[e, 0]
+            fy += late_buffer[e, 1]
+            fz += late_buffer[e, 2]
+            tx += late_buffer[e, 3]
+            ty += late_buffer[e, 4]
+            tz += late_buffer[e, 5]
+            for h in range(6):
+                late_buffer[e, h] = 0.0
+        force[i, 0] = fx + own[i, 0]
+        force[i, 1] = fy + own[i, 1]
+        force[i, 2] = fz + own[i, 2]
+        torque[i, 0] = tx + own[i, 3]
+        torque[i, 1] = ty + own[i, 4]
+        torque[i, 2] = tz + own[i, 5]
 
 
 MAX_NEAR_WALLS = 63
 
 FORCE_WORK_PARTICLE = 0.8
 """Work of a particle in the force pass beside its pairs, in touching-pair units [-]."""
-FORCE_WORK_LATE = 2.5
-"""Extra work of a late particle (partner buffer and second pass), same units [-]."""
+FORCE_WORK_LATE = 0.7
+"""Extra work of a late particle (late buffer and second pass), same units [-]."""
 
 
 @njit(cache=True)
@@ -509,11 +527,56 @@ def force_blocks(position, radius, nbr_index, nbr_count, nbr_owned, blocks, bloc
     for b in range(1, blocks):
         lo = block_start[b]
         for i in range(lo, block_start[b + 1]):
-            for s in range(nbr_owned[i], nbr_count[i]):
-                if nbr_index[i, s] < lo:
-                    work[i] += FORCE_WORK_LATE
-                    break
+            if is_late(nbr_index, nbr_count, nbr_owned, i, lo):
+                work[i] += FORCE_WORK_LATE
     _cut_blocks(work, blocks, block_start)
+
+
+@njit(cache=True)
+def is_late(nbr_index, nbr_count, nbr_owned, i, lo):
+    """Whether particle i has a lower-index neighbour before ``lo`` (its block's start).
+
+    The lower-index neighbours follow the owned ones in increasing index, so the first
+    of them is the lowest.
+    """
+    owned = nbr_owned[i]
+    return owned < nbr_count[i] and nbr_index[i, owned] < lo
+
+
+@njit(cache=True)
+def late_pairs(nbr_index, nbr_count, nbr_owned, mirror, block_start, late, late_slot,
+               late_particles, late_start):
+    """The late particles of a cut, and their slots in the force pass's late buffer.
+
+    A particle of block b > 0 is late when a lower-index neighbour lies in an earlier
+    block (:func:`compute_forces`). Sets ``late`` (n,) to 1 for them, 0 for the others;
+    lists them in increasing index in ``late_particles``; gives late particle r the
+    buffer entries ``late_start[r]:late_start[r + 1]``, one per lower-index neighbour, in
+    increasing neighbour index; and sets, for each such neighbour i owning the pair in
+    its slot s, ``late_slot[i, s]`` to the entry. Only the entries of late partners are
+    set; the force pass reads no other.
+
+    Returns
+    -------
+    (late_count, entries)
+        How many particles are late and how many buffer entries they take.
+    """
+    late[:] = 0
+    e = 0
+    r = 0
+    for b in range(1, block_start.shape[0] - 1):
+        lo = block_start[b]
+        for i in range(lo, block_start[b + 1]):
+            if is_late(nbr_index, nbr_count, nbr_owned, i, lo):
+                late[i] = 1
+                late_particles[r] = i
+                late_start[r] = e
+                for s in range(nbr_owned[i], nbr_count[i]):
+                    late_slot[nbr_index[i, s], mirror[i, s]] = e
+                    e += 1
+                r += 1
+    late_start[r] = e
+    return r, e
 
 
 @njit(parallel=True, cache=True)
@@ -545,44 +608,6 @@ def near_walls(position_at_build, radius, reach, wall_point, wall_normal, wall_h
                 for h in range(width):
                     wall_history[i, k, h] = 0.0
         wall_near[i] = near
-
-
-@njit(cache=True)
-def late_forces(i, position, radius, gravity_mass, gravity, nbr_index, nbr_count, nbr_owned,
-                mirror, partner, own, force, torque):
-    """F_i = R_i + O_i for a late particle of :func:`compute_forces`.
-
-    R_i: the weight, then the partner shares of the touching contacts i's lower-index
-    neighbours own, in slot order (= increasing index); the touching test repeats the
-    owner's with the operands swapped, which gives the same bits.
-    """
-    fx = gravity_mass[i] * gravity[0]
-    fy = gravity_mass[i] * gravity[1]
-    fz = gravity_mass[i] * gravity[2]
-    tx = 0.0
-    ty = 0.0
-    tz = 0.0
-    for s in range(nbr_owned[i], nbr_count[i]):
-        j = nbr_index[i, s]
-        dx = position[i, 0] - position[j, 0]
-        dy = position[i, 1] - position[j, 1]
-        dz = position[i, 2] - position[j, 2]
-        reach = radius[j] + radius[i]
-        if dx * dx + dy * dy + dz * dz >= reach * reach:
-            continue
-        t = mirror[i, s]
-        fx += partner[j, t, 0]
-        fy += partner[j, t, 1]
-        fz += partner[j, t, 2]
-        tx += partner[j, t, 3]
-        ty += partner[j, t, 4]
-        tz += partner[j, t, 5]
-    force[i, 0] = fx + own[i, 0]
-    force[i, 1] = fy + own[i, 1]
-    force[i, 2] = fz + own[i, 2]
-    torque[i, 0] = tx + own[i, 3]
-    torque[i, 1] = ty + own[i, 4]
-    torque[i, 2] = tz + own[i, 5]
 
 
 @njit(parallel=True, cache=True)

@@ -55,7 +55,7 @@ OWNED_SLOT_MARGIN = 2
 """Owned-pair slots (``NeighborList.owned_slots``) kept beyond the largest owned count
 when they are sized [-].
 
-Only the owner of a pair keeps its history and partner share, so those arrays need only
+Only the owner of a pair keeps its history, so that array needs only
 as many slots as the largest owned count, about half the list's. The force pass reads
 every row's owned history; the narrower the rows, the fewer cache lines they span (7 %
 less force-pass time on the settled 50k bed, ``benchmarks/RESULTS.md``). A build sizes
@@ -106,8 +106,7 @@ def rebuild(position: np.ndarray, radius: np.ndarray, neighbors: NeighborList,
     while True:
         if (spare is not None and spare is not neighbors
                 and spare.index.shape == (n, slots)
-                and spare.history.shape == (n, owned_slots, width)
-                and spare.partner.shape[:2] == (n, owned_slots)):
+                and spare.history.shape == (n, owned_slots, width)):
             fresh, spare = spare, None
         else:
             fresh = NeighborList.empty(n, slots, skin, width=width, owned_slots=owned_slots)
@@ -127,7 +126,6 @@ def rebuild(position: np.ndarray, radius: np.ndarray, neighbors: NeighborList,
         # far too wide (an empty list has as many as the list; a loaded or downloaded list
         # may too): fit them to the rows, leaving a margin so that they rarely widen again
         fresh.history = np.ascontiguousarray(fresh.history[:, :fitted])
-        fresh.partner = np.zeros((n, fitted, 6))
     mirror_slots(fresh.index, fresh.count, fresh.owned, fresh.mirror)
     fresh.position_at_build[:] = position
     fresh.skin = skin

@@ -19,8 +19,8 @@ from soilbin.errors import InputError
 
 _STATE_ARRAYS = ("position", "velocity", "angular_velocity", "force", "torque", "wall_history",
                  "clump_position", "clump_velocity", "clump_quaternion", "clump_momentum")
-_NEIGHBOR_ARRAYS = ("index", "count", "owned", "history", "mirror", "partner",
-                    "position_at_build")
+# (files written before 2026-12-21 also hold "partner", a scratch array no longer kept)
+_NEIGHBOR_ARRAYS = ("index", "count", "owned", "history", "mirror", "position_at_build")
 
 
 def model_fingerprint(model) -> dict:

@@ -108,8 +108,13 @@ class SolverDEM:
         self.threads = set_thread_count(threads)
         self._health = np.zeros((kernels_cpu.REDUCTION_CHUNKS, 4))
         self._spare: NeighborList | None = None
-        # scratch of the force pass: late particles and their own contact sums
+        # scratch of the force pass: late particles (kernels_cpu.late_pairs, for the
+        # current blocks), their own contact sums, their reactions' buffer
         self._late = np.zeros(0, np.uint8)
+        self._late_slot = np.zeros((0, 0), np.int32)
+        self._late_particles = np.zeros(0, np.int64)
+        self._late_start = np.zeros(1, np.int64)
+        self._late_buffer = np.zeros((0, 6))
         self._own = np.zeros((0, 6))
         # plane walls each sphere may touch until the next build, for the list it names
         self._wall_near = np.zeros(0, np.int64)
@@ -159,26 +164,39 @@ class SolverDEM:
                                    m.wall_normal, state.wall_history, self._wall_near)
             self._wall_near_of, self._wall_near_builds = nb, nb.builds
         if self._block_key != (id(nb), nb.builds, self._blocks):
-            self._block_start = np.zeros(self._blocks + 1, np.int64)
-            if self._blocks == 1:
-                self._block_start[1] = m.particle_count
-            else:
-                kernels_cpu.force_blocks(state.position, m.radius, nb.index, nb.count, nb.owned,
-                                         self._blocks, self._block_start)
-            self._block_key = (id(nb), nb.builds, self._blocks)
+            self._cut_blocks(state.position, nb)
         kernels_cpu.compute_forces(
             state.position, state.velocity, state.angular_velocity, m.radius, m.mass,
-            m.inertia, m.gravity_mass, m.material, m.pair_table, nb.index, nb.count, nb.owned,
-            nb.mirror, nb.history, nb.partner, m.wall_point, m.wall_normal, m.wall_velocity,
-            m.wall_material, state.wall_history, m.gravity, m.normal_model, m.rolling_model,
-            m.no_pull, self.dt, self._block_start, self._late, self._own, self._wall_near,
-            state.force, state.torque)
+            m.inertia, m.gravity_mass, m.material, m.pair_table, nb.index, nb.owned,
+            nb.history, m.wall_point, m.wall_normal, m.wall_velocity, m.wall_material,
+            state.wall_history, m.gravity, m.normal_model, m.rolling_model, m.no_pull, self.dt,
+            self._block_start, self._late, self._late_slot, self._late_particles,
+            self._late_start, self._late_buffer, self._own, self._wall_near, state.force,
+            state.torque)
         if state.meshes is not None:
             state.meshes.update_candidates(state.position, m.radius, self.skin, time,
                                            force=self._rebuilt)
             self._rebuilt = False
             state.meshes.compute(m, state, self.dt, time)
         state.forces_current = True
+
+    def _cut_blocks(self, position: np.ndarray, nb: NeighborList) -> None:
+        """Cut the force pass into blocks for the list ``nb`` and mark its late particles."""
+        n = self.model.particle_count
+        self._block_start = np.zeros(self._blocks + 1, np.int64)
+        self._block_start[-1] = n
+        if self._blocks > 1:
+            kernels_cpu.force_blocks(position, self._kernel_model.radius, nb.index, nb.count,
+                                     nb.owned, self._blocks, self._block_start)
+        if self._late_slot.shape != nb.history.shape[:2]:
+            self._late_slot = np.zeros(nb.history.shape[:2], np.int32)
+        particles, start = np.zeros(n, np.int64), np.zeros(n + 1, np.int64)
+        late, entries = kernels_cpu.late_pairs(nb.index, nb.count, nb.owned, nb.mirror,
+                                               self._block_start, self._late, self._late_slot,
+                                               particles, start)
+        self._late_particles, self._late_start = particles[:late], start[:late + 1]
+        self._late_buffer = np.zeros((entries, 6))  # all +0.0, and left so by the force pass
+        self._block_key = (id(nb), nb.builds, self._blocks)
 
     def _kick_drift(self, state: DemState, dt_kick: float, dt_drift: float,
                     dt_close: float = 0.0) -> float:

@@ -263,7 +263,7 @@ class SolverDEMCuda:
         d = {
             "index": padded(nb.index, 0), "count": cuda.to_device(nb.count),
             "owned": cuda.to_device(nb.owned), "history": padded(nb.history, 0.0),
-            "mirror": padded(nb.mirror, -1), "partner": padded(nb.partner, 0.0),
+            "mirror": padded(nb.mirror, -1), "partner": cuda.to_device(np.zeros((n, slots, 6))),
             "position_at_build": cuda.to_device(nb.position_at_build),
             "new_index": cuda.device_array((n, slots), np.int32),
             "new_count": cuda.device_array(n, np.int32),
@@ -322,7 +322,7 @@ class SolverDEMCuda:
         state.neighbors = NeighborList(
             index=d["index"].copy_to_host(), count=d["count"].copy_to_host(),
             owned=d["owned"].copy_to_host(), history=d["history"].copy_to_host(),
-            mirror=d["mirror"].copy_to_host(), partner=d["partner"].copy_to_host(),
+            mirror=d["mirror"].copy_to_host(),
             position_at_build=d["position_at_build"].copy_to_host(), skin=self.skin,
             builds=scene.base_builds + int(health[HEALTH_BUILDS]))
 

@@ -43,14 +43,12 @@ class NeighborList:
     history : ndarray of shape (n, owned_slots, width)
         Contact history (width from :func:`history_width`), seen from the row's
         particle. A pair (i, j) with i < j is owned by i: only the owner's slot carries
-        its history. This and ``partner`` have ``owned_slots`` slots per row (at least
+        its history. It has ``owned_slots`` slots per row (at least
         every ``owned[i]``, at most ``slots``, usually about half): the force pass reads
         every row's owned history, and a narrower row packs it into fewer cache lines
         (``neighbors.OWNED_SLOT_MARGIN``).
     mirror : ndarray of shape (n, slots), int32
         For a slot (i, s) with j < i, the slot of i in row j (-1 otherwise).
-    partner : ndarray of shape (n, owned_slots, 6)
-        Scratch: force [N] and torque [N m] that an owned contact puts on the partner.
     position_at_build : ndarray of shape (n, 3)
         Positions when the list was built [m].
     skin : float
@@ -64,7 +62,6 @@ class NeighborList:
     owned: np.ndarray
     history: np.ndarray
     mirror: np.ndarray
-    partner: np.ndarray
     position_at_build: np.ndarray
     skin: float
     builds: int = 0
@@ -80,7 +77,6 @@ class NeighborList:
                    owned=np.zeros(particle_count, np.int32),
                    history=np.zeros((particle_count, owned_slots, width)),
                    mirror=np.full((particle_count, slots), -1, np.int32),
-                   partner=np.zeros((particle_count, owned_slots, 6)),
                    position_at_build=np.full((particle_count, 3), np.inf), skin=skin)
 
     @property
@@ -90,8 +86,7 @@ class NeighborList:
 
     @property
     def owned_slots(self) -> int:
-        """Owned-pair slots per particle, of ``history`` and ``partner`` (>= every owned
-        count)."""
+        """Owned-pair slots per particle, of ``history`` (>= every owned count)."""
         return int(self.history.shape[1])
 
 
