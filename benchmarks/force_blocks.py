@@ -35,9 +35,7 @@ def block_cost(model, state, solver, lo: int, hi: int) -> float:
             model.wall_velocity, model.wall_material, state.wall_history.copy(), model.gravity,
             model.normal_model, model.rolling_model, model.no_pull, solver.dt, block_start,
             late, late_slot, particles[:count], start[:count + 1], np.zeros((entries, 6)),
-            np.zeros((n, 6)), solver._wall_near, np.zeros((n, 3)), np.zeros((n, 3)), False,
-            model.inv_mass, model.inv_inertia, np.zeros(3), nb.position_at_build,
-            model.domain_lo, model.domain_hi, np.zeros((4, 4)))
+            np.zeros((n, 6)), solver._wall_near, np.zeros((n, 3)), np.zeros((n, 3)))
     kernels_cpu.compute_forces(*args)
     best = np.inf
     for _ in range(5):

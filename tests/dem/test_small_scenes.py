@@ -11,7 +11,6 @@ import pytest
 
 from soilbin.dem import kernels_cpu
 from soilbin.dem.clumps import template_three_sphere, template_two_sphere
-from soilbin.dem.kernel_args import KernelView
 from soilbin.dem.kinematics import KinematicsTranslation
 from soilbin.dem.meshes import mesh_cylinder, mesh_plate, sphere_mesh_contacts
 from soilbin.dem.model import DemModelBuilder
@@ -196,8 +195,7 @@ def test_plane_early_out_keeps_every_contact(relative):
 
 
 def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
-    """The work-balanced block cut changes only the schedule: random cuts, same bits; and
-    the force pass that also kicks and drifts gives the bits of the two passes."""
+    """The work-balanced block cut changes only the schedule: random cuts, same bits."""
     from soilbin.benchcases.settling import build_settling
 
     model, state = build_settling(5, 5, nz=6)
@@ -207,13 +205,8 @@ def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
     nb = state.neighbors
     rng = np.random.default_rng(5)
 
-    kick_dt = np.array([0.5 * solver.dt, 0.5 * solver.dt, solver.dt])
-    kernel_model = KernelView(model)
-
-    def forces(block_start, fused=False):
-        """Forces, then a kick and drift (in the same pass if ``fused``), on copies."""
+    def forces(block_start):
         force, torque = np.zeros((n, 3)), np.zeros((n, 3))
-        x, v, w = state.position.copy(), state.velocity.copy(), state.angular_velocity.copy()
         history, wall_history = nb.history.copy(), state.wall_history.copy()
         wall_near = np.zeros(n, np.int64)
         kernels_cpu.near_walls(nb.position_at_build, model.radius, nb.skin, model.wall_point,
@@ -232,24 +225,17 @@ def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
         assert np.array_equal(late.astype(bool), expected)
         assert count == expected.sum()
         buffer = np.zeros((entries, 6))
-        m = kernel_model
-        health = kernels_cpu.compute_forces(
-            x, v, w, m.radius, m.mass, m.inertia, m.gravity_mass, m.material, m.pair_table,
-            nb.index, nb.owned, history, m.wall_point, m.wall_normal, m.wall_velocity,
-            m.wall_material, wall_history, m.gravity, m.normal_model, m.rolling_model,
-            m.no_pull, solver.dt, block_start, late, late_slot, particles[:count],
-            start[:count + 1], buffer, np.zeros((n, 6)), wall_near, force, torque, fused,
-            m.inv_mass, m.inv_inertia, kick_dt, nb.position_at_build, m.domain_lo,
-            m.domain_hi, np.zeros((2 * (block_start.shape[0] - 1), 4)))
+        kernels_cpu.compute_forces(
+            state.position, state.velocity, state.angular_velocity, model.radius, model.mass,
+            model.inertia, model.gravity_mass, model.material, model.pair_table, nb.index,
+            nb.owned, history, model.wall_point, model.wall_normal, model.wall_velocity,
+            model.wall_material, wall_history, model.gravity, model.normal_model,
+            model.rolling_model, model.no_pull, solver.dt, block_start, late, late_slot,
+            particles[:count], start[:count + 1], buffer, np.zeros((n, 6)), wall_near, force,
+            torque)
         # the late buffer is left all +0.0 for the next call
         assert not buffer.any() and not np.signbit(buffer).any()
-        if not fused:
-            assert health == (0.0, 0.0, 0.0, 0.0)
-            health = kernels_cpu.kick_drift(x, v, w, force, torque, m.inv_mass, m.inv_inertia,
-                                            *kick_dt, nb.position_at_build, m.domain_lo,
-                                            m.domain_hi, np.zeros((7, 4)))
-        assert health[0] > 0.0 and health[1] > 0.0 and health[2:] == (0.0, 0.0)
-        return force, torque, history, wall_history, x, v, w, np.array(health)
+        return force, torque, history, wall_history
 
     reference = forces(np.array([0, n], np.int64))
     touching = kernels_cpu.count_contacts(state.position, model.radius, nb.index, nb.count)
@@ -257,13 +243,10 @@ def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
     for blocks in (2, 3, 6):
         cuts = np.sort(rng.integers(0, n + 1, blocks - 1))
         block_start = np.concatenate([[0], cuts, [n]]).astype(np.int64)
-        for fused in (False, True):
-            got = forces(block_start, fused)
-            assert all(np.array_equal(a, b) for a, b in zip(got, reference, strict=True)), cuts
+        got = forces(block_start)
+        assert all(np.array_equal(a, b) for a, b in zip(got, reference, strict=True)), cuts
     balanced = np.zeros(4, np.int64)
     kernels_cpu.force_blocks(state.position, model.radius, nb.index, nb.count, nb.owned, 3,
                              balanced)
     assert balanced[0] == 0 and balanced[-1] == n and np.all(np.diff(balanced) >= 0)
     assert all(np.array_equal(a, b) for a, b in zip(forces(balanced), reference, strict=True))
-    assert all(np.array_equal(a, b)
-               for a, b in zip(forces(balanced, True), reference, strict=True))

@@ -237,8 +237,7 @@ def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mas
                    pair_table, nbr_index, nbr_owned, history, wall_point, wall_normal,
                    wall_velocity, wall_material, wall_history, gravity, normal_model,
                    rolling_model, no_pull, dt, block_start, late, late_slot, late_particles,
-                   late_start, late_buffer, own, wall_near, force, torque, kick, inv_mass,
-                   inv_inertia, kick_dt, position_at_build, domain_lo, domain_hi, health_out):
+                   late_start, late_buffer, own, wall_near, force, torque):
     """Force [N] and torque [N m] on every sphere: weight, particle and wall contacts.
 
     A pair (i, j) with i < j is owned by i and evaluated once, from i's side; only owner
@@ -267,20 +266,6 @@ def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mas
 
     Particle and wall contacts share one call of the contact law (one loop over the
     owned slots, then the walls), which keeps the compiled loop body small.
-
-    With ``kick`` set, each sphere is also kicked and drifted as :func:`kick_drift` does
-    with ``kick_dt`` = (dt_close, dt_kick, dt_drift) [s], as soon as its force is
-    complete: a non-late sphere at the end of its row, a late one in the second pass. No
-    later row reads it (a row reads only higher-index spheres, and those of a later block
-    that it reads are late), so this is the same as a separate pass, bit for bit, with
-    one sweep over the particle arrays fewer. The scene must have no clumps and no
-    meshes (their forces come after this pass). ``health_out`` (2 x blocks rows) receives
-    the health of each block's rows and of its late spheres (:func:`health_row`).
-
-    Returns
-    -------
-    (disp2, speed2, bad, outside)
-        With ``kick``, as :func:`kick_drift` returns; zeros without.
     """
     walls = wall_point.shape[0]
     width = history.shape[2]
@@ -288,7 +273,6 @@ def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mas
     for b in prange(blocks):
         lo = block_start[b]
         hi = block_start[b + 1]
-        health = HEALTH_START
         for i in range(lo, hi):
             # R_i starts at the weight; a clump's weight acts on the clump (gravity_mass 0)
             force[i, 0] = gravity_mass[i] * gravity[0]
@@ -462,65 +446,31 @@ def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mas
                 torque[i, 0] += tx
                 torque[i, 1] += ty
                 torque[i, 2] += tz
-                if kick:
-                    health = kick_drift_one(i, position, velocity, omega, force, torque,
-                                            inv_mass, inv_inertia, kick_dt[0], kick_dt[1],
-                                            kick_dt[2], position_at_build, health)
-        if kick:
-            health_row(health, domain_lo, domain_hi, health_out, b)
-    # the late spheres of each block, in the second pass
-    late_block = np.searchsorted(late_particles, block_start)
-    for b in prange(blocks):
-        health = HEALTH_START
-        for r in range(late_block[b], late_block[b + 1]):
-            health = late_forces(r, late_particles, late_start, late_buffer, gravity_mass,
-                                 gravity, own, force, torque, kick, inv_mass, inv_inertia,
-                                 kick_dt, position, velocity, omega, position_at_build,
-                                 health)
-        if kick:
-            health_row(health, domain_lo, domain_hi, health_out, blocks + b)
-    if kick:
-        return health_reduce(health_out[:2 * blocks])
-    return 0.0, 0.0, 0.0, 0.0
-
-
-@njit(cache=True, inline="always")
-def late_forces(r, late_particles, late_start, late_buffer, gravity_mass, gravity, own, force,
-                torque, kick, inv_mass, inv_inertia, kick_dt, position, velocity, omega,
-                position_at_build, health):
-    """F_i = R_i + O_i of late sphere i = ``late_particles[r]`` (:func:`compute_forces`),
-    then its kick and drift if ``kick``; return the updated ``health``.
-
-    R_i: the weight, then its lower-index neighbours' reactions in increasing owner index
-    (+0.0 where they do not touch), read from the buffer and cleared.
-    """
-    i = late_particles[r]
-    fx = gravity_mass[i] * gravity[0]
-    fy = gravity_mass[i] * gravity[1]
-    fz = gravity_mass[i] * gravity[2]
-    tx = 0.0
-    ty = 0.0
-    tz = 0.0
-    for e in range(late_start[r], late_start[r + 1]):
-        fx += late_buffer[e, 0]
-        fy += late_buffer[e, 1]
-        fz += late_buffer[e, 2]
-        tx += late_buffer[e, 3]
-        ty += late_buffer[e, 4]
-        tz += late_buffer[e, 5]
-        for h in range(6):
-            late_buffer[e, h] = 0.0
-    force[i, 0] = fx + own[i, 0]
-    force[i, 1] = fy + own[i, 1]
-    force[i, 2] = fz + own[i, 2]
-    torque[i, 0] = tx + own[i, 3]
-    torque[i, 1] = ty + own[i, 4]
-    torque[i, 2] = tz + own[i, 5]
-    if kick:
-        return kick_drift_one(i, position, velocity, omega, force, torque, inv_mass,
-                              inv_inertia, kick_dt[0], kick_dt[1], kick_dt[2],
-                              position_at_build, health)
-    return health
+    for r in prange(late_particles.shape[0]):
+        # F_i = R_i + O_i of late particle i: the weight, then its lower-index neighbours'
+        # reactions in increasing owner index (+0.0 where they do not touch)
+        i = late_particles[r]
+        fx = gravity_mass[i] * gravity[0]
+        fy = gravity_mass[i] * gravity[1]
+        fz = gravity_mass[i] * gravity[2]
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        for e in range(late_start[r], late_start[r + 1]):
+            fx += late_buffer[e, 0]
+            fy += late_buffer[e, 1]
+            fz += late_buffer[e, 2]
+            tx += late_buffer[e, 3]
+            ty += late_buffer[e, 4]
+            tz += late_buffer[e, 5]
+            for h in range(6):
+                late_buffer[e, h] = 0.0
+        force[i, 0] = fx + own[i, 0]
+        force[i, 1] = fy + own[i, 1]
+        force[i, 2] = fz + own[i, 2]
+        torque[i, 0] = tx + own[i, 3]
+        torque[i, 1] = ty + own[i, 4]
+        torque[i, 2] = tz + own[i, 5]
 
 
 MAX_NEAR_WALLS = 63
@@ -660,78 +610,6 @@ def near_walls(position_at_build, radius, reach, wall_point, wall_normal, wall_h
         wall_near[i] = near
 
 
-HEALTH_START = (0.0, 0.0, 0.0, math.inf, math.inf, math.inf, -math.inf, -math.inf, -math.inf)
-"""Health of no particle yet, as :func:`kick_drift_one` tracks it."""
-
-
-@njit(cache=True, inline="always")  # a call passing ten arrays costs 9x the loop body
-def kick_drift_one(i, position, velocity, omega, force, torque, inv_mass, inv_inertia,
-                   dt_close, dt_kick, dt_drift, position_at_build, health):
-    """Kick and drift sphere i as :func:`kick_drift` does; return the updated ``health``.
-
-    ``health``: (largest squared displacement since the build [m^2], largest squared
-    speed [m^2/s^2], a sum of squares that stays NaN or inf once any value is, the lowest
-    x, y, z [m], the highest x, y, z [m]), starting from :data:`HEALTH_START`. The
-    checks are kept free of branches: the bounding box is compared with the domain once
-    per chunk (:func:`health_row`).
-    """
-    # the motion is mirrored line for line by kernels_cuda.kick_drift: a shared
-    # @njit function would take arrays, which the CUDA simulator cannot pass
-    im = inv_mass[i]
-    ij = inv_inertia[i]
-    if im > 0.0:  # spheres of clumps (inverse mass 0) move with their clump
-        if dt_close != 0.0:
-            for d in range(3):
-                velocity[i, d] += dt_close * force[i, d] * im
-                omega[i, d] += dt_close * torque[i, d] * ij
-        for d in range(3):
-            velocity[i, d] += dt_kick * force[i, d] * im
-            omega[i, d] += dt_kick * torque[i, d] * ij
-            position[i, d] += dt_drift * velocity[i, d]
-    x = position[i, 0]
-    y = position[i, 1]
-    z = position[i, 2]
-    s2 = 0.0
-    d2 = 0.0
-    for d in range(3):
-        s2 += velocity[i, d] * velocity[i, d]
-        delta = position[i, d] - position_at_build[i, d]
-        d2 += delta * delta
-    w2 = omega[i, 0] * omega[i, 0] + omega[i, 1] * omega[i, 1] + omega[i, 2] * omega[i, 2]
-    return (max(health[0], d2), max(health[1], s2), health[2] + s2 + d2 + w2,
-            min(health[3], x), min(health[4], y), min(health[5], z),
-            max(health[6], x), max(health[7], y), max(health[8], z))
-
-
-@njit(cache=True)
-def health_row(health, domain_lo, domain_hi, out, c):
-    """Write ``health`` (:func:`kick_drift_one`) as row c of ``out``: the largest squared
-    displacement [m^2], the largest squared speed [m^2/s^2], 1 if any value was not
-    finite (or the squares summed past 1e308), 1 if any particle left the domain."""
-    out[c, 0] = health[0]
-    out[c, 1] = health[1]
-    out[c, 2] = 0.0 if math.isfinite(health[2]) else 1.0
-    out[c, 3] = 1.0 if (health[3] < domain_lo[0] or health[4] < domain_lo[1]
-                        or health[5] < domain_lo[2] or health[6] > domain_hi[0]
-                        or health[7] > domain_hi[1] or health[8] > domain_hi[2]) else 0.0
-
-
-@njit(cache=True)
-def health_reduce(out):
-    """The maxima of the rows of ``out`` (:func:`health_row`): (disp2, speed2, bad,
-    outside), the same bits in any row order."""
-    disp2 = out[0, 0]
-    speed2 = out[0, 1]
-    bad = out[0, 2]
-    outside = out[0, 3]
-    for c in range(1, out.shape[0]):
-        disp2 = max(disp2, out[c, 0])
-        speed2 = max(speed2, out[c, 1])
-        bad = max(bad, out[c, 2])
-        outside = max(outside, out[c, 3])
-    return disp2, speed2, bad, outside
-
-
 @njit(parallel=True, cache=True)
 def kick_drift(position, velocity, omega, force, torque, inv_mass, inv_inertia, dt_close,
                dt_kick, dt_drift, position_at_build, domain_lo, domain_hi, out):
@@ -739,26 +617,78 @@ def kick_drift(position, velocity, omega, force, torque, inv_mass, inv_inertia, 
 
     ``dt_close`` [s] is the previous step's closing half kick, fused into this pass (0 for
     none): the two kicks are still added one after the other, so the result has the same
-    bits as two passes. ``out[c]`` receives the health of chunk c of the particles
-    (:func:`health_row`).
+    bits as two passes. Health checks as below.
+
+    ``out[c]`` receives, for chunk c of the particles: the largest squared displacement
+    since the neighbour build [m^2], the largest squared speed [m^2/s^2], 1 if any value
+    is not finite (or their squares sum past 1e308), 1 if any particle left the domain.
 
     Returns
     -------
     (disp2, speed2, bad, outside)
-        The same four over all chunks (:func:`health_reduce`), so the caller needs no
-        reduction of its own.
+        The same four over all chunks (maxima: the same bits for any thread count), so
+        the caller needs no reduction of its own.
     """
     n = position.shape[0]
     chunks = out.shape[0]
     size = (n + chunks - 1) // chunks
     for c in prange(chunks):
-        health = HEALTH_START
+        disp2 = 0.0
+        speed2 = 0.0
+        # the checks without branches: a NaN or inf stays in a sum, and the chunk's
+        # bounding box is compared with the domain once (23 % less kernel time)
+        total = 0.0
+        x_lo = y_lo = z_lo = np.inf
+        x_hi = y_hi = z_hi = -np.inf
         for i in range(c * size, min(n, (c + 1) * size)):
-            health = kick_drift_one(i, position, velocity, omega, force, torque, inv_mass,
-                                    inv_inertia, dt_close, dt_kick, dt_drift,
-                                    position_at_build, health)
-        health_row(health, domain_lo, domain_hi, out, c)
-    return health_reduce(out)
+            # the motion is mirrored line for line by kernels_cuda.kick_drift: a shared
+            # @njit function would take arrays, which the CUDA simulator cannot pass
+            im = inv_mass[i]
+            ij = inv_inertia[i]
+            if im > 0.0:  # spheres of clumps (inverse mass 0) move with their clump
+                if dt_close != 0.0:
+                    for d in range(3):
+                        velocity[i, d] += dt_close * force[i, d] * im
+                        omega[i, d] += dt_close * torque[i, d] * ij
+                for d in range(3):
+                    velocity[i, d] += dt_kick * force[i, d] * im
+                    omega[i, d] += dt_kick * torque[i, d] * ij
+                    position[i, d] += dt_drift * velocity[i, d]
+            x = position[i, 0]
+            y = position[i, 1]
+            z = position[i, 2]
+            s2 = 0.0
+            d2 = 0.0
+            for d in range(3):
+                s2 += velocity[i, d] * velocity[i, d]
+                delta = position[i, d] - position_at_build[i, d]
+                d2 += delta * delta
+            w2 = omega[i, 0] * omega[i, 0] + omega[i, 1] * omega[i, 1] + omega[i, 2] * omega[i, 2]
+            total += s2 + d2 + w2
+            x_lo = min(x_lo, x)
+            y_lo = min(y_lo, y)
+            z_lo = min(z_lo, z)
+            x_hi = max(x_hi, x)
+            y_hi = max(y_hi, y)
+            z_hi = max(z_hi, z)
+            disp2 = max(disp2, d2)
+            speed2 = max(speed2, s2)
+        out[c, 0] = disp2
+        out[c, 1] = speed2
+        out[c, 2] = 0.0 if math.isfinite(total) else 1.0
+        out[c, 3] = 1.0 if (x_lo < domain_lo[0] or y_lo < domain_lo[1] or z_lo < domain_lo[2]
+                            or x_hi > domain_hi[0] or y_hi > domain_hi[1]
+                            or z_hi > domain_hi[2]) else 0.0
+    disp2 = out[0, 0]
+    speed2 = out[0, 1]
+    bad = out[0, 2]
+    outside = out[0, 3]
+    for c in range(1, chunks):
+        disp2 = max(disp2, out[c, 0])
+        speed2 = max(speed2, out[c, 1])
+        bad = max(bad, out[c, 2])
+        outside = max(outside, out[c, 3])
+    return disp2, speed2, bad, outside
 
 
 @njit(parallel=True, cache=True)

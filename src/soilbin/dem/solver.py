@@ -127,13 +127,6 @@ class SolverDEM:
         self._block_key: tuple | None = None
         # set whenever the Verlet list is (re)built: mesh candidates follow it
         self._rebuilt = False
-        # velocity Verlet in run(): the force pass may also kick and drift for the next
-        # step (one sweep fewer; not with clumps or meshes, whose forces come after it).
-        # Then (state, largest squared displacement since the build [m^2]) until then.
-        self._fuse_kick = integrator == "verlet" and not model.clump_count and not model.mesh_count
-        self._ahead: tuple[DemState, float] | None = None
-        self._kick_dt = np.zeros(3)
-        self._health_blocks = np.zeros((2, 4))
 
     # -- kernels ---------------------------------------------------------------------
     def _ensure_neighbors(self, state: DemState) -> None:
@@ -158,15 +151,8 @@ class SolverDEM:
         self._spare = old
         self._rebuilt = True
 
-    def _forces(self, state: DemState, time: float,
-                kick: tuple[float, float, float] | None = None) -> float:
-        """Forces at the current positions, the meshes posed at ``time`` [s].
-
-        ``kick`` = (dt_close, dt_kick, dt_drift) [s]: in the same pass, kick and drift
-        each sphere as :meth:`_kick_drift` would, once its force is complete (only where
-        ``self._fuse_kick``). Returns the largest squared displacement since the build
-        [m^2] then, else 0.
-        """
+    def _forces(self, state: DemState, time: float) -> None:
+        """Forces at the current positions, the meshes posed at ``time`` [s]."""
         m, nb = self._kernel_model, state.neighbors
         if self._late.shape[0] != m.particle_count:
             self._late = np.zeros(m.particle_count, np.uint8)
@@ -179,25 +165,20 @@ class SolverDEM:
             self._wall_near_of, self._wall_near_builds = nb, nb.builds
         if self._block_key != (id(nb), nb.builds, self._blocks):
             self._cut_blocks(state.position, nb)
-        self._kick_dt[:] = (0.0, 0.0, 0.0) if kick is None else kick
-        moved2, speed2, bad, outside = kernels_cpu.compute_forces(
+        kernels_cpu.compute_forces(
             state.position, state.velocity, state.angular_velocity, m.radius, m.mass,
             m.inertia, m.gravity_mass, m.material, m.pair_table, nb.index, nb.owned,
             nb.history, m.wall_point, m.wall_normal, m.wall_velocity, m.wall_material,
             state.wall_history, m.gravity, m.normal_model, m.rolling_model, m.no_pull, self.dt,
             self._block_start, self._late, self._late_slot, self._late_particles,
             self._late_start, self._late_buffer, self._own, self._wall_near, state.force,
-            state.torque, kick is not None, m.inv_mass, m.inv_inertia, self._kick_dt,
-            nb.position_at_build, m.domain_lo, m.domain_hi, self._health_blocks)
+            state.torque)
         if state.meshes is not None:
             state.meshes.update_candidates(state.position, m.radius, self.skin, time,
                                            force=self._rebuilt)
             self._rebuilt = False
             state.meshes.compute(m, state, self.dt, time)
         state.forces_current = True
-        if kick is not None:
-            self._check_health(state, speed2, bad, outside)
-        return moved2
 
     def _cut_blocks(self, position: np.ndarray, nb: NeighborList) -> None:
         """Cut the force pass into blocks for the list ``nb`` and mark its late particles."""
@@ -215,8 +196,6 @@ class SolverDEM:
                                                particles, start)
         self._late_particles, self._late_start = particles[:late], start[:late + 1]
         self._late_buffer = np.zeros((entries, 6))  # all +0.0, and left so by the force pass
-        if self._health_blocks.shape[0] != 2 * self._blocks:
-            self._health_blocks = np.zeros((2 * self._blocks, 4))
         self._block_key = (id(nb), nb.builds, self._blocks)
 
     def _kick_drift(self, state: DemState, dt_kick: float, dt_drift: float,
@@ -237,13 +216,9 @@ class SolverDEM:
             state.position, state.velocity, state.angular_velocity, state.force, state.torque,
             m.inv_mass, m.inv_inertia, dt_close, dt_kick, dt_drift,
             state.neighbors.position_at_build, m.domain_lo, m.domain_hi, self._health)
-        self._check_health(state, speed2, bad, outside)
-        return moved2
-
-    def _check_health(self, state: DemState, speed2: float, bad: float, outside: float) -> None:
-        """Stop with a diagnostic on a non-finite value, an escape or a speed above the limit."""
         if bad > 0 or outside > 0 or speed2 > self.speed_limit**2:
             self._raise_blow_up(state)
+        return moved2
 
     def _raise_blow_up(self, state: DemState) -> None:
         m = self.model
@@ -284,36 +259,24 @@ class SolverDEM:
         """The closing half kick of velocity Verlet: v(t) from v(t - dt/2)."""
         self._kick_drift(state, 0.5 * self.dt, 0.0)
 
-    def _step(self, state: DemState, *, closing_pending: bool, kick_next: bool = False) -> None:
+    def _step(self, state: DemState, *, closing_pending: bool) -> None:
         """One step; with velocity Verlet it leaves out the closing half kick.
 
         ``closing_pending``: the previous step's closing half kick was left out too; it is
         applied now, in the same pass as this step's opening kick (the same bits as two
         passes, one pass over the particles fewer per step).
-        ``kick_next`` (velocity Verlet, where ``self._fuse_kick``): the force pass also
-        applies this step's closing half kick and the next step's opening kick and drift,
-        so that the next step starts with its force pass. Only for a step that another
-        follows with nothing in between: meanwhile ``state`` is half a step ahead.
         """
         self._ensure_neighbors(state)
         dt = self.dt
         half_skin2 = (0.5 * self.skin) ** 2
         if self.integrator == "verlet":
-            if self._ahead is not None and self._ahead[0] is state:
-                moved2 = self._ahead[1]  # kicked and drifted by the last force pass
-            else:
-                if not state.forces_current:
-                    self._forces(state, state.time)
-                moved2 = self._kick_drift(state, 0.5 * dt, dt,
-                                          dt_close=0.5 * dt if closing_pending else 0.0)
-            self._ahead = None
+            if not state.forces_current:
+                self._forces(state, state.time)
+            moved2 = self._kick_drift(state, 0.5 * dt, dt,
+                                      dt_close=0.5 * dt if closing_pending else 0.0)
             if moved2 > half_skin2:
                 self._rebuild(state)
-            if kick_next and self._fuse_kick:
-                moved2 = self._forces(state, state.time + dt, kick=(0.5 * dt, 0.5 * dt, dt))
-                self._ahead = (state, moved2)
-            else:
-                self._forces(state, state.time + dt)
+            self._forces(state, state.time + dt)
         else:
             self._forces(state, state.time)
             moved2 = self._kick_drift(state, dt, dt)
@@ -357,11 +320,9 @@ class SolverDEM:
         pending = False
         try:
             for k in range(steps):
-                calling = callback is not None and callback_every and (k + 1) % callback_every == 0
-                self._step(state, closing_pending=pending,
-                           kick_next=k + 1 < steps and not calling)
+                self._step(state, closing_pending=pending)
                 pending = verlet
-                if calling:
+                if callback is not None and callback_every and (k + 1) % callback_every == 0:
                     self._close(state)
                     pending = False
                     callback(state)
