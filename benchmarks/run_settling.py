@@ -3,20 +3,41 @@
 
 Prints one line per case: particles, threads (= MPI ranks for LIGGGHTS), particle-steps
 per second of both, their ratio, memory per particle, and the final bed of both
-(centre-of-mass height, coordination). Because the machine is shared and noisy, only the
-ratio measured in the same run means much. Usage:
+(centre-of-mass height, coordination), and the CPU time the hypervisor stole during each
+run (Linux ``/proc/stat``; a shared VM loses 0-30 % in bursts). Because the machine is
+shared and noisy, only the ratio measured in the same run means much; ``--repeats R``
+alternates the two programs R times per case and adds a line with the median ratio and
+its range. Usage:
 
     python benchmarks/run_settling.py [--sizes 27 60] [--threads 1 2] [--steps 4000]
-                                      [--json FILE]
+                                      [--repeats 1] [--json FILE]
 """
 
 import argparse
 import json
+import os
 import platform
+import statistics
 import time
 
 from soilbin.benchcases.liggghts import liggghts_available, run_liggghts
 from soilbin.benchcases.settling import run_settling
+
+
+def stolen_seconds() -> float:
+    """CPU time stolen by the hypervisor since boot, all cores [s] (NaN where unknown)."""
+    try:
+        with open("/proc/stat") as f:
+            return int(f.readline().split()[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return float("nan")
+
+
+def timed(run, *args, **kwargs):
+    """``run(*args, **kwargs)`` and the CPU time stolen meanwhile [s]."""
+    before = stolen_seconds()
+    result = run(*args, **kwargs)
+    return result, stolen_seconds() - before
 
 
 def main() -> None:
@@ -25,25 +46,39 @@ def main() -> None:
                    help="lattice sides NX (particles = NX*NX*14): 27 -> 10,206; 60 -> 50,400")
     p.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     p.add_argument("--steps", type=int, default=4000)
+    p.add_argument("--repeats", type=int, default=1,
+                   help="runs of each program per case, alternated (default 1)")
     p.add_argument("--json", default=None, help="also write the rows to this JSON file")
     args = p.parse_args()
     rows = []
     print(f"# {time.strftime('%Y-%m-%d %H:%M')} {platform.node()} {platform.processor()}")
     print("particles threads soilbin_pps liggghts_pps ratio bytes_per_particle "
-          "zcm_soilbin zcm_liggghts coord_soilbin coord_liggghts")
+          "zcm_soilbin zcm_liggghts coord_soilbin coord_liggghts stolen_soilbin_s "
+          "stolen_liggghts_s")
     for nx in args.sizes:
         for threads in args.threads:
-            ours = run_settling(nx, args.steps, threads=threads)
-            ref = run_liggghts(nx, args.steps, ranks=threads) if liggghts_available() else None
-            row = {"soilbin": ours.as_dict(), "liggghts": ref.as_dict() if ref else None}
-            ratio = ours.particle_steps_per_s / ref.particle_steps_per_s if ref else float("nan")
-            row["ratio"] = ratio
-            rows.append(row)
-            print(f"{ours.particles} {threads} {ours.particle_steps_per_s:.3g} "
-                  f"{ref.particle_steps_per_s if ref else float('nan'):.3g} {ratio:.2f} "
-                  f"{ours.memory_bytes_per_particle:.0f} {ours.zcm:.5f} "
-                  f"{ref.zcm if ref else float('nan'):.5f} {ours.coordination:.3f} "
-                  f"{ref.coordination if ref else float('nan'):.3f}", flush=True)
+            ratios = []
+            for _ in range(args.repeats):
+                ours, ours_stolen = timed(run_settling, nx, args.steps, threads=threads)
+                ref, ref_stolen = (timed(run_liggghts, nx, args.steps, ranks=threads)
+                                   if liggghts_available() else (None, float("nan")))
+                row = {"soilbin": ours.as_dict(), "liggghts": ref.as_dict() if ref else None,
+                       "stolen_soilbin_s": ours_stolen, "stolen_liggghts_s": ref_stolen}
+                ratio = (ours.particle_steps_per_s / ref.particle_steps_per_s if ref
+                         else float("nan"))
+                row["ratio"] = ratio
+                rows.append(row)
+                ratios.append(ratio)
+                print(f"{ours.particles} {threads} {ours.particle_steps_per_s:.3g} "
+                      f"{ref.particle_steps_per_s if ref else float('nan'):.3g} {ratio:.2f} "
+                      f"{ours.memory_bytes_per_particle:.0f} {ours.zcm:.5f} "
+                      f"{ref.zcm if ref else float('nan'):.5f} {ours.coordination:.3f} "
+                      f"{ref.coordination if ref else float('nan'):.3f} {ours_stolen:.1f} "
+                      f"{ref_stolen:.1f}", flush=True)
+            if args.repeats > 1:
+                print(f"# {ours.particles} particles, {threads} threads: median ratio "
+                      f"{statistics.median(ratios):.2f} (range {min(ratios):.2f}-"
+                      f"{max(ratios):.2f}, {args.repeats} alternations)", flush=True)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=2)
