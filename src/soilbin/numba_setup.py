@@ -1,8 +1,15 @@
 """Configure Numba the same way on every machine, before any kernel compiles.
 
-* Threading layer: TBB from the PyPI ``tbb`` package. pip puts ``libtbb.so.12`` in
-  ``<prefix>/lib``, which the dynamic loader does not search, so it is loaded here
-  by full path first. The workqueue fallback was 25 % slower in the backend probe.
+* Threading layer: OpenMP (the system's libgomp) where it loads, else TBB from the PyPI
+  ``tbb`` package, else Numba's default. On a shared VM, TBB's idle workers sleep
+  between parallel regions, their virtual CPUs halt, and the hypervisor gives the cores
+  away: two-thread runs of the settled 10k bed lost 17-37 % of their CPU time to steal
+  (2026-12-21) and ran at 1.4e6-2.0e6 particle-steps/s, against 1-6 % and 2.5e6-2.8e6
+  with OpenMP, whose workers spin a while before they sleep (as MPI ranks
+  poll). GNU OpenMP is not fork-safe: a forked child must not run parallel kernels after
+  the parent has (soilbin's worker pools spawn). pip puts ``libtbb.so.12`` in
+  ``<prefix>/lib``, which the dynamic loader does not search, so it is loaded here by
+  full path first. The workqueue layer was 25 % slower than TBB in the backend probe.
 * Cache: ``NUMBA_CACHE_DIR`` defaults to a writable user folder so that
   ``cache=True`` kernels start warm on the next run; the kernels go into a sub-folder
   ``soilbin-<digest>`` named by a digest of their sources (:func:`kernel_source_digest`),
@@ -129,8 +136,21 @@ TBB_AVAILABLE = _load_tbb()
 
 import numba  # noqa: E402
 
+
+def _omp_available() -> bool:
+    """Whether Numba's OpenMP threading layer loads (it links the system's libgomp)."""
+    try:
+        from numba.np.ufunc import omppool  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+OMP_AVAILABLE = _omp_available()
+
 if "NUMBA_THREADING_LAYER" not in os.environ:
-    numba.config.THREADING_LAYER = "tbb" if TBB_AVAILABLE else "default"
+    numba.config.THREADING_LAYER = ("omp" if OMP_AVAILABLE
+                                    else "tbb" if TBB_AVAILABLE else "default")
 
 
 def set_thread_count(threads: int | None) -> int:

@@ -4,6 +4,7 @@ The scene is a small lab test: two- and three-sphere clumps falling into a mesh 
 that rises from a plane plate (HSCM with EPSD rolling: the widest contact history).
 """
 
+import dataclasses
 import hashlib
 
 import numpy as np
@@ -205,7 +206,7 @@ def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
     nb = state.neighbors
     rng = np.random.default_rng(5)
 
-    def forces(block_start):
+    def forces(block_start, nb=nb):
         force, torque = np.zeros((n, 3)), np.zeros((n, 3))
         history, wall_history = nb.history.copy(), state.wall_history.copy()
         wall_near = np.zeros(n, np.int64)
@@ -244,9 +245,19 @@ def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
         cuts = np.sort(rng.integers(0, n + 1, blocks - 1))
         block_start = np.concatenate([[0], cuts, [n]]).astype(np.int64)
         got = forces(block_start)
-        assert all(np.array_equal(a, b) for a, b in zip(got, reference, strict=True)), cuts
+        # bytes, not values: a -0.0 for a +0.0 would count
+        assert all(a.tobytes() == b.tobytes() for a, b in zip(got, reference, strict=True)), cuts
     balanced = np.zeros(4, np.int64)
     kernels_cpu.force_blocks(state.position, model.radius, nb.index, nb.count, nb.owned, 3,
                              balanced)
     assert balanced[0] == 0 and balanced[-1] == n and np.all(np.diff(balanced) >= 0)
-    assert all(np.array_equal(a, b) for a, b in zip(forces(balanced), reference, strict=True))
+    assert all(a.tobytes() == b.tobytes()
+               for a, b in zip(forces(balanced), reference, strict=True))
+    # a list whose lower-index slots are not sorted (as the GPU build leaves them): every
+    # late particle is still found (forces() checks them by the minimum), so no thread
+    # writes another block's sphere
+    unsorted = dataclasses.replace(nb, index=nb.index.copy(), mirror=nb.mirror.copy())
+    for i in range(n):
+        unsorted.index[i, nb.owned[i]:nb.count[i]] = nb.index[i, nb.owned[i]:nb.count[i]][::-1]
+    kernels_cpu.mirror_slots(unsorted.index, unsorted.count, unsorted.owned, unsorted.mirror)
+    forces(block_start, unsorted)

@@ -8,7 +8,7 @@ Forces (:func:`compute_forces`) take one sweep per block of particles: each touc
 is evaluated once, in the row of its lower-index particle (the owner), which keeps the
 pair's history and adds the reaction straight into the partner's force when the partner's
 lower-index neighbours all lie in the same block; only the first rows of each block (none
-with one thread) gather their reactions from a per-slot buffer in a second pass. Each
+with one thread) gather their reactions from a compact buffer in a second pass. Each
 particle sums its terms in one fixed order, so every thread count gives the same bits.
 This replaced two full passes (owner pass writing every reaction to the buffer, gather
 pass), measured in ``benchmarks/RESULTS.md``.
@@ -217,7 +217,8 @@ def build_neighbor_list(position, radius, body, skin, lo, cell_size, dims, cell_
 def mirror_slots(nbr_index, nbr_count, nbr_owned, mirror):
     """For every slot (i, s) past the owned ones (j = index[i, s] < i), i's slot in row j.
 
-    Pass 2 of the force computation reads the contact that j owns through it.
+    :func:`late_pairs` (and the CUDA driver's gather pass) find through it the slot where
+    j owns the pair.
     """
     n = nbr_index.shape[0]
     for i in prange(n):
@@ -255,8 +256,10 @@ def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mas
     the other ``late_*`` arrays by :func:`late_pairs` for these blocks): the owner leaves
     the reaction in ``late_buffer[late_slot[i, s]]``, j keeps O_j in ``own[j]``, and a
     second pass sums R_j from j's contiguous, owner-ordered run of the buffer, and clears
-    it. The entries of pairs that do not touch stay +0.0, which leaves each sum's bits
-    unchanged. One block (one thread) has no late particle; with more, only the first
+    it. The entries of pairs that do not touch stay +0.0. Adding them leaves R_j's bits
+    unchanged except a -0.0 (the weight of a clump's sphere, 0 x g) that turns +0.0, and
+    F_j = R_j + O_j is the same bits either way, since O_j starts at +0.0 and never
+    becomes -0.0. One block (one thread) has no late particle; with more, only the first
     rows of each block are late, and the result is the same bit for bit for any thread
     count.
 
@@ -408,13 +411,15 @@ def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mas
                         history[i, s, 5] = h5
                         history[i, s, 6] = h6
                     if late[j]:  # every j of a later block is
+                        # -1 only in a list that lacks the pair in row j (none built here)
                         e = late_slot[i, s]
-                        late_buffer[e, 0] = -cfx
-                        late_buffer[e, 1] = -cfy
-                        late_buffer[e, 2] = -cfz
-                        late_buffer[e, 3] = cj * qx - trx
-                        late_buffer[e, 4] = cj * qy - try_
-                        late_buffer[e, 5] = cj * qz - trz
+                        if e >= 0:
+                            late_buffer[e, 0] = -cfx
+                            late_buffer[e, 1] = -cfy
+                            late_buffer[e, 2] = -cfz
+                            late_buffer[e, 3] = cj * qx - trx
+                            late_buffer[e, 4] = cj * qy - try_
+                            late_buffer[e, 5] = cj * qz - trz
                     else:
                         force[j, 0] += -cfx
                         force[j, 1] += -cfy
@@ -536,11 +541,14 @@ def force_blocks(position, radius, nbr_index, nbr_count, nbr_owned, blocks, bloc
 def is_late(nbr_index, nbr_count, nbr_owned, i, lo):
     """Whether particle i has a lower-index neighbour before ``lo`` (its block's start).
 
-    The lower-index neighbours follow the owned ones in increasing index, so the first
-    of them is the lowest.
+    Every lower-index slot is looked at: the CPU build sorts them, but a list built on the
+    GPU or read from an older file need not be, and a late particle missed would be
+    written by two threads at once. Called once per cut, not per step.
     """
-    owned = nbr_owned[i]
-    return owned < nbr_count[i] and nbr_index[i, owned] < lo
+    for s in range(nbr_owned[i], nbr_count[i]):
+        if nbr_index[i, s] < lo:
+            return True
+    return False
 
 
 @njit(cache=True)
@@ -553,8 +561,9 @@ def late_pairs(nbr_index, nbr_count, nbr_owned, mirror, block_start, late, late_
     lists them in increasing index in ``late_particles``; gives late particle r the
     buffer entries ``late_start[r]:late_start[r + 1]``, one per lower-index neighbour, in
     increasing neighbour index; and sets, for each such neighbour i owning the pair in
-    its slot s, ``late_slot[i, s]`` to the entry. Only the entries of late partners are
-    set; the force pass reads no other.
+    its slot s, ``late_slot[i, s]`` to the entry; every other slot to -1. A pair that only
+    the later row lists (``mirror`` -1, never in a list built here) keeps an entry that no
+    owner writes.
 
     Returns
     -------
@@ -562,6 +571,7 @@ def late_pairs(nbr_index, nbr_count, nbr_owned, mirror, block_start, late, late_
         How many particles are late and how many buffer entries they take.
     """
     late[:] = 0
+    late_slot[:] = -1
     e = 0
     r = 0
     for b in range(1, block_start.shape[0] - 1):
@@ -572,7 +582,8 @@ def late_pairs(nbr_index, nbr_count, nbr_owned, mirror, block_start, late, late_
                 late_particles[r] = i
                 late_start[r] = e
                 for s in range(nbr_owned[i], nbr_count[i]):
-                    late_slot[nbr_index[i, s], mirror[i, s]] = e
+                    if mirror[i, s] >= 0:
+                        late_slot[nbr_index[i, s], mirror[i, s]] = e
                     e += 1
                 r += 1
     late_start[r] = e

@@ -124,6 +124,7 @@ class SolverDEM:
         # cut to equal work at every neighbour build (kernels_cpu.force_blocks)
         self._blocks = self.threads
         self._block_start = np.zeros(2, np.int64)
+        self._block_of: NeighborList | None = None  # the list they were cut for
         self._block_key: tuple | None = None
         # set whenever the Verlet list is (re)built: mesh candidates follow it
         self._rebuilt = False
@@ -163,7 +164,7 @@ class SolverDEM:
             kernels_cpu.near_walls(nb.position_at_build, m.radius, nb.skin, m.wall_point,
                                    m.wall_normal, state.wall_history, self._wall_near)
             self._wall_near_of, self._wall_near_builds = nb, nb.builds
-        if self._block_key != (id(nb), nb.builds, self._blocks):
+        if self._block_of is not nb or self._block_key != (nb.builds, self._blocks):
             self._cut_blocks(state.position, nb)
         kernels_cpu.compute_forces(
             state.position, state.velocity, state.angular_velocity, m.radius, m.mass,
@@ -196,7 +197,7 @@ class SolverDEM:
                                                particles, start)
         self._late_particles, self._late_start = particles[:late], start[:late + 1]
         self._late_buffer = np.zeros((entries, 6))  # all +0.0, and left so by the force pass
-        self._block_key = (id(nb), nb.builds, self._blocks)
+        self._block_of, self._block_key = nb, (nb.builds, self._blocks)
 
     def _kick_drift(self, state: DemState, dt_kick: float, dt_drift: float,
                     dt_close: float = 0.0) -> float:
