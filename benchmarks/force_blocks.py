@@ -21,20 +21,18 @@ import numpy as np
 def block_cost(model, state, solver, lo: int, hi: int) -> float:
     """Best CPU time of the force pass over particles lo:hi as one block [ms]."""
     from soilbin.dem import kernels_cpu
+    from soilbin.dem.neighbors import late_particles_for
 
     n, nb = model.particle_count, state.neighbors
     # an empty block before lo:hi, so that its first rows are late as in the full cut
     block_start = np.array([lo, lo, hi], np.int64)
-    late, late_slot = np.zeros(n, np.uint8), np.zeros(nb.history.shape[:2], np.int32)
-    particles, start = np.zeros(n, np.int64), np.zeros(n + 1, np.int64)
-    count, entries = kernels_cpu.late_pairs(nb.index, nb.count, nb.owned, nb.mirror,
-                                            block_start, late, late_slot, particles, start)
+    late = late_particles_for(nb, block_start)
     args = (state.position, state.velocity, state.angular_velocity, model.radius, model.mass,
             model.inertia, model.gravity_mass, model.material, model.pair_table, nb.index,
             nb.owned, nb.history.copy(), model.wall_point, model.wall_normal,
             model.wall_velocity, model.wall_material, state.wall_history.copy(), model.gravity,
             model.normal_model, model.rolling_model, model.no_pull, solver.dt, block_start,
-            late, late_slot, particles[:count], start[:count + 1], np.zeros((entries, 6)),
+            late.flag, late.slot, late.particles, late.start, late.buffer,
             np.zeros((n, 6)), solver._wall_near, np.zeros((n, 3)), np.zeros((n, 3)))
     kernels_cpu.compute_forces(*args)
     best = np.inf

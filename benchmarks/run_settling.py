@@ -50,6 +50,8 @@ def main() -> None:
                    help="runs of each program per case, alternated (default 1)")
     p.add_argument("--json", default=None, help="also write the rows to this JSON file")
     args = p.parse_args()
+    if args.repeats < 1:
+        p.error(f"--repeats {args.repeats}: must be at least 1")
     rows = []
     print(f"# {time.strftime('%Y-%m-%d %H:%M')} {platform.node()} {platform.processor()}")
     print("particles threads soilbin_pps liggghts_pps ratio bytes_per_particle "

@@ -15,6 +15,7 @@ from soilbin.dem.clumps import template_three_sphere, template_two_sphere
 from soilbin.dem.kinematics import KinematicsTranslation
 from soilbin.dem.meshes import mesh_cylinder, mesh_plate, sphere_mesh_contacts
 from soilbin.dem.model import DemModelBuilder
+from soilbin.dem.neighbors import late_particles_for
 from soilbin.dem.solver import SolverDEM
 from soilbin.materials import ContactPair, Material
 
@@ -212,10 +213,7 @@ def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
         wall_near = np.zeros(n, np.int64)
         kernels_cpu.near_walls(nb.position_at_build, model.radius, nb.skin, model.wall_point,
                                model.wall_normal, wall_history, wall_near)
-        late, late_slot = np.zeros(n, np.uint8), np.zeros(nb.history.shape[:2], np.int32)
-        particles, start = np.zeros(n, np.int64), np.zeros(n + 1, np.int64)
-        count, entries = kernels_cpu.late_pairs(nb.index, nb.count, nb.owned, nb.mirror,
-                                                block_start, late, late_slot, particles, start)
+        late = late_particles_for(nb, block_start)
         # late: a lower-index neighbour before the particle's block (checked by the minimum,
         # not by the sorted row the kernel relies on)
         expected = np.zeros(n, bool)
@@ -223,19 +221,17 @@ def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
             for i in range(lo, hi):
                 lower = nb.index[i, nb.owned[i]:nb.count[i]]
                 expected[i] = lower.size > 0 and lower.min() < lo
-        assert np.array_equal(late.astype(bool), expected)
-        assert count == expected.sum()
-        buffer = np.zeros((entries, 6))
+        assert np.array_equal(late.flag.astype(bool), expected)
+        assert late.particles.shape[0] == expected.sum()
         kernels_cpu.compute_forces(
             state.position, state.velocity, state.angular_velocity, model.radius, model.mass,
             model.inertia, model.gravity_mass, model.material, model.pair_table, nb.index,
             nb.owned, history, model.wall_point, model.wall_normal, model.wall_velocity,
             model.wall_material, wall_history, model.gravity, model.normal_model,
-            model.rolling_model, model.no_pull, solver.dt, block_start, late, late_slot,
-            particles[:count], start[:count + 1], buffer, np.zeros((n, 6)), wall_near, force,
-            torque)
+            model.rolling_model, model.no_pull, solver.dt, block_start, late.flag, late.slot,
+            late.particles, late.start, late.buffer, np.zeros((n, 6)), wall_near, force, torque)
         # the late buffer is left all +0.0 for the next call
-        assert not buffer.any() and not np.signbit(buffer).any()
+        assert not late.buffer.any() and not np.signbit(late.buffer).any()
         return force, torque, history, wall_history
 
     reference = forces(np.array([0, n], np.int64))

@@ -44,7 +44,7 @@ def test_result_does_not_depend_on_force_blocks(blocks):
     solver = SolverDEM(model, dt=1.25e-4, skin=0.0025, threads=2)
     solver._blocks = blocks
     solver.run(state, steps=400)
-    assert solver._late.any(), "some particles should have been late"
+    assert solver._late.flag.any(), "some particles should have been late"
     assert np.array_equal(a.position, state.position)
     assert np.array_equal(a.velocity, state.velocity)
     assert np.array_equal(a.force, state.force)

@@ -11,10 +11,11 @@ with it to its new slot.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from soilbin.dem.kernels_cpu import bin_particles, build_neighbor_list, mirror_slots
+from soilbin.dem.kernels_cpu import bin_particles, build_neighbor_list, late_pairs, mirror_slots
 from soilbin.dem.state import NeighborList
 
 MAX_CELLS_PER_PARTICLE = 4
@@ -63,6 +64,43 @@ them when they are more than twice this margin too wide (the first build, a list
 from a file or copied from the GPU) and widens them, by at least a quarter, when a row
 outgrows them; never beyond the list's slots.
 """
+
+
+@dataclass
+class LateParticles:
+    """The late particles of a force-pass cut and their reaction buffer
+    (:func:`soilbin.dem.kernels_cpu.late_pairs`, :func:`soilbin.dem.kernels_cpu.compute_forces`).
+
+    Attributes
+    ----------
+    flag : ndarray of shape (n,), uint8
+        1 for a late particle.
+    slot : ndarray of shape (n, owned_slots), int32
+        Buffer entry of each owned pair with a late partner, else -1.
+    particles : ndarray of shape (late,), int64
+        The late particles, in increasing index.
+    start : ndarray of shape (late + 1,), int64
+        Late particle r owns the entries ``start[r]:start[r + 1]``.
+    buffer : ndarray of shape (entries, 6)
+        Force [N] and torque [N m] shares; all +0.0 between force passes.
+    """
+
+    flag: np.ndarray
+    slot: np.ndarray
+    particles: np.ndarray
+    start: np.ndarray
+    buffer: np.ndarray
+
+
+def late_particles_for(neighbors: NeighborList, block_start: np.ndarray) -> LateParticles:
+    """The late particles of ``neighbors`` for the force-pass blocks ``block_start``."""
+    n = neighbors.index.shape[0]
+    flag, slot = np.zeros(n, np.uint8), np.zeros(neighbors.history.shape[:2], np.int32)
+    particles, start = np.zeros(n, np.int64), np.zeros(n + 1, np.int64)
+    late, entries = late_pairs(neighbors.index, neighbors.count, neighbors.owned,
+                               neighbors.mirror, block_start, flag, slot, particles, start)
+    return LateParticles(flag=flag, slot=slot, particles=particles[:late],
+                         start=start[:late + 1], buffer=np.zeros((entries, 6)))
 
 
 def initial_slots(radius: np.ndarray, skin: float) -> int:

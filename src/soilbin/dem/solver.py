@@ -21,7 +21,7 @@ import numpy as np
 
 from soilbin.dem import kernels_cpu
 from soilbin.dem.kernel_args import KernelView
-from soilbin.dem.neighbors import initial_slots, rebuild
+from soilbin.dem.neighbors import LateParticles, initial_slots, late_particles_for, rebuild
 from soilbin.dem.state import DemState, NeighborList, history_width
 from soilbin.dem.timestep import choose_time_step, critical_time_step
 from soilbin.errors import InputError, SimulationError
@@ -108,13 +108,9 @@ class SolverDEM:
         self.threads = set_thread_count(threads)
         self._health = np.zeros((kernels_cpu.REDUCTION_CHUNKS, 4))
         self._spare: NeighborList | None = None
-        # scratch of the force pass: late particles (kernels_cpu.late_pairs, for the
-        # current blocks), their own contact sums, their reactions' buffer
-        self._late = np.zeros(0, np.uint8)
-        self._late_slot = np.zeros((0, 0), np.int32)
-        self._late_particles = np.zeros(0, np.int64)
-        self._late_start = np.zeros(1, np.int64)
-        self._late_buffer = np.zeros((0, 6))
+        # scratch of the force pass: the late particles of the current blocks and their
+        # reactions' buffer (set with the blocks), their own contact sums
+        self._late: LateParticles | None = None
         self._own = np.zeros((0, 6))
         # plane walls each sphere may touch until the next build, for the list it names
         self._wall_near = np.zeros(0, np.int64)
@@ -155,8 +151,7 @@ class SolverDEM:
     def _forces(self, state: DemState, time: float) -> None:
         """Forces at the current positions, the meshes posed at ``time`` [s]."""
         m, nb = self._kernel_model, state.neighbors
-        if self._late.shape[0] != m.particle_count:
-            self._late = np.zeros(m.particle_count, np.uint8)
+        if self._own.shape[0] != m.particle_count:
             self._own = np.zeros((m.particle_count, 6))
             self._wall_near = np.zeros(m.particle_count, np.int64)
         if self._wall_near_of is not nb or self._wall_near_builds != nb.builds:
@@ -166,14 +161,14 @@ class SolverDEM:
             self._wall_near_of, self._wall_near_builds = nb, nb.builds
         if self._block_of is not nb or self._block_key != (nb.builds, self._blocks):
             self._cut_blocks(state.position, nb)
+        late = self._late
         kernels_cpu.compute_forces(
             state.position, state.velocity, state.angular_velocity, m.radius, m.mass,
             m.inertia, m.gravity_mass, m.material, m.pair_table, nb.index, nb.owned,
             nb.history, m.wall_point, m.wall_normal, m.wall_velocity, m.wall_material,
             state.wall_history, m.gravity, m.normal_model, m.rolling_model, m.no_pull, self.dt,
-            self._block_start, self._late, self._late_slot, self._late_particles,
-            self._late_start, self._late_buffer, self._own, self._wall_near, state.force,
-            state.torque)
+            self._block_start, late.flag, late.slot, late.particles, late.start, late.buffer,
+            self._own, self._wall_near, state.force, state.torque)
         if state.meshes is not None:
             state.meshes.update_candidates(state.position, m.radius, self.skin, time,
                                            force=self._rebuilt)
@@ -189,14 +184,7 @@ class SolverDEM:
         if self._blocks > 1:
             kernels_cpu.force_blocks(position, self._kernel_model.radius, nb.index, nb.count,
                                      nb.owned, self._blocks, self._block_start)
-        if self._late_slot.shape != nb.history.shape[:2]:
-            self._late_slot = np.zeros(nb.history.shape[:2], np.int32)
-        particles, start = np.zeros(n, np.int64), np.zeros(n + 1, np.int64)
-        late, entries = kernels_cpu.late_pairs(nb.index, nb.count, nb.owned, nb.mirror,
-                                               self._block_start, self._late, self._late_slot,
-                                               particles, start)
-        self._late_particles, self._late_start = particles[:late], start[:late + 1]
-        self._late_buffer = np.zeros((entries, 6))  # all +0.0, and left so by the force pass
+        self._late = late_particles_for(nb, self._block_start)
         self._block_of, self._block_key = nb, (nb.builds, self._blocks)
 
     def _kick_drift(self, state: DemState, dt_kick: float, dt_drift: float,
