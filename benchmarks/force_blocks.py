@@ -33,7 +33,8 @@ def block_cost(model, state, solver, lo: int, hi: int) -> float:
             model.wall_velocity, model.wall_material, state.wall_history.copy(), model.gravity,
             model.normal_model, model.rolling_model, model.no_pull, solver.dt, block_start,
             late.flag, late.slot, late.particles, late.start, late.buffer,
-            np.zeros((n, 6)), solver._wall_near, np.zeros((n, 3)), np.zeros((n, 3)))
+            np.zeros((n, 6)), solver._wall_near, np.zeros((n, 3)), np.zeros((n, 3)),
+            np.zeros(2, np.int64))
     kernels_cpu.compute_forces(*args)
     best = np.inf
     for _ in range(5):

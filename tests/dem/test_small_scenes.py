@@ -6,6 +6,7 @@ that rises from a plane plate (HSCM with EPSD rolling: the widest contact histor
 
 import dataclasses
 import hashlib
+import platform
 
 import numpy as np
 import pytest
@@ -229,7 +230,8 @@ def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
             nb.owned, history, model.wall_point, model.wall_normal, model.wall_velocity,
             model.wall_material, wall_history, model.gravity, model.normal_model,
             model.rolling_model, model.no_pull, solver.dt, block_start, late.flag, late.slot,
-            late.particles, late.start, late.buffer, np.zeros((n, 6)), wall_near, force, torque)
+            late.particles, late.start, late.buffer, np.zeros((n, 6)), wall_near, force, torque,
+            np.zeros(block_start.shape[0] - 1, np.int64))
         # the late buffer is left all +0.0 for the next call
         assert not late.buffer.any() and not np.signbit(late.buffer).any()
         return force, torque, history, wall_history
@@ -245,7 +247,7 @@ def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
         assert all(a.tobytes() == b.tobytes() for a, b in zip(got, reference, strict=True)), cuts
     balanced = np.zeros(4, np.int64)
     kernels_cpu.force_blocks(state.position, model.radius, nb.index, nb.count, nb.owned, 3,
-                             balanced)
+                             np.array([0, n], np.int64), np.zeros(1, np.int64), balanced)
     assert balanced[0] == 0 and balanced[-1] == n and np.all(np.diff(balanced) >= 0)
     assert all(a.tobytes() == b.tobytes()
                for a, b in zip(forces(balanced), reference, strict=True))
@@ -257,3 +259,44 @@ def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
         unsorted.index[i, nb.owned[i]:nb.count[i]] = nb.index[i, nb.owned[i]:nb.count[i]][::-1]
     kernels_cpu.mirror_slots(unsorted.index, unsorted.count, unsorted.owned, unsorted.mirror)
     forces(block_start, unsorted)
+
+
+def test_force_blocks_follow_the_measured_block_times():
+    """Equal estimated work, but the first block ran three times as long: it cedes
+    particles until the times would match (the cut moves from n/2 to n/3)."""
+
+    n = 3000
+    position = np.zeros((n, 3))
+    position[:, 0] = np.arange(n) * 1e-2  # apart: no contacts, no neighbours
+    radius = np.full(n, 1e-3)
+    slots = np.zeros((n, 4), np.int32)
+    none = np.zeros(n, np.int32)
+    old_start = np.array([0, n // 2, n], np.int64)
+    cut = np.zeros(3, np.int64)
+    kernels_cpu.force_blocks(position, radius, slots, none, none, 2, old_start,
+                             np.array([3_000_000, 1_000_000], np.int64), cut)
+    assert abs(cut[1] - n // 3) <= 1, cut
+    # no ticks in a block (the first cut, a target without a counter): the estimate alone
+    kernels_cpu.force_blocks(position, radius, slots, none, none, 2, old_start,
+                             np.array([3_000_000, 0], np.int64), cut)
+    assert abs(cut[1] - n // 2) <= 1
+    # a wild measurement (the second block all but free) is clipped: its work counts
+    # 1 / MAX_BLOCK_CORRECTION, not ~0, and the cut stops short of n/4
+    kernels_cpu.force_blocks(position, radius, slots, none, none, 2, old_start,
+                             np.array([10**9, 1], np.int64), cut)
+    limit = kernels_cpu.MAX_BLOCK_CORRECTION
+    first, second = min(2.0, limit), 1.0 / limit  # rates of the old blocks
+    expected = n / 2 * (first + second) / 2 / first
+    assert abs(cut[1] - expected) <= 1, (cut, expected)
+
+
+@pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"),
+                    reason="the cycle counter reads the x86 time-stamp counter")
+def test_force_pass_times_its_blocks():
+    """Two threads: each block's ticks are counted, and the cut follows them."""
+    from soilbin.benchcases.settling import build_settling
+
+    model, state = build_settling(6, 6, nz=6)
+    solver = SolverDEM(model, dt=1.25e-4, skin=0.0025, threads=2)
+    solver.run(state, steps=50)
+    assert solver._block_cycles.shape == (2,) and np.all(solver._block_cycles > 0)
