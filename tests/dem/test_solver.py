@@ -7,7 +7,7 @@ import pytest
 
 from soilbin.benchcases.settling import build_settling
 from soilbin.dem.model import DemModelBuilder
-from soilbin.dem.neighbors import OWNED_SLOT_MARGIN, rebuild
+from soilbin.dem.neighbors import OWNED_SLOT_MARGIN, grid_for, rebuild
 from soilbin.dem.solver import SolverDEM
 from soilbin.dem.state import NeighborList
 from soilbin.errors import InputError, SimulationError
@@ -72,6 +72,15 @@ def test_contact_history_survives_rebuild_bit_for_bit():
                 assert np.array_equal(fresh.history[i, s], pairs_before[key])
                 carried += np.any(pairs_before[key] != 0)
     assert carried > 100, "the settled bed should have many contacts with history"
+
+
+def test_grid_covers_the_particles():
+    """The build's grid spans the centres' bounding box (NumPy's, bit for bit)."""
+    position = np.random.default_rng(2).normal(size=(1000, 3))
+    lo, cell_size, dims = grid_for(position, 0.3)
+    assert np.array_equal(lo, position.min(axis=0) - 1e-9)
+    assert np.all(lo + dims * cell_size >= position.max(axis=0) - cell_size)
+    assert np.all(np.floor((position - lo) / cell_size) <= dims)
 
 
 def test_mirror_slots_point_back():

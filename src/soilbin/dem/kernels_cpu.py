@@ -57,6 +57,22 @@ def spheres_touch(position, radius, i, j):
 
 
 @njit(cache=True)
+def bounding_box(position):
+    """Lower and upper corners [m] of the centres ``position`` (n >= 1, 3).
+
+    NumPy's ``min(axis=0)`` and ``max(axis=0)`` of an (n, 3) array took 3.5 ms at 50k
+    particles (2026-12-21), a sixth of a neighbour build on two threads.
+    """
+    lo = position[0].copy()
+    hi = position[0].copy()
+    for i in range(1, position.shape[0]):
+        for a in range(3):
+            lo[a] = min(lo[a], position[i, a])
+            hi[a] = max(hi[a], position[i, a])
+    return lo, hi
+
+
+@njit(cache=True)
 def bin_particles(position, lo, cell_size, dims):
     """Counting sort of particles into a uniform grid of cells.
 
@@ -515,7 +531,7 @@ def _cut_blocks(work, blocks, block_start):
         b += 1
 
 
-@njit(cache=True)
+@njit(parallel=True, cache=True)
 def force_blocks(position, radius, nbr_index, nbr_count, nbr_owned, blocks, old_start,
                  old_cycles, block_start):
     """Cut the particles into ``blocks`` contiguous blocks of about equal force-pass time.
@@ -540,7 +556,7 @@ def force_blocks(position, radius, nbr_index, nbr_count, nbr_owned, blocks, old_
     """
     n = position.shape[0]
     work = np.empty(n)
-    for i in range(n):
+    for i in prange(n):
         touching = 0
         for s in range(nbr_owned[i]):
             if spheres_touch(position, radius, i, nbr_index[i, s]):

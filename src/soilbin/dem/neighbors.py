@@ -15,7 +15,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from soilbin.dem.kernels_cpu import bin_particles, build_neighbor_list, late_pairs, mirror_slots
+from soilbin.dem.kernels_cpu import (
+    bin_particles,
+    bounding_box,
+    build_neighbor_list,
+    late_pairs,
+    mirror_slots,
+)
 from soilbin.dem.state import NeighborList
 
 MAX_CELLS_PER_PARTICLE = 4
@@ -41,8 +47,9 @@ def grid_for(position: np.ndarray, cell_min: float) -> tuple[np.ndarray, float, 
     dims : ndarray of shape (3,), int64
         Cells along each axis.
     """
-    lo = position.min(axis=0) - 1e-9
-    extent = np.maximum(position.max(axis=0) - lo, cell_min) + 1e-9
+    lo, hi = bounding_box(position)
+    lo -= 1e-9
+    extent = np.maximum(hi - lo, cell_min) + 1e-9
     cell_size = cell_min
     cap = max(27, MAX_CELLS_PER_PARTICLE * position.shape[0])
     while True:
