@@ -263,7 +263,7 @@ def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
 
 def test_force_blocks_follow_the_measured_block_times():
     """Equal estimated work, but the first block ran three times as long: it cedes
-    particles until the times would match (the cut moves from n/2 to n/3)."""
+    particles (a full correction would move the cut from n/2 to n/3)."""
 
     n = 3000
     position = np.zeros((n, 3))
@@ -275,7 +275,11 @@ def test_force_blocks_follow_the_measured_block_times():
     cut = np.zeros(3, np.int64)
     kernels_cpu.force_blocks(position, radius, slots, none, none, 2, old_start,
                              np.array([3_000_000, 1_000_000], np.int64), cut)
-    assert abs(cut[1] - n // 3) <= 1, cut
+    step = kernels_cpu.BLOCK_CORRECTION_STEP
+    first, second = 1.5**step, 0.5**step  # ticks per unit of work over the mean, damped
+    expected = n / 2 * (first + second) / 2 / first
+    assert abs(cut[1] - expected) <= 1, (cut, expected)
+    assert n // 3 < cut[1] < n // 2
     # no ticks in a block (the first cut, a target without a counter): the estimate alone
     kernels_cpu.force_blocks(position, radius, slots, none, none, 2, old_start,
                              np.array([3_000_000, 0], np.int64), cut)
@@ -285,7 +289,7 @@ def test_force_blocks_follow_the_measured_block_times():
     kernels_cpu.force_blocks(position, radius, slots, none, none, 2, old_start,
                              np.array([10**9, 1], np.int64), cut)
     limit = kernels_cpu.MAX_BLOCK_CORRECTION
-    first, second = min(2.0, limit), 1.0 / limit  # rates of the old blocks
+    first, second = min(2.0**step, limit), 1.0 / limit  # rates of the old blocks
     expected = n / 2 * (first + second) / 2 / first
     assert abs(cut[1] - expected) <= 1, (cut, expected)
 

@@ -506,6 +506,11 @@ FORCE_WORK_PARTICLE = 0.8
 """Work of a particle in the force pass beside its pairs, in touching-pair units [-]."""
 FORCE_WORK_LATE = 0.7
 """Extra work of a late particle (late buffer and second pass), same units [-]."""
+BLOCK_CORRECTION_STEP = 0.5
+"""Power of the measured block rates applied at each cut [-]: half the correction (in
+log) per cut. With the full one the two-thread cut of the 50k settling bed swung by a
+tenth of the particles from one cut to the next (20k-26k); half moves it smoothly, for
+the same mean imbalance (slowest block 1.056 of the mean, the noise of the timing)."""
 MAX_BLOCK_CORRECTION = 2.0
 """Largest factor by which measured block times rescale the estimated work [-]: one
 noisy pass (a thread descheduled) must not move the cut far."""
@@ -547,9 +552,10 @@ def force_blocks(position, radius, nbr_index, nbr_count, nbr_owned, blocks, old_
     corrected by the time each block of the previous cut ``old_start`` took:
     ``old_cycles[b]`` ticks (:func:`compute_forces`) over the passes since that cut.
     Each particle's work is scaled by its old block's ticks per unit of estimated work,
-    relative to the whole (clipped to ``MAX_BLOCK_CORRECTION`` either way), so that a
-    block that ran slow cedes particles. Without ticks in every old block (the first
-    cut, another thread count, a target without a cycle counter) the estimate stands.
+    relative to the whole, to the power ``BLOCK_CORRECTION_STEP`` and clipped to
+    ``MAX_BLOCK_CORRECTION`` either way, so that a block that ran slow cedes particles.
+    Without ticks in every old block (the first cut, another thread count, a target
+    without a cycle counter) the estimate stands.
     The boundaries change only the schedule, never the result (:func:`compute_forces`
     gives the same bits for any contiguous blocks). Writes ``block_start`` (shape
     (blocks + 1,)): 0 first, n last, non-decreasing.
@@ -582,7 +588,8 @@ def force_blocks(position, radius, nbr_index, nbr_count, nbr_owned, blocks, old_
             total_work += estimated[b]
         for b in range(old_blocks):
             if estimated[b] > 0.0:
-                rate = (old_cycles[b] / estimated[b]) / (total_ticks / total_work)
+                rate = ((old_cycles[b] / estimated[b]) / (total_ticks / total_work)) ** (
+                    BLOCK_CORRECTION_STEP)
                 rate = min(max(rate, 1.0 / MAX_BLOCK_CORRECTION), MAX_BLOCK_CORRECTION)
                 for i in range(old_start[b], old_start[b + 1]):
                     scale[i] = rate
