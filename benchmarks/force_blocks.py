@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Balance of the force-pass blocks: equal-count cut against the work-balanced cut.
+"""Balance of the force-pass blocks: equal-count cut against the solver's time-balanced cut.
 
 Runs the settling case on one thread and, at a few steps, times the force pass of each of
 the two blocks alone (process CPU time, best of 5 x 10 calls; the second block includes
@@ -55,7 +55,7 @@ def main() -> None:
     args = p.parse_args()
     model, state = build_settling(args.size)
     solver = SolverDEM(model, dt=TIME_STEP, skin=SKIN, threads=1)
-    solver._blocks = 2  # the work-balanced cut for two threads, computed at each build
+    solver._blocks = 2  # the two-thread cut, made at each build from the blocks' times
     n = model.particle_count
     print(f"# {time.strftime('%Y-%m-%d %H:%M')} {n} particles")
     print("step one_block_ms equal_cut equal_max_ms balanced_cut balanced_max_ms "

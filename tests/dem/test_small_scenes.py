@@ -6,7 +6,6 @@ that rises from a plane plate (HSCM with EPSD rolling: the widest contact histor
 
 import dataclasses
 import hashlib
-import platform
 
 import numpy as np
 import pytest
@@ -18,6 +17,7 @@ from soilbin.dem.meshes import mesh_cylinder, mesh_plate, sphere_mesh_contacts
 from soilbin.dem.model import DemModelBuilder
 from soilbin.dem.neighbors import late_particles_for
 from soilbin.dem.solver import SolverDEM
+from soilbin.dem.ticks import HAS_TICKS
 from soilbin.materials import ContactPair, Material
 
 
@@ -247,7 +247,8 @@ def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
         assert all(a.tobytes() == b.tobytes() for a, b in zip(got, reference, strict=True)), cuts
     balanced = np.zeros(4, np.int64)
     kernels_cpu.force_blocks(state.position, model.radius, nb.index, nb.count, nb.owned, 3,
-                             np.array([0, n], np.int64), np.zeros(1, np.int64), balanced)
+                             np.array([0, n], np.int64), np.zeros(1, np.int64), np.ones(n),
+                             balanced)
     assert balanced[0] == 0 and balanced[-1] == n and np.all(np.diff(balanced) >= 0)
     assert all(a.tobytes() == b.tobytes()
                for a, b in zip(forces(balanced), reference, strict=True))
@@ -262,45 +263,58 @@ def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
 
 
 def test_force_blocks_follow_the_measured_block_times():
-    """Equal estimated work, but the first block ran three times as long: it cedes
-    particles (a full correction would move the cut from n/2 to n/3)."""
-
+    """The first half of the particles costs three times as much as the estimate says:
+    fed the blocks' times, the cuts converge to the time-balanced cut, n/3."""
     n = 3000
     position = np.zeros((n, 3))
     position[:, 0] = np.arange(n) * 1e-2  # apart: no contacts, no neighbours
     radius = np.full(n, 1e-3)
     slots = np.zeros((n, 4), np.int32)
     none = np.zeros(n, np.int32)
-    old_start = np.array([0, n // 2, n], np.int64)
-    cut = np.zeros(3, np.int64)
-    kernels_cpu.force_blocks(position, radius, slots, none, none, 2, old_start,
-                             np.array([3_000_000, 1_000_000], np.int64), cut)
-    step = kernels_cpu.BLOCK_CORRECTION_STEP
-    first, second = 1.5**step, 0.5**step  # ticks per unit of work over the mean, damped
-    expected = n / 2 * (first + second) / 2 / first
-    assert abs(cut[1] - expected) <= 1, (cut, expected)
-    assert n // 3 < cut[1] < n // 2
-    # no ticks in a block (the first cut, a target without a counter): the estimate alone
-    kernels_cpu.force_blocks(position, radius, slots, none, none, 2, old_start,
-                             np.array([3_000_000, 0], np.int64), cut)
-    assert abs(cut[1] - n // 2) <= 1
-    # a wild measurement (the second block all but free) is clipped: its work counts
-    # 1 / MAX_BLOCK_CORRECTION, not ~0, and the cut stops short of n/4
-    kernels_cpu.force_blocks(position, radius, slots, none, none, 2, old_start,
-                             np.array([10**9, 1], np.int64), cut)
+    cost = np.where(np.arange(n) < n // 2, 3.0, 1.0)  # ticks per particle and pass
+
+    def cut_after(old_start, old_ticks, scale):
+        start = np.zeros(3, np.int64)
+        kernels_cpu.force_blocks(position, radius, slots, none, none, 2, old_start,
+                                 old_ticks, scale, start)
+        return start
+
+    def ticks_of(start):
+        return np.array([cost[start[b]:start[b + 1]].sum() * 1000 for b in range(2)],
+                        np.int64)
+
+    # the first cut, or no ticks in a block: the estimate alone (equal counts)
+    scale = np.ones(n)
+    start = cut_after(np.array([0, n], np.int64), np.zeros(1, np.int64), scale)
+    assert abs(start[1] - n // 2) <= 1 and np.all(scale == 1.0)
+    assert np.array_equal(cut_after(start, np.array([5, 0], np.int64), scale), start)
+    # ticks for another particle count: ignored
+    assert np.array_equal(
+        cut_after(np.array([0, 10, n - 1], np.int64), np.array([9, 1], np.int64), scale),
+        start)
+    assert np.all(scale == 1.0)
+    cuts = []
+    for _ in range(12):
+        start = cut_after(start, ticks_of(start), scale)
+        cuts.append(int(start[1]))
+    # damped: the first step goes part of the way; then the cut settles at n/3
+    assert n // 3 < cuts[0] < n // 2, cuts
+    times = ticks_of(start)
+    assert times.max() / times.mean() < 1.02, (cuts, times)
+    assert abs(cuts[-1] - n // 3) < 0.02 * n, cuts
+    # the corrections stay within MAX_BLOCK_CORRECTION of 1, however wild the ticks
+    for _ in range(20):
+        cut_after(start, np.array([10**12, 1], np.int64), scale)
     limit = kernels_cpu.MAX_BLOCK_CORRECTION
-    first, second = min(2.0**step, limit), 1.0 / limit  # rates of the old blocks
-    expected = n / 2 * (first + second) / 2 / first
-    assert abs(cut[1] - expected) <= 1, (cut, expected)
+    assert scale.max() <= limit and scale.min() >= 1 / limit
 
 
-@pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"),
-                    reason="the cycle counter reads the x86 time-stamp counter")
+@pytest.mark.skipif(not HAS_TICKS, reason="no tick counter on this machine")
 def test_force_pass_times_its_blocks():
-    """Two threads: each block's ticks are counted, and the cut follows them."""
+    """Two threads: each block of every force pass adds its ticks."""
     from soilbin.benchcases.settling import build_settling
 
     model, state = build_settling(6, 6, nz=6)
     solver = SolverDEM(model, dt=1.25e-4, skin=0.0025, threads=2)
     solver.run(state, steps=50)
-    assert solver._block_cycles.shape == (2,) and np.all(solver._block_cycles > 0)
+    assert solver._block_ticks.shape == (2,) and np.all(solver._block_ticks > 0)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from soilbin.benchcases.settling import build_settling
+from soilbin.dem.kernels_cpu import bounding_box
 from soilbin.dem.model import DemModelBuilder
 from soilbin.dem.neighbors import OWNED_SLOT_MARGIN, grid_for, rebuild
 from soilbin.dem.solver import SolverDEM
@@ -74,13 +75,18 @@ def test_contact_history_survives_rebuild_bit_for_bit():
     assert carried > 100, "the settled bed should have many contacts with history"
 
 
-def test_grid_covers_the_particles():
-    """The build's grid spans the centres' bounding box (NumPy's, bit for bit)."""
-    position = np.random.default_rng(2).normal(size=(1000, 3))
+def test_bounding_box_is_numpys():
+    """The build's grid corner and extent: NumPy's min and max, bit for bit."""
+    rng = np.random.default_rng(2)
+    for position in (rng.normal(size=(1000, 3)), rng.normal(size=(1, 3)),
+                     np.vstack([[-1e9, 1e9, 0.0], rng.normal(size=(50, 3))])):
+        lo, hi = bounding_box(position)
+        assert np.array_equal(lo, position.min(axis=0))
+        assert np.array_equal(hi, position.max(axis=0))
     lo, cell_size, dims = grid_for(position, 0.3)
     assert np.array_equal(lo, position.min(axis=0) - 1e-9)
-    assert np.all(lo + dims * cell_size >= position.max(axis=0) - cell_size)
-    assert np.all(np.floor((position - lo) / cell_size) <= dims)
+    cells = np.floor((position - lo) / cell_size)
+    assert np.all(cells >= 0) and np.all(cells.max(axis=0) <= dims)
 
 
 def test_mirror_slots_point_back():

@@ -38,8 +38,8 @@ from soilbin.dem.contact.pair import (
     PAIR_YIELD,
     contact_pair,
 )
-from soilbin.dem.cycles import cycle_counter
 from soilbin.dem.meshes import sphere_triangle_contact
+from soilbin.dem.ticks import tick_counter
 
 from numba import njit, prange  # noqa: E402  isort: skip
 
@@ -58,7 +58,8 @@ def spheres_touch(position, radius, i, j):
 
 @njit(cache=True)
 def bounding_box(position):
-    """Lower and upper corners [m] of the centres ``position`` (n >= 1, 3).
+    """Lower and upper corners [m] of the centres ``position`` (n >= 1, 3), all finite
+    (the kick-drift stops a run at a non-finite one before any build).
 
     NumPy's ``min(axis=0)`` and ``max(axis=0)`` of an (n, 3) array took 3.5 ms at 50k
     particles (2026-12-21), a sixth of a neighbour build on two threads.
@@ -255,7 +256,7 @@ def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mas
                    pair_table, nbr_index, nbr_owned, history, wall_point, wall_normal,
                    wall_velocity, wall_material, wall_history, gravity, normal_model,
                    rolling_model, no_pull, dt, block_start, late, late_slot, late_particles,
-                   late_start, late_buffer, own, wall_near, force, torque, block_cycles):
+                   late_start, late_buffer, own, wall_near, force, torque, block_ticks):
     """Force [N] and torque [N m] on every sphere: weight, particle and wall contacts.
 
     A pair (i, j) with i < j is owned by i and evaluated once, from i's side; only owner
@@ -280,8 +281,9 @@ def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mas
     rows of each block are late, and the result is the same bit for bit for any thread
     count.
 
-    ``block_cycles[b]`` (int64) gains the cycle-counter ticks that block b's sweep took
-    (:mod:`soilbin.dem.cycles`), which the next cut balances (:func:`force_blocks`).
+    ``block_ticks[b]`` (int64) gains the time-stamp ticks that block b's sweep took
+    (:mod:`soilbin.dem.ticks`; the second pass, 1-2 % of the pass, is not timed), which
+    the next cut balances (:func:`force_blocks`).
 
     Plane walls: ``wall_near[i]`` (:func:`near_walls`) has bit k set when wall k may touch
     sphere i before the next neighbour build; the loop visits only those, in increasing
@@ -294,7 +296,7 @@ def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mas
     width = history.shape[2]
     blocks = block_start.shape[0] - 1
     for b in prange(blocks):
-        ticks = cycle_counter()
+        ticks = tick_counter()
         lo = block_start[b]
         hi = block_start[b + 1]
         for i in range(lo, hi):
@@ -472,7 +474,9 @@ def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mas
                 torque[i, 0] += tx
                 torque[i, 1] += ty
                 torque[i, 2] += tz
-        block_cycles[b] += np.int64(cycle_counter() - ticks)
+        took = np.int64(tick_counter() - ticks)
+        if took > 0:  # a counter that stepped back (another core's) adds nothing
+            block_ticks[b] += took
     for r in prange(late_particles.shape[0]):
         # F_i = R_i + O_i of late particle i: the weight, then its lower-index neighbours'
         # reactions in increasing owner index (+0.0 where they do not touch)
@@ -507,13 +511,12 @@ FORCE_WORK_PARTICLE = 0.8
 FORCE_WORK_LATE = 0.7
 """Extra work of a late particle (late buffer and second pass), same units [-]."""
 BLOCK_CORRECTION_STEP = 0.5
-"""Power of the measured block rates applied at each cut [-]: half the correction (in
-log) per cut. With the full one the two-thread cut of the 50k settling bed swung by a
-tenth of the particles from one cut to the next (20k-26k); half moves it smoothly, for
-the same mean imbalance (slowest block 1.056 of the mean, the noise of the timing)."""
+"""Power of the measured block rates applied to the corrections at each cut [-]: half
+the step (in log). The full step made the two-thread cut of the 50k settling bed swing
+by a tenth of the particles from one cut to the next (20k-26k)."""
 MAX_BLOCK_CORRECTION = 2.0
-"""Largest factor by which measured block times rescale the estimated work [-]: one
-noisy pass (a thread descheduled) must not move the cut far."""
+"""Largest factor by which measured block times correct a particle's estimated work,
+either way [-]: noisy passes (a thread descheduled) must not move the cut far."""
 
 
 @njit(cache=True)
@@ -538,27 +541,29 @@ def _cut_blocks(work, blocks, block_start):
 
 @njit(parallel=True, cache=True)
 def force_blocks(position, radius, nbr_index, nbr_count, nbr_owned, blocks, old_start,
-                 old_cycles, block_start):
+                 old_ticks, scale, block_start):
     """Cut the particles into ``blocks`` contiguous blocks of about equal force-pass time.
 
     The work of particle i is estimated (fitted to one-thread timings of the blocks of
     the settling case) as ``FORCE_WORK_PARTICLE`` plus its owned pairs that touch now,
     plus ``FORCE_WORK_LATE`` if it is late for the cut (a first row of a block with a
-    lower-index neighbour before it); the cut is made once without and once with that
-    term. In a bed that settles from the bottom up the low indices carry most contacts,
-    and equal-count blocks left one thread idle for part of the run.
+    lower-index neighbour before it), times its correction ``scale[i]``; the cut is made
+    once without and once with the late term. In a bed that settles from the bottom up
+    the low indices carry most contacts, and equal-count blocks left one thread idle for
+    part of the run.
 
-    The estimate misses what contacts do not show (walls, the memory), so it is
-    corrected by the time each block of the previous cut ``old_start`` took:
-    ``old_cycles[b]`` ticks (:func:`compute_forces`) over the passes since that cut.
-    Each particle's work is scaled by its old block's ticks per unit of estimated work,
-    relative to the whole, to the power ``BLOCK_CORRECTION_STEP`` and clipped to
-    ``MAX_BLOCK_CORRECTION`` either way, so that a block that ran slow cedes particles.
-    Without ticks in every old block (the first cut, another thread count, a target
-    without a cycle counter) the estimate stands.
-    The boundaries change only the schedule, never the result (:func:`compute_forces`
-    gives the same bits for any contiguous blocks). Writes ``block_start`` (shape
-    (blocks + 1,)): 0 first, n last, non-decreasing.
+    The estimate misses what contacts do not show (walls, the memory), so the
+    corrections follow the time each block of the previous cut ``old_start`` took:
+    ``old_ticks[b]`` (:func:`compute_forces`) over the passes since that cut. Each old
+    block's ticks per unit of corrected work, relative to the whole, multiply the
+    corrections of its particles, to the power ``BLOCK_CORRECTION_STEP`` (a damped
+    step: the corrections converge over a few cuts to where the measured times match
+    the estimate), each kept within ``MAX_BLOCK_CORRECTION`` of 1 either way. Without
+    ticks in every old block (the first cut, another thread count, a machine without a
+    counter) they stay as they are. The boundaries change only the schedule, never the
+    result (:func:`compute_forces` gives the same bits for any contiguous blocks).
+    Updates ``scale`` (n,) and writes ``block_start`` (shape (blocks + 1,)): 0 first, n
+    last, non-decreasing.
     """
     n = position.shape[0]
     work = np.empty(n)
@@ -568,32 +573,31 @@ def force_blocks(position, radius, nbr_index, nbr_count, nbr_owned, blocks, old_
             if spheres_touch(position, radius, i, nbr_index[i, s]):
                 touching += 1
         work[i] = FORCE_WORK_PARTICLE + touching
-    scale = np.ones(n)
     old_blocks = old_start.shape[0] - 1
     measured = old_blocks == blocks and old_start[old_blocks] == n
     for b in range(old_blocks):
-        measured = measured and old_cycles[b] > 0
+        measured = measured and old_ticks[b] > 0
     if measured:
         estimated = np.zeros(old_blocks)
         for b in range(old_blocks):
             lo = old_start[b]
             for i in range(lo, old_start[b + 1]):
-                estimated[b] += work[i]
-                if b > 0 and is_late(nbr_index, nbr_count, nbr_owned, i, lo):
-                    estimated[b] += FORCE_WORK_LATE
+                late = b > 0 and is_late(nbr_index, nbr_count, nbr_owned, i, lo)
+                estimated[b] += scale[i] * (work[i] + (FORCE_WORK_LATE if late else 0.0))
         total_ticks = 0.0
         total_work = 0.0
         for b in range(old_blocks):
-            total_ticks += old_cycles[b]
+            total_ticks += old_ticks[b]
             total_work += estimated[b]
         for b in range(old_blocks):
             if estimated[b] > 0.0:
-                rate = ((old_cycles[b] / estimated[b]) / (total_ticks / total_work)) ** (
+                rate = ((old_ticks[b] / estimated[b]) / (total_ticks / total_work)) ** (
                     BLOCK_CORRECTION_STEP)
-                rate = min(max(rate, 1.0 / MAX_BLOCK_CORRECTION), MAX_BLOCK_CORRECTION)
                 for i in range(old_start[b], old_start[b + 1]):
-                    scale[i] = rate
-                    work[i] *= rate
+                    scale[i] = min(max(scale[i] * rate, 1.0 / MAX_BLOCK_CORRECTION),
+                                   MAX_BLOCK_CORRECTION)
+    for i in range(n):
+        work[i] *= scale[i]
     _cut_blocks(work, blocks, block_start)
     for b in range(1, blocks):
         lo = block_start[b]

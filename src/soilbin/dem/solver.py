@@ -118,10 +118,11 @@ class SolverDEM:
         self._wall_near_builds = -1
         # blocks of the force pass (one per thread; the result does not depend on them),
         # cut to equal time at every neighbour build (kernels_cpu.force_blocks): the
-        # cycle-counter ticks each block took since the last cut
+        # ticks each block took since the last cut correct each particle's estimated work
         self._blocks = self.threads
         self._block_start = np.zeros(2, np.int64)
-        self._block_cycles = np.zeros(1, np.int64)
+        self._block_ticks = np.zeros(1, np.int64)
+        self._work_scale = np.ones(model.particle_count)
         self._block_of: NeighborList | None = None  # the list they were cut for
         self._block_key: tuple | None = None
         # set whenever the Verlet list is (re)built: mesh candidates follow it
@@ -170,7 +171,7 @@ class SolverDEM:
             nb.history, m.wall_point, m.wall_normal, m.wall_velocity, m.wall_material,
             state.wall_history, m.gravity, m.normal_model, m.rolling_model, m.no_pull, self.dt,
             self._block_start, late.flag, late.slot, late.particles, late.start, late.buffer,
-            self._own, self._wall_near, state.force, state.torque, self._block_cycles)
+            self._own, self._wall_near, state.force, state.torque, self._block_ticks)
         if state.meshes is not None:
             state.meshes.update_candidates(state.position, m.radius, self.skin, time,
                                            force=self._rebuilt)
@@ -181,14 +182,14 @@ class SolverDEM:
     def _cut_blocks(self, position: np.ndarray, nb: NeighborList) -> None:
         """Cut the force pass into blocks for the list ``nb`` and mark its late particles."""
         n = self.model.particle_count
-        old_start, old_cycles = self._block_start, self._block_cycles
+        old_start, old_ticks = self._block_start, self._block_ticks
         self._block_start = np.zeros(self._blocks + 1, np.int64)
         self._block_start[-1] = n
-        self._block_cycles = np.zeros(self._blocks, np.int64)
+        self._block_ticks = np.zeros(self._blocks, np.int64)
         if self._blocks > 1:
             kernels_cpu.force_blocks(position, self._kernel_model.radius, nb.index, nb.count,
-                                     nb.owned, self._blocks, old_start, old_cycles,
-                                     self._block_start)
+                                     nb.owned, self._blocks, old_start, old_ticks,
+                                     self._work_scale, self._block_start)
         self._late = late_particles_for(nb, self._block_start)
         self._block_of, self._block_key = nb, (nb.builds, self._blocks)
 
