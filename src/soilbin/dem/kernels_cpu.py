@@ -117,9 +117,29 @@ def bin_particles(position, lo, cell_size, dims):
 
 
 @njit(parallel=True, cache=True)
+def gather_cells(position, radius, body, cell_items):
+    """The particles' centres and radii [m] (n, 4) and bodies (n,), in cell order.
+
+    The neighbour build reads each candidate from these, one cell after another, instead
+    of through ``cell_items`` from the particle arrays.
+    """
+    n = cell_items.shape[0]
+    points = np.empty((n, 4))
+    bodies = np.empty(n, body.dtype)
+    for k in prange(n):
+        j = cell_items[k]
+        points[k, 0] = position[j, 0]
+        points[k, 1] = position[j, 1]
+        points[k, 2] = position[j, 2]
+        points[k, 3] = radius[j]
+        bodies[k] = body[j]
+    return points, bodies
+
+
+@njit(parallel=True, cache=True)
 def build_neighbor_list(position, radius, body, skin, lo, cell_size, dims, cell_start,
-                        cell_items, old_index, old_owned, old_history, new_index, new_count,
-                        new_owned, new_history):
+                        cell_items, cell_points, cell_bodies, old_index, old_owned,
+                        old_history, new_index, new_count, new_owned, new_history):
     """Build the full Verlet list and carry each contact's history over.
 
     A pair (i, j) of spheres of different rigid bodies (``body``: a clump's spheres share
@@ -131,7 +151,8 @@ def build_neighbor_list(position, radius, body, skin, lo, cell_size, dims, cell_
     still counts them and the caller grows the list and builds again. Likewise if a row
     owns more pairs than ``new_history`` has slots (it is narrower than the list, see
     ``NeighborList.history``): their history is then not carried, and the caller grows
-    the history and builds again.
+    the history and builds again. The candidates are read in cell order from
+    ``cell_points`` and ``cell_bodies`` (:func:`gather_cells`).
 
     Returns
     -------
@@ -149,6 +170,7 @@ def build_neighbor_list(position, radius, body, skin, lo, cell_size, dims, cell_
         yi = position[i, 1]
         zi = position[i, 2]
         ri = radius[i]
+        body_i = body[i]
         cx = min(max(int((xi - lo[0]) / cell_size), 0), dims[0] - 1)
         cy = min(max(int((yi - lo[1]) / cell_size), 0), dims[1] - 1)
         cz = min(max(int((zi - lo[2]) / cell_size), 0), dims[2] - 1)
@@ -168,15 +190,15 @@ def build_neighbor_list(position, radius, body, skin, lo, cell_size, dims, cell_
                         continue
                     c = (z * dims[1] + y) * dims[0] + x
                     for k in range(cell_start[c], cell_start[c + 1]):
-                        j = cell_items[k]
-                        if j == i or body[j] == body[i]:
+                        if cell_bodies[k] == body_i:  # i itself, or a sphere of its clump
                             continue
-                        ddx = position[j, 0] - xi
-                        ddy = position[j, 1] - yi
-                        ddz = position[j, 2] - zi
-                        reach = ri + radius[j] + skin
+                        ddx = cell_points[k, 0] - xi
+                        ddy = cell_points[k, 1] - yi
+                        ddz = cell_points[k, 2] - zi
+                        reach = ri + cell_points[k, 3] + skin
                         if ddx * ddx + ddy * ddy + ddz * ddz >= reach * reach:
                             continue
+                        j = cell_items[k]
                         if front + back >= slots:
                             if j > i:
                                 front += 1

@@ -19,6 +19,7 @@ from soilbin.dem.kernels_cpu import (
     bin_particles,
     bounding_box,
     build_neighbor_list,
+    gather_cells,
     late_pairs,
     mirror_slots,
 )
@@ -148,6 +149,7 @@ def rebuild(position: np.ndarray, radius: np.ndarray, neighbors: NeighborList,
     width = neighbors.history.shape[2]
     if body is None:
         body = np.arange(n, dtype=np.int32)
+    cell_points, cell_bodies = gather_cells(position, radius, body, cell_items)
     while True:
         if (spare is not None and spare is not neighbors
                 and spare.index.shape == (n, slots)
@@ -157,8 +159,8 @@ def rebuild(position: np.ndarray, radius: np.ndarray, neighbors: NeighborList,
             fresh = NeighborList.empty(n, slots, skin, width=width, owned_slots=owned_slots)
         largest, largest_owned = build_neighbor_list(
             position, radius, body, skin, lo, cell_size, dims, cell_start, cell_items,
-            neighbors.index, neighbors.owned, neighbors.history, fresh.index, fresh.count,
-            fresh.owned, fresh.history)
+            cell_points, cell_bodies, neighbors.index, neighbors.owned, neighbors.history,
+            fresh.index, fresh.count, fresh.owned, fresh.history)
         if largest <= slots and largest_owned <= owned_slots:
             break
         if largest > slots:
