@@ -247,8 +247,8 @@ def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
         assert all(a.tobytes() == b.tobytes() for a, b in zip(got, reference, strict=True)), cuts
     balanced = np.zeros(4, np.int64)
     kernels_cpu.force_blocks(state.position, model.radius, nb.index, nb.count, nb.owned, 3,
-                             np.array([0, n], np.int64), np.zeros(1, np.int64), np.ones(n),
-                             balanced)
+                             np.array([0, n], np.int64), np.zeros(n, np.uint8),
+                             np.zeros(1, np.int64), np.ones(n), balanced)
     assert balanced[0] == 0 and balanced[-1] == n and np.all(np.diff(balanced) >= 0)
     assert all(a.tobytes() == b.tobytes()
                for a, b in zip(forces(balanced), reference, strict=True))
@@ -276,7 +276,7 @@ def test_force_blocks_follow_the_measured_block_times():
     def cut_after(old_start, old_ticks, scale):
         start = np.zeros(3, np.int64)
         kernels_cpu.force_blocks(position, radius, slots, none, none, 2, old_start,
-                                 old_ticks, scale, start)
+                                 np.zeros(n, np.uint8), old_ticks, scale, start)
         return start
 
     def ticks_of(start):

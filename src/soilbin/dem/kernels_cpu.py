@@ -563,7 +563,7 @@ def _cut_blocks(work, blocks, block_start):
 
 @njit(parallel=True, cache=True)
 def force_blocks(position, radius, nbr_index, nbr_count, nbr_owned, blocks, old_start,
-                 old_ticks, scale, block_start):
+                 old_late, old_ticks, scale, block_start):
     """Cut the particles into ``blocks`` contiguous blocks of about equal force-pass time.
 
     The work of particle i is estimated (fitted to one-thread timings of the blocks of
@@ -575,8 +575,9 @@ def force_blocks(position, radius, nbr_index, nbr_count, nbr_owned, blocks, old_
     part of the run.
 
     The estimate misses what contacts do not show (walls, the memory), so the
-    corrections follow the time each block of the previous cut ``old_start`` took:
-    ``old_ticks[b]`` (:func:`compute_forces`) over the passes since that cut. Each old
+    corrections follow the time each block of the previous cut ``old_start`` (with its
+    late flags ``old_late``, :func:`late_pairs`) took: ``old_ticks[b]``
+    (:func:`compute_forces`) over the passes since that cut. Each old
     block's ticks per unit of corrected work, relative to the whole, multiply the
     corrections of its particles, to the power ``BLOCK_CORRECTION_STEP`` (a damped
     step: the corrections converge over a few cuts to where the measured times match
@@ -602,10 +603,8 @@ def force_blocks(position, radius, nbr_index, nbr_count, nbr_owned, blocks, old_
     if measured:
         estimated = np.zeros(old_blocks)
         for b in range(old_blocks):
-            lo = old_start[b]
-            for i in range(lo, old_start[b + 1]):
-                late = b > 0 and is_late(nbr_index, nbr_count, nbr_owned, i, lo)
-                estimated[b] += scale[i] * (work[i] + (FORCE_WORK_LATE if late else 0.0))
+            for i in range(old_start[b], old_start[b + 1]):
+                estimated[b] += scale[i] * (work[i] + FORCE_WORK_LATE * old_late[i])
         total_ticks = 0.0
         total_work = 0.0
         for b in range(old_blocks):

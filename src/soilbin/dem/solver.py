@@ -183,13 +183,14 @@ class SolverDEM:
         """Cut the force pass into blocks for the list ``nb`` and mark its late particles."""
         n = self.model.particle_count
         old_start, old_ticks = self._block_start, self._block_ticks
+        old_late = self._late.flag if self._late is not None else np.zeros(n, np.uint8)
         self._block_start = np.zeros(self._blocks + 1, np.int64)
         self._block_start[-1] = n
         self._block_ticks = np.zeros(self._blocks, np.int64)
         if self._blocks > 1:
             kernels_cpu.force_blocks(position, self._kernel_model.radius, nb.index, nb.count,
-                                     nb.owned, self._blocks, old_start, old_ticks,
-                                     self._work_scale, self._block_start)
+                                     nb.owned, self._blocks, old_start, old_late,
+                                     old_ticks, self._work_scale, self._block_start)
         self._late = late_particles_for(nb, self._block_start)
         self._block_of, self._block_key = nb, (nb.builds, self._blocks)
 
