@@ -400,6 +400,9 @@ def factory_fill(*, region: FillRegionBox | FillRegionCylinder | TriangleMesh,
         int(seed), kind, rp, lo, hi, offsets, radii, first, probs, masses, tc, target_mass,
         int(attempt_budget), obs, obs_r, h, dims, grid_lo,
         sphere_capacity + len(obs_r) + 1, *mesh_arrays)
+    # number the particles cell by cell, not in the random order they were placed in
+    order = cell_order(pos, h)
+    pos, quat, tid = pos[order], quat[order], tid[order]
     n = len(tid)
     return FillResult(positions=pos, quaternions=quat, template_ids=tid, count=n,
                       mass=float(mass), region_volume=float(volume),
@@ -407,6 +410,34 @@ def factory_fill(*, region: FillRegionBox | FillRegionCylinder | TriangleMesh,
                       shortfall_count=max(0, tc - n) if target_count is not None else 0,
                       shortfall_mass=max(0.0, float(target_mass - mass))
                       if target_bulk_density is not None else 0.0, attempts=int(attempts))
+
+
+def cell_order(positions: np.ndarray, cell: float) -> np.ndarray:
+    """The order that numbers particles cell by cell: layers of cubic cells of edge
+    ``cell`` [m] from the bottom up, rows along y within a layer, x within a row.
+
+    Neighbours then get nearby numbers, as in LIGGGHTS' atom sort. The solver's force
+    pass splits the particles into contiguous index blocks, one per thread; in random
+    order most particles have a neighbour in another block and take the slower path
+    (1266-1381 of the 1998 spheres of the 1000-particle repose heap, against about one
+    layer of cells when numbered this way).
+
+    Parameters
+    ----------
+    positions : ndarray of shape (n, 3)
+        Particle centres [m].
+    cell : float
+        Cell edge [m] (about a particle diameter).
+
+    Returns
+    -------
+    ndarray of shape (n,), int64
+        Indices into ``positions``, stable within a cell.
+    """
+    if len(positions) == 0:
+        return np.zeros(0, np.int64)
+    cells = np.floor((positions - positions.min(axis=0)) / cell).astype(np.int64)
+    return np.lexsort((cells[:, 0], cells[:, 1], cells[:, 2])).astype(np.int64)
 
 
 @dataclass(frozen=True)

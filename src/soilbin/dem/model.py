@@ -312,24 +312,53 @@ class DemModelBuilder:
         velocities : array_like of shape (k, 3), optional
             Initial velocities of the centres of mass [m/s].
         """
+        k = np.asarray(positions, dtype=np.float64).reshape(-1, 3).shape[0]
+        return self.add_clump_mix(templates=[template], template_ids=np.zeros(k, np.int64),
+                                  positions=positions, material=material,
+                                  orientations=orientations, velocities=velocities)
+
+    def add_clump_mix(self, *, templates, template_ids, positions, material: str,
+                      orientations=None, velocities=None) -> range:
+        """Add clumps of several templates in the given order; return their clump indices.
+
+        Keeping the order of a factory fill (:func:`soilbin.dem.factory.factory_fill`
+        numbers its particles cell by cell) gives neighbours nearby sphere indices, which
+        the multi-threaded force pass needs (``factory.cell_order``).
+
+        Parameters
+        ----------
+        templates : sequence of ClumpTemplate
+            The templates.
+        template_ids : array_like of shape (k,), int
+            Index into ``templates`` of each clump.
+        positions, material, orientations, velocities
+            As :meth:`add_clumps`.
+        """
         from soilbin.dem.clumps import ClumpTemplate
 
-        if not isinstance(template, ClumpTemplate):
-            raise InputError("add_clumps expects a soilbin.dem.clumps.ClumpTemplate")
+        templates = tuple(templates)
+        if not templates or not all(isinstance(t, ClumpTemplate) for t in templates):
+            raise InputError("add_clumps expects soilbin.dem.clumps.ClumpTemplate templates")
         pos = np.asarray(positions, dtype=np.float64)
         if pos.ndim != 2 or pos.shape[1] != 3 or not np.all(np.isfinite(pos)):
             raise InputError(f"clump positions: expected finite values of shape (k, 3) [m], "
                              f"got shape {pos.shape}")
         k = pos.shape[0]
+        ids = np.asarray(template_ids).reshape(-1)
+        if ids.shape[0] != k or not np.issubdtype(ids.dtype, np.integer) or (
+                k and (ids.min() < 0 or ids.max() >= len(templates))):
+            raise InputError(f"template_ids: expected {k} integers in [0, {len(templates)}), "
+                             f"got {ids[:5].tolist()}{'...' if ids.shape[0] > 5 else ''} "
+                             f"(shape {ids.shape})")
         quat = (np.tile([1.0, 0.0, 0.0, 0.0], (k, 1)) if orientations is None
                 else np.asarray(orientations, float).reshape(k, 4))
         norms = np.linalg.norm(quat, axis=1)
         if not np.all(norms > 0):
             raise InputError("clump orientations: quaternions must be non-zero (w, x, y, z)")
         vel = np.zeros((k, 3)) if velocities is None else np.asarray(velocities, float)
-        start = sum(c[1].shape[0] for c in self._clumps)
-        self._clumps.append((template, pos, quat / norms[:, None], vel.reshape(k, 3),
-                             self._material_index(material)))
+        start = sum(c[2].shape[0] for c in self._clumps)
+        self._clumps.append((templates, ids.astype(np.int64), pos, quat / norms[:, None],
+                             vel.reshape(k, 3), self._material_index(material)))
         return range(start, start + k)
 
     def add_wall_plane(self, *, point, normal, material: str, velocity=(0.0, 0.0, 0.0)) -> int:
@@ -522,11 +551,7 @@ def _assemble_clumps(batches, materials, first_sphere: int) -> dict | None:
     """Sphere and clump arrays for the clump batches (None if there are none)."""
     if not batches:
         return None
-    from soilbin.dem.clumps import (
-        clump_mass_properties,
-        quat_rotate,
-        template_in_principal_frame,
-    )
+    from soilbin.dem.clumps import clump_mass_properties, template_in_principal_frame
 
     templates, keys = [], []
     out = {k: [] for k in ("sphere_position", "sphere_radius", "sphere_material", "sphere_mass",
@@ -534,40 +559,63 @@ def _assemble_clumps(batches, materials, first_sphere: int) -> dict | None:
                            "clump_body_offset", "clump_template", "clump_position",
                            "clump_velocity", "clump_quaternion", "clump_sphere_count")}
     clump_id = 0
-    for template, pos, quat, vel, mat in batches:
-        principal = template_in_principal_frame(template)
-        key = (principal.name, principal.sphere_centres.tobytes(), principal.sphere_radii.tobytes())
-        if key not in keys:
-            keys.append(key)
-            templates.append(principal)
-        t_index = keys.index(key)
-        props = clump_mass_properties(principal, density=materials[mat].density)
-        k, s = pos.shape[0], principal.sphere_count
-        for c in range(k):
-            q = quat[c]
-            offsets = np.array([quat_rotate(*q, *b) for b in principal.sphere_centres])
-            out["sphere_position"].append(pos[c] + offsets)
-            out["sphere_velocity"].append(np.repeat(vel[c][None], s, axis=0))
-            # body labels: free spheres 0 .. first_sphere - 1, then one per clump
-            out["sphere_body"].append(np.full(s, first_sphere + clump_id, np.int32))
-            clump_id += 1
-        out["sphere_radius"].append(np.tile(principal.sphere_radii, k))
-        out["sphere_material"].append(np.full(k * s, mat, np.int32))
-        out["sphere_mass"].append(np.full(k * s, props.mass))
-        out["clump_mass"].append(np.full(k, props.mass))
-        out["clump_inertia"].append(np.tile(props.principal_moments, (k, 1)))
-        out["clump_body_offset"].append(np.tile(principal.sphere_centres, (k, 1)))
-        out["clump_template"].append(np.full(k, t_index, np.int32))
+    for batch_templates, ids, pos, quat, vel, mat in batches:
+        t_index, principals, props = [], [], []
+        for template in batch_templates:
+            principal = template_in_principal_frame(template)
+            key = (principal.name, principal.sphere_centres.tobytes(),
+                   principal.sphere_radii.tobytes())
+            if key not in keys:
+                keys.append(key)
+                templates.append(principal)
+            t_index.append(keys.index(key))
+            principals.append(principal)
+            props.append(clump_mass_properties(principal, density=materials[mat].density))
+        k = pos.shape[0]
+        # the batch's templates' spheres in one table; clump c's spheres are rows
+        # first[ids[c]]:first[ids[c]] + counts[c] of it
+        per_template = np.array([p.sphere_count for p in principals], np.int64)
+        first = np.concatenate([[0], np.cumsum(per_template)[:-1]])
+        centres = np.concatenate([p.sphere_centres for p in principals])
+        radii = np.concatenate([p.sphere_radii for p in principals])
+        counts = per_template[ids]
+        owner = np.repeat(np.arange(k), counts)  # the clump of each sphere
+        local = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+        rows = first[ids][owner] + local
+        offsets = _rotate(quat[owner], centres[rows])
+        out["sphere_position"].append(pos[owner] + offsets)
+        out["sphere_velocity"].append(vel[owner])
+        # body labels: free spheres 0 .. first_sphere - 1, then one per clump
+        out["sphere_body"].append((first_sphere + clump_id + owner).astype(np.int32))
+        clump_id += k
+        out["sphere_radius"].append(radii[rows])
+        out["sphere_material"].append(np.full(rows.shape[0], mat, np.int32))
+        masses = np.array([p.mass for p in props])
+        out["sphere_mass"].append(masses[ids][owner])
+        out["clump_body_offset"].append(centres[rows])
+        out["clump_sphere_count"].append(counts)
+        out["clump_mass"].append(masses[ids])
+        out["clump_inertia"].append(np.array([p.principal_moments for p in props])[ids])
+        out["clump_template"].append(np.array(t_index, np.int32)[ids])
         out["clump_position"].append(pos)
         out["clump_velocity"].append(vel)
         out["clump_quaternion"].append(quat)
-        out["clump_sphere_count"].append(np.full(k, s, np.int64))
     result = {key: np.concatenate(value) for key, value in out.items()}
     counts = result.pop("clump_sphere_count")
     result["clump_sphere_start"] = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
     result["clump_sphere_index"] = first_sphere + np.arange(int(counts.sum()), dtype=np.int64)
     result["templates"] = tuple(templates)
     return result
+
+
+def _rotate(quaternion: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """Rows of ``vector`` (m, 3) rotated by the unit quaternions (m, 4) (w, x, y, z),
+    body to world: :func:`soilbin.dem.clumps.quat_rotate` row by row, the same
+    operations in the same order."""
+    w = quaternion[:, 0:1]
+    u = quaternion[:, 1:4]
+    t = 2.0 * np.cross(u, vector)
+    return vector + w * t + np.cross(u, t)
 
 
 def _check_initial_overlaps(position, radius, body, wall_point, wall_normal, tolerance) -> None:

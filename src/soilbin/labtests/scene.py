@@ -111,16 +111,12 @@ def scene_fill(config, *, region, count: int, seed_offset: int = 0):
 
 
 def scene_add_particles(builder, *, fill, templates, velocity=None) -> None:
-    """Add the clumps of a factory fill to ``builder`` (template by template, in order)."""
-    for index, template in enumerate(templates):
-        mask = fill.template_ids == index
-        if not mask.any():
-            continue
-        vel = None if velocity is None else np.tile(np.asarray(velocity, float),
-                                                    (int(mask.sum()), 1))
-        builder.add_clumps(template=template, positions=fill.positions[mask],
-                           orientations=fill.quaternions[mask], material=SOIL_MATERIAL_NAME,
-                           velocities=vel)
+    """Add the clumps of a factory fill to ``builder`` in the fill's order (cell by cell,
+    see :func:`soilbin.dem.factory.cell_order`)."""
+    vel = None if velocity is None else np.tile(np.asarray(velocity, float), (fill.count, 1))
+    builder.add_clump_mix(templates=templates, template_ids=fill.template_ids,
+                          positions=fill.positions, orientations=fill.quaternions,
+                          material=SOIL_MATERIAL_NAME, velocities=vel)
 
 
 def particle_centres(model, state) -> np.ndarray:

@@ -292,15 +292,13 @@ def _builder(config: SoilBinConfig, *, density: float, damping: float | None):
     return builder
 
 
-def _add_clumps_grouped(builder, *, templates, template_ids, positions, quaternions) -> None:
-    """Add clumps template by template (the order the lab tests use)."""
+def _add_clumps(builder, *, templates, template_ids, positions, quaternions) -> None:
+    """Add the clumps in the order given (a fresh fill's is cell by cell; a bin saved by
+    an earlier soilbin holds them grouped by template, and keeps that order)."""
     from soilbin.labtests.scene import SOIL_MATERIAL_NAME
 
-    for index, template in enumerate(templates):
-        mask = template_ids == index
-        if mask.any():
-            builder.add_clumps(template=template, positions=positions[mask],
-                               orientations=quaternions[mask], material=SOIL_MATERIAL_NAME)
+    builder.add_clump_mix(templates=templates, template_ids=template_ids, positions=positions,
+                          orientations=quaternions, material=SOIL_MATERIAL_NAME)
 
 
 def bin_particle_builder(config: SoilBinConfig, *, density: float, template_ids: np.ndarray,
@@ -315,7 +313,7 @@ def bin_particle_builder(config: SoilBinConfig, *, density: float, template_ids:
     density : float
         Particle (grain) density [kg/m^3].
     template_ids : ndarray of shape (p,), int
-        Template of each clump, grouped (all of template 0 first, ...).
+        Template of each clump; the clumps keep this order.
     positions : ndarray of shape (p, 3)
         Clump centres of mass [m].
     quaternions : ndarray of shape (p, 4)
@@ -324,7 +322,7 @@ def bin_particle_builder(config: SoilBinConfig, *, density: float, template_ids:
         HSCM viscous damping ratio replacing that of both pairs (settling).
     """
     builder = _builder(config, density=density, damping=damping)
-    _add_clumps_grouped(builder, templates=bin_templates(config), template_ids=template_ids,
+    _add_clumps(builder, templates=bin_templates(config), template_ids=template_ids,
                         positions=positions, quaternions=quaternions)
     return builder
 
@@ -344,7 +342,7 @@ class SoilBin:
     path : Path or None
         The saved checkpoint.
     template_ids : ndarray of shape (p,), int
-        Template of each clump (grouped).
+        Template of each clump, in the model's clump order.
     grain_density : float
         Particle density used [kg/m^3] (scaled when a target bulk density is set).
     state : DemState
@@ -494,11 +492,6 @@ def _fill(config: SoilBinConfig):
                      f"(placed {fill.count}); report this with the configuration")
 
 
-def _order(template_ids: np.ndarray) -> np.ndarray:
-    """Stable permutation that groups clumps by template (the builder's order)."""
-    return np.argsort(template_ids, kind="stable")
-
-
 def prepare_soil_bin(config: SoilBinConfig, *, cache_dir: str | Path | None,
                      device: str = "cpu", threads: int | None = None,
                      progress: bool = False, reuse: bool = True) -> SoilBin:
@@ -533,8 +526,8 @@ def prepare_soil_bin(config: SoilBinConfig, *, cache_dir: str | Path | None,
 
     t_wall = time.perf_counter()
     fill = _fill(config)
-    order = _order(fill.template_ids)
-    ids, pos, quat = fill.template_ids[order], fill.positions[order], fill.quaternions[order]
+    # the fill's order: cell by cell (soilbin.dem.factory.cell_order)
+    ids, pos, quat = fill.template_ids, fill.positions, fill.quaternions
     damping = config.settle_damping_ratio
     criteria = _criteria(config)
     model1, state1 = bin_particle_builder(config, density=config.soil.density,
