@@ -442,7 +442,8 @@ def quat_normalise(w, x, y, z):
     n = math.sqrt(w * w + x * x + y * y + z * z)
     if n == 0.0:
         return 1.0, 0.0, 0.0, 0.0
-    return w / n, x / n, y / n, z / n
+    inv = 1.0 / n  # one division, not four: the clump rotation is division-bound
+    return w * inv, x * inv, y * inv, z * inv
 
 
 @njit(cache=True)
@@ -531,6 +532,32 @@ def rigid_angular_momentum(qw, qx, qy, qz, wx, wy, wz, i1, i2, i3):
     return quat_rotate(qw, qx, qy, qz, bx * i1, by * i2, bz * i3)
 
 
+SMALL_ANGLE = 0.05
+"""Largest |angle| [rad] whose cosine and sine :func:`_cos_sin` takes from Taylor
+polynomials: their first left-out terms, x^12/12! and x^11/11!, are below 1e-24 of the
+result there, far under the double round-off of 1.1e-16. A clump turns by
+|w| dt per step, about 1e-4 rad in soil; the library functions took most of the rotation's
+280 ns."""
+
+
+_C6, _C12, _C20, _C30, _C42 = 1.0 / 6.0, 1.0 / 12.0, 1.0 / 20.0, 1.0 / 30.0, 1.0 / 42.0
+_C56, _C72, _C90, _C110 = 1.0 / 56.0, 1.0 / 72.0, 1.0 / 90.0, 1.0 / 110.0
+
+
+@njit(cache=True)
+def _cos_sin(x):
+    """``(cos x, sin x)``; Taylor polynomials (Horner) for ``|x| <=`` :data:`SMALL_ANGLE`."""
+    if abs(x) > SMALL_ANGLE:
+        return math.cos(x), math.sin(x)
+    x2 = x * x
+    # products with the reciprocals: divisions would cost more than the library calls
+    c = 1.0 - x2 * 0.5 * (1.0 - x2 * _C12 * (1.0 - x2 * _C30 * (1.0 - x2 * _C56 * (
+        1.0 - x2 * _C90))))
+    s = x * (1.0 - x2 * _C6 * (1.0 - x2 * _C20 * (1.0 - x2 * _C42 * (1.0 - x2 * _C72 * (
+        1.0 - x2 * _C110)))))
+    return c, s
+
+
 @njit(cache=True)
 def _rotor_substep(qw, qx, qy, qz, b0, b1, b2, axis, inertia, h):
     """Exact flow of ``L_axis^2 / (2 I_axis)`` over ``h``: rotate the body about one axis.
@@ -539,10 +566,11 @@ def _rotor_substep(qw, qx, qy, qz, b0, b1, b2, axis, inertia, h):
     exp(phi e_axis / 2)``) and the body components of ``L`` turn by ``-phi``.
     """
     phi = (b0 if axis == 0 else (b1 if axis == 1 else b2)) / inertia * h
-    c = math.cos(phi)
-    s = math.sin(phi)
-    hc = math.cos(0.5 * phi)
-    hs = math.sin(0.5 * phi)
+    hc, hs = _cos_sin(0.5 * phi)
+    # the double angle from the half angle: one cos/sin pair fewer, and c^2 + s^2 = 1
+    # to round-off as before
+    c = 1.0 - 2.0 * hs * hs
+    s = 2.0 * hs * hc
     if axis == 0:
         qw, qx, qy, qz = quat_multiply(qw, qx, qy, qz, hc, hs, 0.0, 0.0)
         b1, b2 = c * b1 + s * b2, -s * b1 + c * b2
