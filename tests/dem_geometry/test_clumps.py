@@ -190,3 +190,19 @@ def test_mass_properties_repeat_exactly_and_callers_cannot_spoil_them():
     double = clump_mass_properties(template_three_sphere(), density=5200.0)
     np.testing.assert_allclose(double.inertia_tensor, 2.0 * keep[0], rtol=1e-14)
     assert double.volume == again.volume
+
+
+def test_small_angle_cos_sin_match_the_library_to_round_off():
+    """The rotor's Taylor cos/sin (|x| <= SMALL_ANGLE) stay within one rounding of libm
+    (the first left-out terms are below 1e-24 of the result), and the library takes over
+    beyond."""
+    from soilbin.dem.clumps import SMALL_ANGLE, _cos_sin
+
+    xs = np.concatenate([np.linspace(-SMALL_ANGLE, SMALL_ANGLE, 20001),
+                         np.geomspace(1e-12, SMALL_ANGLE, 200), [0.0]])
+    for x in xs:
+        c, s = _cos_sin(float(x))
+        assert abs(c - math.cos(x)) <= 1.2e-16
+        assert abs(s - math.sin(x)) <= 2.3e-16 * abs(math.sin(x))
+    for x in (0.0500001, -0.3, 2.0, 10.0):
+        assert _cos_sin(x) == (math.cos(x), math.sin(x))
