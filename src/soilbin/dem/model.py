@@ -312,7 +312,8 @@ class DemModelBuilder:
         velocities : array_like of shape (k, 3), optional
             Initial velocities of the centres of mass [m/s].
         """
-        k = np.asarray(positions, dtype=np.float64).reshape(-1, 3).shape[0]
+        pos = np.asarray(positions, dtype=np.float64)
+        k = pos.shape[0] if pos.ndim else 1  # add_clump_mix checks the shape
         return self.add_clump_mix(templates=[template], template_ids=np.zeros(k, np.int64),
                                   positions=positions, material=material,
                                   orientations=orientations, velocities=velocities)

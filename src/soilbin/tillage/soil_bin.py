@@ -323,7 +323,7 @@ def bin_particle_builder(config: SoilBinConfig, *, density: float, template_ids:
     """
     builder = _builder(config, density=density, damping=damping)
     _add_clumps(builder, templates=bin_templates(config), template_ids=template_ids,
-                        positions=positions, quaternions=quaternions)
+                positions=positions, quaternions=quaternions)
     return builder
 
 
