@@ -552,7 +552,12 @@ def _assemble_clumps(batches, materials, first_sphere: int) -> dict | None:
     """Sphere and clump arrays for the clump batches (None if there are none)."""
     if not batches:
         return None
-    from soilbin.dem.clumps import clump_mass_properties, template_in_principal_frame
+    from soilbin.dem.clumps import (
+        clump_mass_properties,
+        clump_sphere_world_positions,
+        template_in_principal_frame,
+        template_table,
+    )
 
     templates, keys = [], []
     out = {k: [] for k in ("sphere_position", "sphere_radius", "sphere_material", "sphere_mass",
@@ -573,23 +578,19 @@ def _assemble_clumps(batches, materials, first_sphere: int) -> dict | None:
             principals.append(principal)
             props.append(clump_mass_properties(principal, density=materials[mat].density))
         k = pos.shape[0]
-        # the batch's templates' spheres in one table; clump c's spheres are rows
-        # first[ids[c]]:first[ids[c]] + counts[c] of it
-        per_template = np.array([p.sphere_count for p in principals], np.int64)
-        first = np.concatenate([[0], np.cumsum(per_template)[:-1]])
-        centres = np.concatenate([p.sphere_centres for p in principals])
-        radii = np.concatenate([p.sphere_radii for p in principals])
-        counts = per_template[ids]
-        owner = np.repeat(np.arange(k), counts)  # the clump of each sphere
-        local = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
-        rows = first[ids][owner] + local
-        offsets = _rotate(quat[owner], centres[rows])
-        out["sphere_position"].append(pos[owner] + offsets)
+        world, radii, owner = clump_sphere_world_positions(
+            positions=pos, quaternions=quat, template_ids=ids, templates=principals)
+        # clump c's spheres are rows first[ids[c]]:first[ids[c] + 1] of the templates' table
+        centres, _, first = template_table(principals)
+        counts = first[ids + 1] - first[ids]
+        rows = first[ids][owner] + np.arange(owner.shape[0]) - np.repeat(
+            np.cumsum(counts) - counts, counts)
+        out["sphere_position"].append(world)
         out["sphere_velocity"].append(vel[owner])
         # body labels: free spheres 0 .. first_sphere - 1, then one per clump
         out["sphere_body"].append((first_sphere + clump_id + owner).astype(np.int32))
         clump_id += k
-        out["sphere_radius"].append(radii[rows])
+        out["sphere_radius"].append(radii)
         out["sphere_material"].append(np.full(rows.shape[0], mat, np.int32))
         masses = np.array([p.mass for p in props])
         out["sphere_mass"].append(masses[ids][owner])
@@ -607,16 +608,6 @@ def _assemble_clumps(batches, materials, first_sphere: int) -> dict | None:
     result["clump_sphere_index"] = first_sphere + np.arange(int(counts.sum()), dtype=np.int64)
     result["templates"] = tuple(templates)
     return result
-
-
-def _rotate(quaternion: np.ndarray, vector: np.ndarray) -> np.ndarray:
-    """Rows of ``vector`` (m, 3) rotated by the unit quaternions (m, 4) (w, x, y, z),
-    body to world: :func:`soilbin.dem.clumps.quat_rotate` row by row, the same
-    operations in the same order."""
-    w = quaternion[:, 0:1]
-    u = quaternion[:, 1:4]
-    t = 2.0 * np.cross(u, vector)
-    return vector + w * t + np.cross(u, t)
 
 
 def _check_initial_overlaps(position, radius, body, wall_point, wall_normal, tolerance) -> None:
