@@ -31,16 +31,18 @@ def block_cost(model, state, solver, lo: int, hi: int) -> float:
             model.inertia, model.gravity_mass, model.material, model.pair_table, nb.index,
             nb.owned, nb.history.copy(), model.wall_point, model.wall_normal,
             model.wall_velocity, model.wall_material, state.wall_history.copy(), model.gravity,
-            model.normal_model, model.rolling_model, model.no_pull, solver.dt, block_start,
+            model.no_pull, solver.dt, block_start,
             late.flag, late.slot, late.particles, late.start, late.buffer,
             np.zeros((n, 6)), solver._wall_near, np.zeros((n, 3)), np.zeros((n, 3)),
             np.zeros(2, np.int64))
-    kernels_cpu.compute_forces(*args)
+    force_pass = kernels_cpu.force_pass(model.normal_model, model.rolling_model,
+                                        nb.history.shape[2])
+    force_pass(*args)
     best = np.inf
     for _ in range(5):
         start = time.process_time()
         for _ in range(10):
-            kernels_cpu.compute_forces(*args)
+            force_pass(*args)
         best = min(best, (time.process_time() - start) / 10)
     return 1e3 * best
 

@@ -4,7 +4,7 @@ Each driver loops over particles (or blocks of them) in parallel without atomics
 result does not depend on the number of threads. The physics is in
 :func:`soilbin.dem.contact.pair.contact_pair`, shared with the CUDA driver.
 
-Forces (:func:`compute_forces`) take one sweep per block of particles: each touching pair
+Forces (:func:`force_pass`) take one sweep per block of particles: each touching pair
 is evaluated once, in the row of its lower-index particle (the owner), which keeps the
 pair's history and adds the reaction straight into the partner's force when the partner's
 lower-index neighbours all lie in the same block; only the first rows of each block (none
@@ -235,7 +235,7 @@ def build_neighbor_list(position, radius, body, skin, lo, cell_size, dims, cell_
                 for h in range(width):
                     new_history[i, k, h] = old_history[i, found, h] if found >= 0 else 0.0
             # the others behind the owned ones, in increasing index (the order in which
-            # compute_forces sums their reactions), by insertion sort: a row is short
+            # the force pass sums their reactions), by insertion sort: a row is short
             for k in range(back):
                 j = new_index[i, slots - back + k]
                 m = front + k
@@ -273,257 +273,284 @@ def mirror_slots(nbr_index, nbr_count, nbr_owned, mirror):
                     break
 
 
-@njit(parallel=True, cache=True)
-def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mass, material,
-                   pair_table, nbr_index, nbr_owned, history, wall_point, wall_normal,
-                   wall_velocity, wall_material, wall_history, gravity, normal_model,
-                   rolling_model, no_pull, dt, block_start, late, late_slot, late_particles,
-                   late_start, late_buffer, own, wall_near, force, torque, block_ticks):
-    """Force [N] and torque [N m] on every sphere: weight, particle and wall contacts.
+def force_pass(normal_model: int, rolling_model: int, width: int):
+    """The force pass (``compute_forces``, documented below) compiled for one set of laws.
 
-    A pair (i, j) with i < j is owned by i and evaluated once, from i's side; only owner
-    slots carry contact history, and a separated pair has its history reset. The history
-    width (3, 4 or ``HISTORY_SIZE`` columns) follows the laws in use, see ``DemState``.
-
-    The particles are split into contiguous blocks (one per thread; block b holds
-    ``block_start[b]:block_start[b + 1]``, see :func:`force_blocks`), each swept in
-    index order. The total on particle j is summed in one fixed order, whatever the
-    blocks: R_j = its weight plus the reactions of the pairs its lower-index neighbours
-    own, in increasing owner index, then O_j = its own pairs in slot order and its walls,
-    and F_j = R_j + O_j. An owner adds the reaction straight into ``force[j]`` when j's
-    lower-index neighbours all lie in j's block (the sweep reaches them in increasing
-    index, and no other thread writes j). Otherwise j is *late* (``late[j]``, set with
-    the other ``late_*`` arrays by :func:`late_pairs` for these blocks): the owner leaves
-    the reaction in ``late_buffer[late_slot[i, s]]``, j keeps O_j in ``own[j]``, and a
-    second pass sums R_j from j's contiguous, owner-ordered run of the buffer, and clears
-    it. The entries of pairs that do not touch stay +0.0. Adding them leaves R_j's bits
-    unchanged except a -0.0 (the weight of a clump's sphere, 0 x g) that turns +0.0, and
-    F_j = R_j + O_j is the same bits either way, since O_j starts at +0.0 and never
-    becomes -0.0. One block (one thread) has no late particle; with more, only the first
-    rows of each block are late, and the result is the same bit for bit for any thread
-    count.
-
-    ``block_ticks[b]`` (int64) gains the time-stamp ticks that block b's sweep took
-    (:mod:`soilbin.dem.ticks`; the second pass, 1-2 % of the pass, is not timed), which
-    the next cut balances (:func:`force_blocks`).
-
-    Plane walls: ``wall_near[i]`` (:func:`near_walls`) has bit k set when wall k may touch
-    sphere i before the next neighbour build; the loop visits only those, in increasing
-    k (the others' history is already clear).
-
-    Particle and wall contacts share one call of the contact law (one loop over the
-    owned slots, then the walls), which keeps the compiled loop body small.
+    ``normal_model`` and ``rolling_model`` (``NORMAL_*``, ``ROLLING_*``) and the history
+    width (:func:`soilbin.dem.state.history_width`) are constants of the returned kernel,
+    so the compiler drops the code of the other laws and unrolls the history loops. On the
+    settled 10k settling bed this ran the steps 1.20-1.26x faster than one kernel taking
+    the laws as arguments, with the same bits (``benchmarks/RESULTS.md``, 2026-12-21).
+    Each set compiles once per process and Numba caches each apart (its cache key holds
+    the closure's values). The kernel reads ``width`` history columns unchecked: the
+    caller passes history arrays of that width.
     """
-    walls = wall_point.shape[0]
-    width = history.shape[2]
-    blocks = block_start.shape[0] - 1
-    for b in prange(blocks):
-        ticks = tick_counter()
-        lo = block_start[b]
-        hi = block_start[b + 1]
-        for i in range(lo, hi):
-            # R_i starts at the weight; a clump's weight acts on the clump (gravity_mass 0)
-            force[i, 0] = gravity_mass[i] * gravity[0]
-            force[i, 1] = gravity_mass[i] * gravity[1]
-            force[i, 2] = gravity_mass[i] * gravity[2]
-            torque[i, 0] = 0.0
-            torque[i, 1] = 0.0
-            torque[i, 2] = 0.0
-        for i in range(lo, hi):
-            xi = position[i, 0]
-            yi = position[i, 1]
-            zi = position[i, 2]
-            ri = radius[i]
-            mi = mass[i]
-            ii = inertia[i]
-            mat_i = material[i]
-            fx = 0.0  # O_i, the contacts i evaluates
-            fy = 0.0
-            fz = 0.0
+    key = (int(normal_model), int(rolling_model), int(width))
+    kernel = _FORCE_PASSES.get(key)
+    if kernel is None:
+        kernel = _FORCE_PASSES[key] = _compile_force_pass(*key)
+    return kernel
+
+
+_FORCE_PASSES: dict = {}
+
+
+def _compile_force_pass(normal_model, rolling_model, width):
+    """Compile :func:`force_pass`'s kernel; its three arguments become constants in it."""
+    @njit(parallel=True, cache=True)
+    def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mass,
+                       material, pair_table, nbr_index, nbr_owned, history, wall_point,
+                       wall_normal, wall_velocity, wall_material, wall_history, gravity,
+                       no_pull, dt, block_start, late, late_slot, late_particles,
+                       late_start, late_buffer, own, wall_near, force, torque, block_ticks):
+        """Force [N] and torque [N m] on every sphere: weight, particle and wall contacts.
+
+        A pair (i, j) with i < j is owned by i and evaluated once, from i's side; only owner
+        slots carry contact history, and a separated pair has its history reset. The history
+        width (3, 4 or ``HISTORY_SIZE`` columns) follows the laws in use, see ``DemState``;
+        it and the laws are the constants of :func:`force_pass`.
+
+        The particles are split into contiguous blocks (one per thread; block b holds
+        ``block_start[b]:block_start[b + 1]``, see :func:`force_blocks`), each swept in
+        index order. The total on particle j is summed in one fixed order, whatever the
+        blocks: R_j = its weight plus the reactions of the pairs its lower-index neighbours
+        own, in increasing owner index, then O_j = its own pairs in slot order and its walls,
+        and F_j = R_j + O_j. An owner adds the reaction straight into ``force[j]`` when j's
+        lower-index neighbours all lie in j's block (the sweep reaches them in increasing
+        index, and no other thread writes j). Otherwise j is *late* (``late[j]``, set with
+        the other ``late_*`` arrays by :func:`late_pairs` for these blocks): the owner leaves
+        the reaction in ``late_buffer[late_slot[i, s]]``, j keeps O_j in ``own[j]``, and a
+        second pass sums R_j from j's contiguous, owner-ordered run of the buffer, and clears
+        it. The entries of pairs that do not touch stay +0.0. Adding them leaves R_j's bits
+        unchanged except a -0.0 (the weight of a clump's sphere, 0 x g) that turns +0.0, and
+        F_j = R_j + O_j is the same bits either way, since O_j starts at +0.0 and never
+        becomes -0.0. One block (one thread) has no late particle; with more, only the first
+        rows of each block are late, and the result is the same bit for bit for any thread
+        count.
+
+        ``block_ticks[b]`` (int64) gains the time-stamp ticks that block b's sweep took
+        (:mod:`soilbin.dem.ticks`; the second pass, 1-2 % of the pass, is not timed), which
+        the next cut balances (:func:`force_blocks`).
+
+        Plane walls: ``wall_near[i]`` (:func:`near_walls`) has bit k set when wall k may touch
+        sphere i before the next neighbour build; the loop visits only those, in increasing
+        k (the others' history is already clear).
+
+        Particle and wall contacts share one call of the contact law (one loop over the
+        owned slots, then the walls), which keeps the compiled loop body small.
+        """
+        walls = wall_point.shape[0]
+        blocks = block_start.shape[0] - 1
+        for b in prange(blocks):
+            ticks = tick_counter()
+            lo = block_start[b]
+            hi = block_start[b + 1]
+            for i in range(lo, hi):
+                # R_i starts at the weight; a clump's weight acts on the clump (gravity_mass 0)
+                force[i, 0] = gravity_mass[i] * gravity[0]
+                force[i, 1] = gravity_mass[i] * gravity[1]
+                force[i, 2] = gravity_mass[i] * gravity[2]
+                torque[i, 0] = 0.0
+                torque[i, 1] = 0.0
+                torque[i, 2] = 0.0
+            for i in range(lo, hi):
+                xi = position[i, 0]
+                yi = position[i, 1]
+                zi = position[i, 2]
+                ri = radius[i]
+                mi = mass[i]
+                ii = inertia[i]
+                mat_i = material[i]
+                fx = 0.0  # O_i, the contacts i evaluates
+                fy = 0.0
+                fz = 0.0
+                tx = 0.0
+                ty = 0.0
+                tz = 0.0
+                owned = nbr_owned[i]
+                rest = wall_near[i]  # walls still to visit, one bit each
+                near = 0
+                bits = rest
+                while bits != 0:
+                    bits &= bits - 1
+                    near += 1
+                if walls > MAX_NEAR_WALLS:
+                    near = walls
+                k = 0
+                for s in range(owned + near):
+                    if s < owned:
+                        j = nbr_index[i, s]
+                        dx = position[j, 0] - xi
+                        dy = position[j, 1] - yi
+                        dz = position[j, 2] - zi
+                        rj = radius[j]
+                        reach = ri + rj
+                        dist2 = dx * dx + dy * dy + dz * dz
+                        if dist2 >= reach * reach:
+                            # reset a separated contact; skip the write when it is already clear
+                            if history[i, s, 0] != 0.0 or history[i, s, 1] != 0.0 or (
+                                    history[i, s, 2] != 0.0):
+                                for h in range(width):
+                                    history[i, s, h] = 0.0
+                            elif width > 3:
+                                for h in range(3, width):
+                                    history[i, s, h] = 0.0
+                            continue
+                        (nx, ny, nz, overlap, ci, cj, r_eff, m_eff, i_roll, vrx, vry, vrz, wrx, wry,
+                         wrz) = sphere_pair_frame(
+                            dx, dy, dz, dist2, ri, rj, mi, mass[j], ii, inertia[j], velocity[i, 0],
+                            velocity[i, 1], velocity[i, 2], velocity[j, 0], velocity[j, 1],
+                            velocity[j, 2], omega[i, 0], omega[i, 1], omega[i, 2], omega[j, 0],
+                            omega[j, 1], omega[j, 2])
+                        mat_j = material[j]
+                        h0 = history[i, s, 0]
+                        h1 = history[i, s, 1]
+                        h2 = history[i, s, 2]
+                        h3 = history[i, s, 3] if width > 3 else 0.0
+                        h4 = history[i, s, 4] if width > 4 else 0.0
+                        h5 = history[i, s, 5] if width > 4 else 0.0
+                        h6 = history[i, s, 6] if width > 4 else 0.0
+                    else:
+                        if walls > MAX_NEAR_WALLS:
+                            k = s - owned
+                        else:
+                            k = 0  # the lowest wall left
+                            while not (rest >> k) & 1:
+                                k += 1
+                            rest &= rest - 1
+                        gap = ((xi - wall_point[k, 0]) * wall_normal[k, 0]
+                               + (yi - wall_point[k, 1]) * wall_normal[k, 1]
+                               + (zi - wall_point[k, 2]) * wall_normal[k, 2])
+                        overlap = ri - gap
+                        if overlap <= 0.0:
+                            # reset a separated contact; skip the writes when it is already clear
+                            if wall_history[i, k, 0] != 0.0 or wall_history[i, k, 1] != 0.0 or (
+                                    wall_history[i, k, 2] != 0.0):
+                                for h in range(width):
+                                    wall_history[i, k, h] = 0.0
+                            elif width > 3:
+                                for h in range(3, width):
+                                    wall_history[i, k, h] = 0.0
+                            continue
+                        cj = 0.0
+                        mat_j = wall_material[k]
+                        (nx, ny, nz, ci, r_eff, m_eff, i_roll, vrx, vry, vrz, wrx, wry,
+                         wrz) = sphere_wall_frame(
+                            wall_normal[k, 0], wall_normal[k, 1], wall_normal[k, 2], overlap,
+                            ri, mi, ii, velocity[i, 0], velocity[i, 1], velocity[i, 2],
+                            omega[i, 0], omega[i, 1], omega[i, 2], wall_velocity[k, 0],
+                            wall_velocity[k, 1], wall_velocity[k, 2])
+                        h0 = wall_history[i, k, 0]
+                        h1 = wall_history[i, k, 1]
+                        h2 = wall_history[i, k, 2]
+                        h3 = wall_history[i, k, 3] if width > 3 else 0.0
+                        h4 = wall_history[i, k, 4] if width > 4 else 0.0
+                        h5 = wall_history[i, k, 5] if width > 4 else 0.0
+                        h6 = wall_history[i, k, 6] if width > 4 else 0.0
+                    (fn, ftx, fty, ftz, trx, try_, trz, h0, h1, h2, h3, h4, h5, h6) = contact_pair(
+                        normal_model, rolling_model, no_pull, dt, nx, ny, nz, overlap, vrx, vry,
+                        vrz, wrx, wry, wrz, r_eff, m_eff, i_roll,
+                        pair_table[mat_i, mat_j, PAIR_E_EFF], pair_table[mat_i, mat_j, PAIR_G_EFF],
+                        pair_table[mat_i, mat_j, PAIR_BETA], pair_table[mat_i, mat_j, PAIR_MU],
+                        pair_table[mat_i, mat_j, PAIR_MU_R], pair_table[mat_i, mat_j, PAIR_YIELD],
+                        pair_table[mat_i, mat_j, PAIR_UNLOAD], pair_table[mat_i, mat_j, PAIR_ETA_R],
+                        pair_table[mat_i, mat_j, PAIR_DAMP],
+                        h0, h1, h2, h3, h4, h5, h6)
+                    cfx = ftx - fn * nx
+                    cfy = fty - fn * ny
+                    cfz = ftz - fn * nz
+                    fx += cfx
+                    fy += cfy
+                    fz += cfz
+                    # n x F_t, shared by both torques:
+                    # T_i = c_i n x F_t + T_r, T_j = c_j n x F_t - T_r
+                    qx = ny * ftz - nz * fty
+                    qy = nz * ftx - nx * ftz
+                    qz = nx * fty - ny * ftx
+                    tx += ci * qx + trx
+                    ty += ci * qy + try_
+                    tz += ci * qz + trz
+                    if s < owned:
+                        history[i, s, 0] = h0
+                        history[i, s, 1] = h1
+                        history[i, s, 2] = h2
+                        if width > 3:
+                            history[i, s, 3] = h3
+                        if width > 4:
+                            history[i, s, 4] = h4
+                            history[i, s, 5] = h5
+                            history[i, s, 6] = h6
+                        if late[j]:  # every j of a later block is
+                            # -1 only in a list that lacks the pair in row j (none built here)
+                            e = late_slot[i, s]
+                            if e >= 0:
+                                late_buffer[e, 0] = -cfx
+                                late_buffer[e, 1] = -cfy
+                                late_buffer[e, 2] = -cfz
+                                late_buffer[e, 3] = cj * qx - trx
+                                late_buffer[e, 4] = cj * qy - try_
+                                late_buffer[e, 5] = cj * qz - trz
+                        else:
+                            force[j, 0] += -cfx
+                            force[j, 1] += -cfy
+                            force[j, 2] += -cfz
+                            torque[j, 0] += cj * qx - trx
+                            torque[j, 1] += cj * qy - try_
+                            torque[j, 2] += cj * qz - trz
+                    else:  # k: the wall of this iteration
+                        wall_history[i, k, 0] = h0
+                        wall_history[i, k, 1] = h1
+                        wall_history[i, k, 2] = h2
+                        if width > 3:
+                            wall_history[i, k, 3] = h3
+                        if width > 4:
+                            wall_history[i, k, 4] = h4
+                            wall_history[i, k, 5] = h5
+                            wall_history[i, k, 6] = h6
+                if late[i]:
+                    own[i, 0] = fx
+                    own[i, 1] = fy
+                    own[i, 2] = fz
+                    own[i, 3] = tx
+                    own[i, 4] = ty
+                    own[i, 5] = tz
+                else:  # R_i is complete: its lower-index neighbours came earlier in the sweep
+                    force[i, 0] += fx
+                    force[i, 1] += fy
+                    force[i, 2] += fz
+                    torque[i, 0] += tx
+                    torque[i, 1] += ty
+                    torque[i, 2] += tz
+            took = np.int64(tick_counter() - ticks)
+            if took > 0:  # a counter that stepped back (another core's) adds nothing
+                block_ticks[b] += took
+        for r in prange(late_particles.shape[0]):
+            # F_i = R_i + O_i of late particle i: the weight, then its lower-index neighbours'
+            # reactions in increasing owner index (+0.0 where they do not touch)
+            i = late_particles[r]
+            fx = gravity_mass[i] * gravity[0]
+            fy = gravity_mass[i] * gravity[1]
+            fz = gravity_mass[i] * gravity[2]
             tx = 0.0
             ty = 0.0
             tz = 0.0
-            owned = nbr_owned[i]
-            rest = wall_near[i]  # walls still to visit, one bit each
-            near = 0
-            bits = rest
-            while bits != 0:
-                bits &= bits - 1
-                near += 1
-            if walls > MAX_NEAR_WALLS:
-                near = walls
-            k = 0
-            for s in range(owned + near):
-                if s < owned:
-                    j = nbr_index[i, s]
-                    dx = position[j, 0] - xi
-                    dy = position[j, 1] - yi
-                    dz = position[j, 2] - zi
-                    rj = radius[j]
-                    reach = ri + rj
-                    dist2 = dx * dx + dy * dy + dz * dz
-                    if dist2 >= reach * reach:
-                        # reset a separated contact; skip the write when it is already clear
-                        if history[i, s, 0] != 0.0 or history[i, s, 1] != 0.0 or (
-                                history[i, s, 2] != 0.0):
-                            for h in range(width):
-                                history[i, s, h] = 0.0
-                        elif width > 3:
-                            for h in range(3, width):
-                                history[i, s, h] = 0.0
-                        continue
-                    (nx, ny, nz, overlap, ci, cj, r_eff, m_eff, i_roll, vrx, vry, vrz, wrx, wry,
-                     wrz) = sphere_pair_frame(
-                        dx, dy, dz, dist2, ri, rj, mi, mass[j], ii, inertia[j], velocity[i, 0],
-                        velocity[i, 1], velocity[i, 2], velocity[j, 0], velocity[j, 1],
-                        velocity[j, 2], omega[i, 0], omega[i, 1], omega[i, 2], omega[j, 0],
-                        omega[j, 1], omega[j, 2])
-                    mat_j = material[j]
-                    h0 = history[i, s, 0]
-                    h1 = history[i, s, 1]
-                    h2 = history[i, s, 2]
-                    h3 = history[i, s, 3] if width > 3 else 0.0
-                    h4 = history[i, s, 4] if width > 4 else 0.0
-                    h5 = history[i, s, 5] if width > 4 else 0.0
-                    h6 = history[i, s, 6] if width > 4 else 0.0
-                else:
-                    if walls > MAX_NEAR_WALLS:
-                        k = s - owned
-                    else:
-                        k = 0  # the lowest wall left
-                        while not (rest >> k) & 1:
-                            k += 1
-                        rest &= rest - 1
-                    gap = ((xi - wall_point[k, 0]) * wall_normal[k, 0]
-                           + (yi - wall_point[k, 1]) * wall_normal[k, 1]
-                           + (zi - wall_point[k, 2]) * wall_normal[k, 2])
-                    overlap = ri - gap
-                    if overlap <= 0.0:
-                        # reset a separated contact; skip the writes when it is already clear
-                        if wall_history[i, k, 0] != 0.0 or wall_history[i, k, 1] != 0.0 or (
-                                wall_history[i, k, 2] != 0.0):
-                            for h in range(width):
-                                wall_history[i, k, h] = 0.0
-                        elif width > 3:
-                            for h in range(3, width):
-                                wall_history[i, k, h] = 0.0
-                        continue
-                    cj = 0.0
-                    mat_j = wall_material[k]
-                    (nx, ny, nz, ci, r_eff, m_eff, i_roll, vrx, vry, vrz, wrx, wry,
-                     wrz) = sphere_wall_frame(
-                        wall_normal[k, 0], wall_normal[k, 1], wall_normal[k, 2], overlap, ri, mi,
-                        ii, velocity[i, 0], velocity[i, 1], velocity[i, 2], omega[i, 0],
-                        omega[i, 1], omega[i, 2], wall_velocity[k, 0], wall_velocity[k, 1],
-                        wall_velocity[k, 2])
-                    h0 = wall_history[i, k, 0]
-                    h1 = wall_history[i, k, 1]
-                    h2 = wall_history[i, k, 2]
-                    h3 = wall_history[i, k, 3] if width > 3 else 0.0
-                    h4 = wall_history[i, k, 4] if width > 4 else 0.0
-                    h5 = wall_history[i, k, 5] if width > 4 else 0.0
-                    h6 = wall_history[i, k, 6] if width > 4 else 0.0
-                (fn, ftx, fty, ftz, trx, try_, trz, h0, h1, h2, h3, h4, h5, h6) = contact_pair(
-                    normal_model, rolling_model, no_pull, dt, nx, ny, nz, overlap, vrx, vry, vrz,
-                    wrx, wry, wrz, r_eff, m_eff, i_roll,
-                    pair_table[mat_i, mat_j, PAIR_E_EFF], pair_table[mat_i, mat_j, PAIR_G_EFF],
-                    pair_table[mat_i, mat_j, PAIR_BETA], pair_table[mat_i, mat_j, PAIR_MU],
-                    pair_table[mat_i, mat_j, PAIR_MU_R], pair_table[mat_i, mat_j, PAIR_YIELD],
-                    pair_table[mat_i, mat_j, PAIR_UNLOAD], pair_table[mat_i, mat_j, PAIR_ETA_R],
-                    pair_table[mat_i, mat_j, PAIR_DAMP],
-                    h0, h1, h2, h3, h4, h5, h6)
-                cfx = ftx - fn * nx
-                cfy = fty - fn * ny
-                cfz = ftz - fn * nz
-                fx += cfx
-                fy += cfy
-                fz += cfz
-                # n x F_t, shared by both torques: T_i = c_i n x F_t + T_r, T_j = c_j n x F_t - T_r
-                qx = ny * ftz - nz * fty
-                qy = nz * ftx - nx * ftz
-                qz = nx * fty - ny * ftx
-                tx += ci * qx + trx
-                ty += ci * qy + try_
-                tz += ci * qz + trz
-                if s < owned:
-                    history[i, s, 0] = h0
-                    history[i, s, 1] = h1
-                    history[i, s, 2] = h2
-                    if width > 3:
-                        history[i, s, 3] = h3
-                    if width > 4:
-                        history[i, s, 4] = h4
-                        history[i, s, 5] = h5
-                        history[i, s, 6] = h6
-                    if late[j]:  # every j of a later block is
-                        # -1 only in a list that lacks the pair in row j (none built here)
-                        e = late_slot[i, s]
-                        if e >= 0:
-                            late_buffer[e, 0] = -cfx
-                            late_buffer[e, 1] = -cfy
-                            late_buffer[e, 2] = -cfz
-                            late_buffer[e, 3] = cj * qx - trx
-                            late_buffer[e, 4] = cj * qy - try_
-                            late_buffer[e, 5] = cj * qz - trz
-                    else:
-                        force[j, 0] += -cfx
-                        force[j, 1] += -cfy
-                        force[j, 2] += -cfz
-                        torque[j, 0] += cj * qx - trx
-                        torque[j, 1] += cj * qy - try_
-                        torque[j, 2] += cj * qz - trz
-                else:  # k: the wall of this iteration
-                    wall_history[i, k, 0] = h0
-                    wall_history[i, k, 1] = h1
-                    wall_history[i, k, 2] = h2
-                    if width > 3:
-                        wall_history[i, k, 3] = h3
-                    if width > 4:
-                        wall_history[i, k, 4] = h4
-                        wall_history[i, k, 5] = h5
-                        wall_history[i, k, 6] = h6
-            if late[i]:
-                own[i, 0] = fx
-                own[i, 1] = fy
-                own[i, 2] = fz
-                own[i, 3] = tx
-                own[i, 4] = ty
-                own[i, 5] = tz
-            else:  # R_i is complete: its lower-index neighbours came earlier in the sweep
-                force[i, 0] += fx
-                force[i, 1] += fy
-                force[i, 2] += fz
-                torque[i, 0] += tx
-                torque[i, 1] += ty
-                torque[i, 2] += tz
-        took = np.int64(tick_counter() - ticks)
-        if took > 0:  # a counter that stepped back (another core's) adds nothing
-            block_ticks[b] += took
-    for r in prange(late_particles.shape[0]):
-        # F_i = R_i + O_i of late particle i: the weight, then its lower-index neighbours'
-        # reactions in increasing owner index (+0.0 where they do not touch)
-        i = late_particles[r]
-        fx = gravity_mass[i] * gravity[0]
-        fy = gravity_mass[i] * gravity[1]
-        fz = gravity_mass[i] * gravity[2]
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        for e in range(late_start[r], late_start[r + 1]):
-            fx += late_buffer[e, 0]
-            fy += late_buffer[e, 1]
-            fz += late_buffer[e, 2]
-            tx += late_buffer[e, 3]
-            ty += late_buffer[e, 4]
-            tz += late_buffer[e, 5]
-            for h in range(6):
-                late_buffer[e, h] = 0.0
-        force[i, 0] = fx + own[i, 0]
-        force[i, 1] = fy + own[i, 1]
-        force[i, 2] = fz + own[i, 2]
-        torque[i, 0] = tx + own[i, 3]
-        torque[i, 1] = ty + own[i, 4]
-        torque[i, 2] = tz + own[i, 5]
+            for e in range(late_start[r], late_start[r + 1]):
+                fx += late_buffer[e, 0]
+                fy += late_buffer[e, 1]
+                fz += late_buffer[e, 2]
+                tx += late_buffer[e, 3]
+                ty += late_buffer[e, 4]
+                tz += late_buffer[e, 5]
+                for h in range(6):
+                    late_buffer[e, h] = 0.0
+            force[i, 0] = fx + own[i, 0]
+            force[i, 1] = fy + own[i, 1]
+            force[i, 2] = fz + own[i, 2]
+            torque[i, 0] = tx + own[i, 3]
+            torque[i, 1] = ty + own[i, 4]
+            torque[i, 2] = tz + own[i, 5]
+
+    return compute_forces
 
 
 MAX_NEAR_WALLS = 63
@@ -577,14 +604,14 @@ def force_blocks(position, radius, nbr_index, nbr_count, nbr_owned, blocks, old_
     The estimate misses what contacts do not show (walls, the memory), so the
     corrections follow the time each block of the previous cut ``old_start`` (with its
     late flags ``old_late``, :func:`late_pairs`) took: ``old_ticks[b]``
-    (:func:`compute_forces`) over the passes since that cut. Each old
+    (:func:`force_pass`) over the passes since that cut. Each old
     block's ticks per unit of corrected work, relative to the whole, multiply the
     corrections of its particles, to the power ``BLOCK_CORRECTION_STEP`` (a damped
     step: the corrections converge over a few cuts to where the measured times match
     the estimate), each kept within ``MAX_BLOCK_CORRECTION`` of 1 either way. Without
     ticks in every old block (the first cut, another thread count, a machine without a
     counter) they stay as they are. The boundaries change only the schedule, never the
-    result (:func:`compute_forces` gives the same bits for any contiguous blocks).
+    result (:func:`force_pass` gives the same bits for any contiguous blocks).
     Updates ``scale`` (n,) and writes ``block_start`` (shape (blocks + 1,)): 0 first, n
     last, non-decreasing.
     """
@@ -648,7 +675,7 @@ def late_pairs(nbr_index, nbr_count, nbr_owned, mirror, block_start, late, late_
     """The late particles of a cut, and their slots in the force pass's late buffer.
 
     A particle of block b > 0 is late when a lower-index neighbour lies in an earlier
-    block (:func:`compute_forces`). Sets ``late`` (n,) to 1 for them, 0 for the others;
+    block (:func:`force_pass`). Sets ``late`` (n,) to 1 for them, 0 for the others;
     lists them in increasing index in ``late_particles``; gives late particle r the
     buffer entries ``late_start[r]:late_start[r + 1]``, one per lower-index neighbour, in
     increasing neighbour index; and sets, for each such neighbour i owning the pair in

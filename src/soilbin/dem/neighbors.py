@@ -77,7 +77,7 @@ outgrows them; never beyond the list's slots.
 @dataclass
 class LateParticles:
     """The late particles of a force-pass cut and their reaction buffer
-    (:func:`soilbin.dem.kernels_cpu.late_pairs`, :func:`soilbin.dem.kernels_cpu.compute_forces`).
+    (:func:`soilbin.dem.kernels_cpu.late_pairs`, :func:`soilbin.dem.kernels_cpu.force_pass`).
 
     Attributes
     ----------

@@ -106,6 +106,10 @@ class SolverDEM:
         self.integrator = integrator
         self.skin, self.speed_limit = skin_and_speed_limit(model, skin, speed_limit)
         self.threads = set_thread_count(threads)
+        # the force pass compiled for this model's laws and history width
+        self._history_width = history_width(model)
+        self._force_pass = kernels_cpu.force_pass(model.normal_model, model.rolling_model,
+                                                  self._history_width)
         self._health = np.zeros((kernels_cpu.REDUCTION_CHUNKS, 4))
         self._spare: NeighborList | None = None
         # scratch of the force pass: the late particles of the current blocks and their
@@ -164,14 +168,20 @@ class SolverDEM:
             self._wall_near_of, self._wall_near_builds = nb, nb.builds
         if self._block_of is not nb or self._block_key != (nb.builds, self._blocks):
             self._cut_blocks(state.position, nb)
+        if nb.history.shape[2] != self._history_width or (
+                state.wall_history.shape[2] != self._history_width):
+            raise InputError(
+                f"contact history of {nb.history.shape[2]} columns (walls "
+                f"{state.wall_history.shape[2]}): this model's laws need "
+                f"{self._history_width} (a state made for another model?)")
         late = self._late
-        kernels_cpu.compute_forces(
+        self._force_pass(
             state.position, state.velocity, state.angular_velocity, m.radius, m.mass,
             m.inertia, m.gravity_mass, m.material, m.pair_table, nb.index, nb.owned,
             nb.history, m.wall_point, m.wall_normal, m.wall_velocity, m.wall_material,
-            state.wall_history, m.gravity, m.normal_model, m.rolling_model, m.no_pull, self.dt,
-            self._block_start, late.flag, late.slot, late.particles, late.start, late.buffer,
-            self._own, self._wall_near, state.force, state.torque, self._block_ticks)
+            state.wall_history, m.gravity, m.no_pull, self.dt, self._block_start, late.flag,
+            late.slot, late.particles, late.start, late.buffer, self._own, self._wall_near,
+            state.force, state.torque, self._block_ticks)
         if state.meshes is not None:
             state.meshes.update_candidates(state.position, m.radius, self.skin, time,
                                            force=self._rebuilt)
