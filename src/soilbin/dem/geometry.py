@@ -120,6 +120,7 @@ class MeshContactSet:
 
     def __init__(self, meshes, particle_count: int, history_width: int) -> None:
         self.meshes = tuple(meshes)
+        self.history_width = history_width
         self._poses: tuple[float, list] = (float("nan"), [])
         n = particle_count
         self._state = []
@@ -178,8 +179,10 @@ class MeshContactSet:
         (as the solver passes it): its arrays then reach the kernel without the slow
         read-only typing.
         """
-        from soilbin.dem.kernels_cpu import mesh_forces
+        from soilbin.dem.kernels_cpu import mesh_force_pass
 
+        mesh_forces = mesh_force_pass(model.normal_model, model.rolling_model,
+                                      self.history_width)
         for body, st, pose in zip(self.meshes, self._state, self._poses_at(time), strict=True):
             rot, trans, v0, omega, axis_point, torque_point = pose
             m = st.mesh
@@ -190,8 +193,8 @@ class MeshContactSet:
                         m.vertex_triangle_start, m.vertex_triangle_ids, rot, trans, v0, omega,
                         axis_point, body.material, torque_point, st.cand_start, st.cand_ids,
                         st.key, st.normal, st.history, st.spare_key, st.spare_normal,
-                        st.spare_history, model.normal_model, model.rolling_model,
-                        model.no_pull, dt, state.force, state.torque, st.load, st.total)
+                        st.spare_history, model.no_pull, dt, state.force, state.torque, st.load,
+                        st.total)
             st.key, st.spare_key = st.spare_key, st.key
             st.normal, st.spare_normal = st.spare_normal, st.normal
             st.history, st.spare_history = st.spare_history, st.history

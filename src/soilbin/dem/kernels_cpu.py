@@ -14,6 +14,7 @@ This replaced two full passes (owner pass writing every reaction to the buffer, 
 pass), measured in ``benchmarks/RESULTS.md``.
 """
 
+import functools
 import math
 
 import numpy as np
@@ -285,16 +286,10 @@ def force_pass(normal_model: int, rolling_model: int, width: int):
     the closure's values). The kernel reads ``width`` history columns unchecked: the
     caller passes history arrays of that width.
     """
-    key = (int(normal_model), int(rolling_model), int(width))
-    kernel = _FORCE_PASSES.get(key)
-    if kernel is None:
-        kernel = _FORCE_PASSES[key] = _compile_force_pass(*key)
-    return kernel
+    return _compile_force_pass(int(normal_model), int(rolling_model), int(width))
 
 
-_FORCE_PASSES: dict = {}
-
-
+@functools.cache
 def _compile_force_pass(normal_model, rolling_model, width):
     """Compile :func:`force_pass`'s kernel; its three arguments become constants in it."""
     @njit(parallel=True, cache=True)
@@ -832,197 +827,209 @@ def count_contacts(position, radius, nbr_index, nbr_count):
     return total
 
 
-@njit(parallel=True, cache=True)
-def mesh_forces(position, velocity, omega, radius, mass, inertia, material, pair_table,
-                vertices, triangles, triangle_normals, triangle_edges, edge_vertices, edge_start,
-                edge_ids, vertex_start, vertex_ids, rotation, translation, mesh_velocity,
-                mesh_omega, mesh_axis_point, mesh_material, torque_point, cand_start, cand_ids,
-                old_key, old_normal, old_history, new_key, new_normal, new_history,
-                normal_model, rolling_model, no_pull, dt, force, torque, load, total):
-    """Contacts of every sphere with one moving triangle mesh; adds to force and torque.
+def mesh_force_pass(normal_model: int, rolling_model: int, width: int):
+    """The mesh contact kernel (``mesh_forces``, documented below) for one set of laws.
 
-    Each sphere maps its centre into the mesh body frame, finds its contacts among its
-    candidate triangles with the one-contact rule of :mod:`soilbin.dem.meshes`, and
-    evaluates each with the shared contact law (the mesh counts as infinite radius and
-    mass, like a plane wall). Contact history lives in fixed slots per sphere, keyed by
-    the reporting triangle; a contact that moves onto a neighbouring triangle with
-    (nearly) the same normal inherits the history of the one it left, so sliding across
-    a flat mesh of many triangles keeps its tangential spring. ``load[c]`` receives, for
-    chunk c of the spheres, the force [N] and the torque about ``torque_point`` [N m] they
-    put on the mesh, and ``total`` (shape (6,)) their sum over the chunks in chunk order
-    (the same bits for any number of threads, and as ``load.sum(axis=0)``). Spheres
-    without candidates cost a comparison, and a candidate whose plane
-    (``triangle_normals``, body frame) lies farther than the radius a dot product: its
-    closest point is no nearer than its plane, so the narrow phase would find nothing (the
-    margin of 1e-6 r covers the round-off of both distances).
+    The laws and the history width are constants of the kernel, as in :func:`force_pass`.
     """
-    n = position.shape[0]
-    slots = new_key.shape[1]
-    width = new_history.shape[2]
-    chunks = load.shape[0]
-    size = (n + chunks - 1) // chunks
-    for chunk in prange(chunks):
-        lfx = 0.0
-        lfy = 0.0
-        lfz = 0.0
-        ltx = 0.0
-        lty = 0.0
-        ltz = 0.0
-        for i in range(chunk * size, min(n, (chunk + 1) * size)):
-            if new_key[i, 0] >= 0:  # slots fill from 0: slot 0 empty means all are
-                for m in range(slots):
-                    new_key[i, m] = -1
-            if cand_start[i + 1] == cand_start[i]:
-                continue
-            # centre in the body frame: X = R^T (x - d)
-            dx = position[i, 0] - translation[0]
-            dy = position[i, 1] - translation[1]
-            dz = position[i, 2] - translation[2]
-            px = rotation[0, 0] * dx + rotation[1, 0] * dy + rotation[2, 0] * dz
-            py = rotation[0, 1] * dx + rotation[1, 1] * dy + rotation[2, 1] * dz
-            pz = rotation[0, 2] * dx + rotation[1, 2] * dy + rotation[2, 2] * dz
-            ri = radius[i]
-            mi = mass[i]
-            mat_j = mesh_material
-            mat_i = material[i]
-            used = 0  # bit mask of old slots already matched
-            count = 0
-            fx = 0.0
-            fy = 0.0
-            fz = 0.0
-            tx = 0.0
-            ty = 0.0
-            tz = 0.0
-            cut = ri * (1.0 + 1e-6)
-            for c in range(cand_start[i], cand_start[i + 1]):
-                tri = cand_ids[c]
-                v0 = triangles[tri, 0]
-                gap = ((px - vertices[v0, 0]) * triangle_normals[tri, 0]
-                       + (py - vertices[v0, 1]) * triangle_normals[tri, 1]
-                       + (pz - vertices[v0, 2]) * triangle_normals[tri, 2])
-                if abs(gap) > cut:
-                    continue
-                (found, cbx, cby, cbz, nbx, nby, nbz, overlap, _kind,
-                 _feature) = sphere_triangle_contact(
-                    px, py, pz, ri, tri, vertices, triangles, triangle_edges, edge_vertices,
-                    edge_start, edge_ids, vertex_start, vertex_ids)
-                if not found or overlap <= 0.0 or count >= slots:
-                    continue
-                # history: same triangle, else an unmatched old contact with ~ the same normal
-                match = -1
-                for m in range(slots):
-                    if old_key[i, m] == tri and not (used >> m) & 1:
-                        match = m
-                        break
-                if match < 0:
+    return _compile_mesh_force_pass(int(normal_model), int(rolling_model), int(width))
+
+
+@functools.cache
+def _compile_mesh_force_pass(normal_model, rolling_model, width):
+    """Compile :func:`mesh_force_pass`'s kernel; its three arguments become constants."""
+    @njit(parallel=True, cache=True)
+    def mesh_forces(position, velocity, omega, radius, mass, inertia, material, pair_table,
+                    vertices, triangles, triangle_normals, triangle_edges, edge_vertices,
+                    edge_start, edge_ids, vertex_start, vertex_ids, rotation, translation,
+                    mesh_velocity, mesh_omega, mesh_axis_point, mesh_material, torque_point,
+                    cand_start, cand_ids, old_key, old_normal, old_history, new_key,
+                    new_normal, new_history, no_pull, dt, force, torque, load, total):
+        """Contacts of every sphere with one moving triangle mesh; adds to force and torque.
+
+        Each sphere maps its centre into the mesh body frame, finds its contacts among its
+        candidate triangles with the one-contact rule of :mod:`soilbin.dem.meshes`, and
+        evaluates each with the shared contact law (the mesh counts as infinite radius and
+        mass, like a plane wall). Contact history lives in fixed slots per sphere, keyed by
+        the reporting triangle; a contact that moves onto a neighbouring triangle with
+        (nearly) the same normal inherits the history of the one it left, so sliding across
+        a flat mesh of many triangles keeps its tangential spring. ``load[c]`` receives, for
+        chunk c of the spheres, the force [N] and the torque about ``torque_point`` [N m] they
+        put on the mesh, and ``total`` (shape (6,)) their sum over the chunks in chunk order
+        (the same bits for any number of threads, and as ``load.sum(axis=0)``). Spheres
+        without candidates cost a comparison, and a candidate whose plane
+        (``triangle_normals``, body frame) lies farther than the radius a dot product: its
+        closest point is no nearer than its plane, so the narrow phase would find nothing (the
+        margin of 1e-6 r covers the round-off of both distances).
+        """
+        n = position.shape[0]
+        slots = new_key.shape[1]
+        chunks = load.shape[0]
+        size = (n + chunks - 1) // chunks
+        for chunk in prange(chunks):
+            lfx = 0.0
+            lfy = 0.0
+            lfz = 0.0
+            ltx = 0.0
+            lty = 0.0
+            ltz = 0.0
+            for i in range(chunk * size, min(n, (chunk + 1) * size)):
+                if new_key[i, 0] >= 0:  # slots fill from 0: slot 0 empty means all are
                     for m in range(slots):
-                        if old_key[i, m] >= 0 and not (used >> m) & 1 and (
-                                old_normal[i, m, 0] * nbx + old_normal[i, m, 1] * nby
-                                + old_normal[i, m, 2] * nbz > 0.95):
+                        new_key[i, m] = -1
+                if cand_start[i + 1] == cand_start[i]:
+                    continue
+                # centre in the body frame: X = R^T (x - d)
+                dx = position[i, 0] - translation[0]
+                dy = position[i, 1] - translation[1]
+                dz = position[i, 2] - translation[2]
+                px = rotation[0, 0] * dx + rotation[1, 0] * dy + rotation[2, 0] * dz
+                py = rotation[0, 1] * dx + rotation[1, 1] * dy + rotation[2, 1] * dz
+                pz = rotation[0, 2] * dx + rotation[1, 2] * dy + rotation[2, 2] * dz
+                ri = radius[i]
+                mi = mass[i]
+                mat_j = mesh_material
+                mat_i = material[i]
+                used = 0  # bit mask of old slots already matched
+                count = 0
+                fx = 0.0
+                fy = 0.0
+                fz = 0.0
+                tx = 0.0
+                ty = 0.0
+                tz = 0.0
+                cut = ri * (1.0 + 1e-6)
+                for c in range(cand_start[i], cand_start[i + 1]):
+                    tri = cand_ids[c]
+                    v0 = triangles[tri, 0]
+                    gap = ((px - vertices[v0, 0]) * triangle_normals[tri, 0]
+                           + (py - vertices[v0, 1]) * triangle_normals[tri, 1]
+                           + (pz - vertices[v0, 2]) * triangle_normals[tri, 2])
+                    if abs(gap) > cut:
+                        continue
+                    (found, cbx, cby, cbz, nbx, nby, nbz, overlap, _kind,
+                     _feature) = sphere_triangle_contact(
+                        px, py, pz, ri, tri, vertices, triangles, triangle_edges, edge_vertices,
+                        edge_start, edge_ids, vertex_start, vertex_ids)
+                    if not found or overlap <= 0.0 or count >= slots:
+                        continue
+                    # history: same triangle, else an unmatched old contact with ~ the same normal
+                    match = -1
+                    for m in range(slots):
+                        if old_key[i, m] == tri and not (used >> m) & 1:
                             match = m
                             break
-                h0 = 0.0
-                h1 = 0.0
-                h2 = 0.0
-                h3 = 0.0
-                h4 = 0.0
-                h5 = 0.0
-                h6 = 0.0
-                if match >= 0:
-                    used |= 1 << match
-                    h0 = old_history[i, match, 0]
-                    h1 = old_history[i, match, 1]
-                    h2 = old_history[i, match, 2]
+                    if match < 0:
+                        for m in range(slots):
+                            if old_key[i, m] >= 0 and not (used >> m) & 1 and (
+                                    old_normal[i, m, 0] * nbx + old_normal[i, m, 1] * nby
+                                    + old_normal[i, m, 2] * nbz > 0.95):
+                                match = m
+                                break
+                    h0 = 0.0
+                    h1 = 0.0
+                    h2 = 0.0
+                    h3 = 0.0
+                    h4 = 0.0
+                    h5 = 0.0
+                    h6 = 0.0
+                    if match >= 0:
+                        used |= 1 << match
+                        h0 = old_history[i, match, 0]
+                        h1 = old_history[i, match, 1]
+                        h2 = old_history[i, match, 2]
+                        if width > 3:
+                            h3 = old_history[i, match, 3]
+                        if width > 4:
+                            h4 = old_history[i, match, 4]
+                            h5 = old_history[i, match, 5]
+                            h6 = old_history[i, match, 6]
+                    # world frame: normal from the sphere towards the mesh, contact point
+                    wx = rotation[0, 0] * nbx + rotation[0, 1] * nby + rotation[0, 2] * nbz
+                    wy = rotation[1, 0] * nbx + rotation[1, 1] * nby + rotation[1, 2] * nbz
+                    wz = rotation[2, 0] * nbx + rotation[2, 1] * nby + rotation[2, 2] * nbz
+                    qx = (rotation[0, 0] * cbx + rotation[0, 1] * cby + rotation[0, 2] * cbz
+                          + translation[0])
+                    qy = (rotation[1, 0] * cbx + rotation[1, 1] * cby + rotation[1, 2] * cbz
+                          + translation[1])
+                    qz = (rotation[2, 0] * cbx + rotation[2, 1] * cby + rotation[2, 2] * cbz
+                          + translation[2])
+                    # velocity of the mesh's material point at the contact: v0 + w x (q - c)
+                    ex = qx - mesh_axis_point[0]
+                    ey = qy - mesh_axis_point[1]
+                    ez = qz - mesh_axis_point[2]
+                    (nx, ny, nz, ci, r_eff, m_eff, i_roll, vrx, vry, vrz, wrx, wry,
+                     wrz) = sphere_wall_frame(
+                        wx, wy, wz, overlap, ri, mi, inertia[i], velocity[i, 0], velocity[i, 1],
+                        velocity[i, 2], omega[i, 0], omega[i, 1], omega[i, 2],
+                        mesh_velocity[0] + mesh_omega[1] * ez - mesh_omega[2] * ey,
+                        mesh_velocity[1] + mesh_omega[2] * ex - mesh_omega[0] * ez,
+                        mesh_velocity[2] + mesh_omega[0] * ey - mesh_omega[1] * ex)
+                    # the rolling resistance sees the mesh's own rotation
+                    wrx -= mesh_omega[0]
+                    wry -= mesh_omega[1]
+                    wrz -= mesh_omega[2]
+                    (fn, ftx, fty, ftz, trx, try_, trz, h0, h1, h2, h3, h4, h5, h6) = contact_pair(
+                        normal_model, rolling_model, no_pull, dt, nx, ny, nz, overlap, vrx, vry,
+                        vrz, wrx, wry, wrz, r_eff, m_eff, i_roll,
+                        pair_table[mat_i, mat_j, PAIR_E_EFF], pair_table[mat_i, mat_j, PAIR_G_EFF],
+                        pair_table[mat_i, mat_j, PAIR_BETA], pair_table[mat_i, mat_j, PAIR_MU],
+                        pair_table[mat_i, mat_j, PAIR_MU_R], pair_table[mat_i, mat_j, PAIR_YIELD],
+                        pair_table[mat_i, mat_j, PAIR_UNLOAD], pair_table[mat_i, mat_j, PAIR_ETA_R],
+                        pair_table[mat_i, mat_j, PAIR_DAMP],
+                        h0, h1, h2, h3, h4, h5, h6)
+                    new_key[i, count] = tri
+                    new_normal[i, count, 0] = nbx
+                    new_normal[i, count, 1] = nby
+                    new_normal[i, count, 2] = nbz
+                    new_history[i, count, 0] = h0
+                    new_history[i, count, 1] = h1
+                    new_history[i, count, 2] = h2
                     if width > 3:
-                        h3 = old_history[i, match, 3]
+                        new_history[i, count, 3] = h3
                     if width > 4:
-                        h4 = old_history[i, match, 4]
-                        h5 = old_history[i, match, 5]
-                        h6 = old_history[i, match, 6]
-                # world frame: normal from the sphere towards the mesh, contact point
-                wx = rotation[0, 0] * nbx + rotation[0, 1] * nby + rotation[0, 2] * nbz
-                wy = rotation[1, 0] * nbx + rotation[1, 1] * nby + rotation[1, 2] * nbz
-                wz = rotation[2, 0] * nbx + rotation[2, 1] * nby + rotation[2, 2] * nbz
-                qx = (rotation[0, 0] * cbx + rotation[0, 1] * cby + rotation[0, 2] * cbz
-                      + translation[0])
-                qy = (rotation[1, 0] * cbx + rotation[1, 1] * cby + rotation[1, 2] * cbz
-                      + translation[1])
-                qz = (rotation[2, 0] * cbx + rotation[2, 1] * cby + rotation[2, 2] * cbz
-                      + translation[2])
-                # velocity of the mesh's material point at the contact: v0 + w x (q - c)
-                ex = qx - mesh_axis_point[0]
-                ey = qy - mesh_axis_point[1]
-                ez = qz - mesh_axis_point[2]
-                (nx, ny, nz, ci, r_eff, m_eff, i_roll, vrx, vry, vrz, wrx, wry,
-                 wrz) = sphere_wall_frame(
-                    wx, wy, wz, overlap, ri, mi, inertia[i], velocity[i, 0], velocity[i, 1],
-                    velocity[i, 2], omega[i, 0], omega[i, 1], omega[i, 2],
-                    mesh_velocity[0] + mesh_omega[1] * ez - mesh_omega[2] * ey,
-                    mesh_velocity[1] + mesh_omega[2] * ex - mesh_omega[0] * ez,
-                    mesh_velocity[2] + mesh_omega[0] * ey - mesh_omega[1] * ex)
-                # the rolling resistance sees the mesh's own rotation
-                wrx -= mesh_omega[0]
-                wry -= mesh_omega[1]
-                wrz -= mesh_omega[2]
-                (fn, ftx, fty, ftz, trx, try_, trz, h0, h1, h2, h3, h4, h5, h6) = contact_pair(
-                    normal_model, rolling_model, no_pull, dt, nx, ny, nz, overlap, vrx, vry, vrz,
-                    wrx, wry, wrz, r_eff, m_eff, i_roll,
-                    pair_table[mat_i, mat_j, PAIR_E_EFF], pair_table[mat_i, mat_j, PAIR_G_EFF],
-                    pair_table[mat_i, mat_j, PAIR_BETA], pair_table[mat_i, mat_j, PAIR_MU],
-                    pair_table[mat_i, mat_j, PAIR_MU_R], pair_table[mat_i, mat_j, PAIR_YIELD],
-                    pair_table[mat_i, mat_j, PAIR_UNLOAD], pair_table[mat_i, mat_j, PAIR_ETA_R],
-                    pair_table[mat_i, mat_j, PAIR_DAMP],
-                    h0, h1, h2, h3, h4, h5, h6)
-                new_key[i, count] = tri
-                new_normal[i, count, 0] = nbx
-                new_normal[i, count, 1] = nby
-                new_normal[i, count, 2] = nbz
-                new_history[i, count, 0] = h0
-                new_history[i, count, 1] = h1
-                new_history[i, count, 2] = h2
-                if width > 3:
-                    new_history[i, count, 3] = h3
-                if width > 4:
-                    new_history[i, count, 4] = h4
-                    new_history[i, count, 5] = h5
-                    new_history[i, count, 6] = h6
-                count += 1
-                cfx = ftx - fn * nx
-                cfy = fty - fn * ny
-                cfz = ftz - fn * nz
-                fx += cfx
-                fy += cfy
-                fz += cfz
-                tx += ci * (ny * ftz - nz * fty) + trx
-                ty += ci * (nz * ftx - nx * ftz) + try_
-                tz += ci * (nx * fty - ny * ftx) + trz
-                # reaction on the mesh: -F at the contact point, and the opposite rolling couple
-                lx = qx - torque_point[0]
-                ly = qy - torque_point[1]
-                lz = qz - torque_point[2]
-                lfx -= cfx
-                lfy -= cfy
-                lfz -= cfz
-                ltx -= ly * cfz - lz * cfy + trx
-                lty -= lz * cfx - lx * cfz + try_
-                ltz -= lx * cfy - ly * cfx + trz
-            force[i, 0] += fx
-            force[i, 1] += fy
-            force[i, 2] += fz
-            torque[i, 0] += tx
-            torque[i, 1] += ty
-            torque[i, 2] += tz
-        load[chunk, 0] = lfx
-        load[chunk, 1] = lfy
-        load[chunk, 2] = lfz
-        load[chunk, 3] = ltx
-        load[chunk, 4] = lty
-        load[chunk, 5] = ltz
-    for q in range(6):
-        total[q] = load[0, q]
-    for chunk in range(1, chunks):
+                        new_history[i, count, 4] = h4
+                        new_history[i, count, 5] = h5
+                        new_history[i, count, 6] = h6
+                    count += 1
+                    cfx = ftx - fn * nx
+                    cfy = fty - fn * ny
+                    cfz = ftz - fn * nz
+                    fx += cfx
+                    fy += cfy
+                    fz += cfz
+                    tx += ci * (ny * ftz - nz * fty) + trx
+                    ty += ci * (nz * ftx - nx * ftz) + try_
+                    tz += ci * (nx * fty - ny * ftx) + trz
+                    # reaction on the mesh: -F at the contact point, and the opposite rolling couple
+                    lx = qx - torque_point[0]
+                    ly = qy - torque_point[1]
+                    lz = qz - torque_point[2]
+                    lfx -= cfx
+                    lfy -= cfy
+                    lfz -= cfz
+                    ltx -= ly * cfz - lz * cfy + trx
+                    lty -= lz * cfx - lx * cfz + try_
+                    ltz -= lx * cfy - ly * cfx + trz
+                force[i, 0] += fx
+                force[i, 1] += fy
+                force[i, 2] += fz
+                torque[i, 0] += tx
+                torque[i, 1] += ty
+                torque[i, 2] += tz
+            load[chunk, 0] = lfx
+            load[chunk, 1] = lfy
+            load[chunk, 2] = lfz
+            load[chunk, 3] = ltx
+            load[chunk, 4] = lty
+            load[chunk, 5] = ltz
         for q in range(6):
-            total[q] += load[chunk, q]
+            total[q] = load[0, q]
+        for chunk in range(1, chunks):
+            for q in range(6):
+                total[q] += load[chunk, q]
+
+    return mesh_forces
 
 
 @njit(parallel=True, cache=True)
