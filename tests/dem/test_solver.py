@@ -282,3 +282,14 @@ def test_rows_list_their_touching_owned_pairs_first():
         reach = np.linalg.norm(x[higher] - x[i], axis=1) < r[i] + r[higher] + nb.skin
         assert sorted(owned.tolist()) == higher[reach].tolist()
     assert rows_with_both > 50, "the settled bed should have rows that both touch and not"
+
+
+def test_a_state_of_other_laws_is_refused_with_its_history_width():
+    """The force pass reads as many history columns as its laws need, unchecked: the solver
+    refuses a state whose history has another width, instead of reading past it."""
+    from soilbin.dem.contact.rolling import ROLLING_EPSD
+
+    model, state = _run_settling(3, 5, 1)
+    other = dataclasses.replace(model, rolling_model=ROLLING_EPSD)
+    with pytest.raises(InputError, match=r"contact history of 3 columns .* need 7"):
+        SolverDEM(other, dt=1.25e-4, skin=0.0025, threads=1).step(state)
