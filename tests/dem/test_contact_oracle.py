@@ -118,9 +118,10 @@ def test_contact_pair_matches_numpy_oracle(normal_model, rolling_model):
         fn, ft, tr, xi, d0, mk = oracle_pair(normal_model, rolling_model, **args)
         table = _table(args["e_eff"], args["g_eff"], args["beta"], args["mu"], args["mu_r"],
                        args["y"], args["unload"], args["eta_r"], args["zeta"])
-        out = contact_pair(normal_model, rolling_model, False, args["dt"], *n, args["overlap"],
-                           *args["vr"], *args["wr"], args["r_eff"], args["m_eff"], args["i_r"],
-                           *table[0, 0], *args["xi"], args["d0"], *args["mk"])
+        out = contact_pair(normal_model, rolling_model, False, args["dt"],
+                           (*n, args["overlap"], *args["vr"], *args["wr"], args["r_eff"],
+                            args["m_eff"], args["i_r"]),
+                           tuple(table[0, 0]), (*args["xi"], args["d0"], *args["mk"]))
         # 1e-9 relative: the two evaluate the same formulas in a different order
         np.testing.assert_allclose(out[0], fn, rtol=1e-9, atol=1e-15)
         np.testing.assert_allclose(out[1:4], ft, rtol=1e-9, atol=1e-15)
@@ -138,11 +139,12 @@ def test_contact_pair_is_odd_bit_for_bit():
         n /= np.linalg.norm(n)
         vr, wr = rng.normal(size=3), rng.normal(size=3)
         xi, mk = rng.normal(size=3) * 1e-6, rng.normal(size=3) * 1e-7
-        common = (2e-3, 1e-3, 1e-8, *_table(1e7, 4e6, -0.3, 0.5, 0.1, 2e6, 4.0, 0.3)[0, 0])
-        a = contact_pair(NORMAL_HERTZ_MINDLIN, ROLLING_EPSD, True, 1e-5, *n, 2e-5, *vr, *wr,
-                         *common, *xi, 0.0, *mk)
-        b = contact_pair(NORMAL_HERTZ_MINDLIN, ROLLING_EPSD, True, 1e-5, *(-n), 2e-5, *(-vr),
-                         *(-wr), *common, *(-xi), 0.0, *(-mk))
+        params = tuple(_table(1e7, 4e6, -0.3, 0.5, 0.1, 2e6, 4.0, 0.3)[0, 0])
+        a = contact_pair(NORMAL_HERTZ_MINDLIN, ROLLING_EPSD, True, 1e-5,
+                         (*n, 2e-5, *vr, *wr, 2e-3, 1e-3, 1e-8), params, (*xi, 0.0, *mk))
+        b = contact_pair(NORMAL_HERTZ_MINDLIN, ROLLING_EPSD, True, 1e-5,
+                         (*(-n), 2e-5, *(-vr), *(-wr), 2e-3, 1e-3, 1e-8), params,
+                         (*(-xi), 0.0, *(-mk)))
         assert a[0] == b[0]
         assert all(x == -y for x, y in zip(a[1:10], b[1:10], strict=True))
         assert all(x == -y for x, y in zip(a[11:14], b[11:14], strict=True))

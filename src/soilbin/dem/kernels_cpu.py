@@ -28,16 +28,8 @@ from soilbin.dem.clumps import (
 )
 from soilbin.dem.contact.frame import sphere_pair_frame, sphere_wall_frame
 from soilbin.dem.contact.pair import (
-    PAIR_BETA,
-    PAIR_DAMP,
-    PAIR_E_EFF,
-    PAIR_ETA_R,
-    PAIR_G_EFF,
-    PAIR_MU,
-    PAIR_MU_R,
-    PAIR_UNLOAD,
-    PAIR_YIELD,
     contact_pair,
+    pair_parameters,
 )
 from soilbin.dem.meshes import sphere_triangle_contact
 from soilbin.dem.ticks import tick_counter
@@ -374,7 +366,8 @@ def _compile_force_pass(normal_model, rolling_model, width):
                 k = 0
                 for s in range(owned + near):
                     if s < owned:
-                        j = nbr_index[i, s]
+                        # unsigned: Numba's indexing then skips the negative-index wrap
+                        j = np.uintp(nbr_index[i, s])
                         dx = position[j, 0] - xi
                         dy = position[j, 1] - yi
                         dz = position[j, 2] - zi
@@ -443,14 +436,9 @@ def _compile_force_pass(normal_model, rolling_model, width):
                         h5 = wall_history[i, k, 5] if width > 4 else 0.0
                         h6 = wall_history[i, k, 6] if width > 4 else 0.0
                     (fn, ftx, fty, ftz, trx, try_, trz, h0, h1, h2, h3, h4, h5, h6) = contact_pair(
-                        normal_model, rolling_model, no_pull, dt, nx, ny, nz, overlap, vrx, vry,
-                        vrz, wrx, wry, wrz, r_eff, m_eff, i_roll,
-                        pair_table[mat_i, mat_j, PAIR_E_EFF], pair_table[mat_i, mat_j, PAIR_G_EFF],
-                        pair_table[mat_i, mat_j, PAIR_BETA], pair_table[mat_i, mat_j, PAIR_MU],
-                        pair_table[mat_i, mat_j, PAIR_MU_R], pair_table[mat_i, mat_j, PAIR_YIELD],
-                        pair_table[mat_i, mat_j, PAIR_UNLOAD], pair_table[mat_i, mat_j, PAIR_ETA_R],
-                        pair_table[mat_i, mat_j, PAIR_DAMP],
-                        h0, h1, h2, h3, h4, h5, h6)
+                        normal_model, rolling_model, no_pull, dt,
+                        (nx, ny, nz, overlap, vrx, vry, vrz, wrx, wry, wrz, r_eff, m_eff, i_roll),
+                        pair_parameters(pair_table, mat_i, mat_j), (h0, h1, h2, h3, h4, h5, h6))
                     cfx = ftx - fn * nx
                     cfy = fty - fn * ny
                     cfz = ftz - fn * nz
@@ -970,14 +958,9 @@ def _compile_mesh_force_pass(normal_model, rolling_model, width):
                     wry -= mesh_omega[1]
                     wrz -= mesh_omega[2]
                     (fn, ftx, fty, ftz, trx, try_, trz, h0, h1, h2, h3, h4, h5, h6) = contact_pair(
-                        normal_model, rolling_model, no_pull, dt, nx, ny, nz, overlap, vrx, vry,
-                        vrz, wrx, wry, wrz, r_eff, m_eff, i_roll,
-                        pair_table[mat_i, mat_j, PAIR_E_EFF], pair_table[mat_i, mat_j, PAIR_G_EFF],
-                        pair_table[mat_i, mat_j, PAIR_BETA], pair_table[mat_i, mat_j, PAIR_MU],
-                        pair_table[mat_i, mat_j, PAIR_MU_R], pair_table[mat_i, mat_j, PAIR_YIELD],
-                        pair_table[mat_i, mat_j, PAIR_UNLOAD], pair_table[mat_i, mat_j, PAIR_ETA_R],
-                        pair_table[mat_i, mat_j, PAIR_DAMP],
-                        h0, h1, h2, h3, h4, h5, h6)
+                        normal_model, rolling_model, no_pull, dt,
+                        (nx, ny, nz, overlap, vrx, vry, vrz, wrx, wry, wrz, r_eff, m_eff, i_roll),
+                        pair_parameters(pair_table, mat_i, mat_j), (h0, h1, h2, h3, h4, h5, h6))
                     new_key[i, count] = tri
                     new_normal[i, count, 0] = nbx
                     new_normal[i, count, 1] = nby

@@ -408,14 +408,15 @@ def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mas
                 h5 = wall_history[i, k, 5] if width > 4 else 0.0
                 h6 = wall_history[i, k, 6] if width > 4 else 0.0
             (fn, ftx, fty, ftz, trx, try_, trz, h0, h1, h2, h3, h4, h5, h6) = contact_pair(
-                normal_model, rolling_model, no_pull, dt, nx, ny, nz, overlap, vrx, vry, vrz,
-                wrx, wry, wrz, r_eff, m_eff, i_roll,
-                pair_table[mat_i, mat_j, PAIR_E_EFF], pair_table[mat_i, mat_j, PAIR_G_EFF],
-                pair_table[mat_i, mat_j, PAIR_BETA], pair_table[mat_i, mat_j, PAIR_MU],
-                pair_table[mat_i, mat_j, PAIR_MU_R], pair_table[mat_i, mat_j, PAIR_YIELD],
-                pair_table[mat_i, mat_j, PAIR_UNLOAD], pair_table[mat_i, mat_j, PAIR_ETA_R],
-                pair_table[mat_i, mat_j, PAIR_DAMP],
-                h0, h1, h2, h3, h4, h5, h6)
+                normal_model, rolling_model, no_pull, dt,
+                (nx, ny, nz, overlap, vrx, vry, vrz, wrx, wry, wrz, r_eff, m_eff, i_roll),
+                # the parameters one by one: the simulator cannot pass its arrays to njit code
+                (pair_table[mat_i, mat_j, PAIR_E_EFF], pair_table[mat_i, mat_j, PAIR_G_EFF],
+                 pair_table[mat_i, mat_j, PAIR_BETA], pair_table[mat_i, mat_j, PAIR_MU],
+                 pair_table[mat_i, mat_j, PAIR_MU_R], pair_table[mat_i, mat_j, PAIR_YIELD],
+                 pair_table[mat_i, mat_j, PAIR_UNLOAD], pair_table[mat_i, mat_j, PAIR_ETA_R],
+                 pair_table[mat_i, mat_j, PAIR_DAMP]),
+                (h0, h1, h2, h3, h4, h5, h6))
             cfx = ftx - fn * nx
             cfy = fty - fn * ny
             cfz = ftz - fn * nz

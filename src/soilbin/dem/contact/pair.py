@@ -45,10 +45,26 @@ PAIR_SIZE = 9
 
 
 @njit(cache=True)
-def contact_pair(normal_model, rolling_model, no_pull, dt, nx, ny, nz, overlap,
-                 vrx, vry, vrz, wrx, wry, wrz, r_eff, m_eff, rolling_inertia,
-                 e_eff, g_eff, beta, mu, mu_r, yield_min, unload_ratio, eta_r, zeta,
-                 sx, sy, sz, delta0, mx, my, mz):
+def pair_parameters(pair_table, a, b):
+    """The parameters of material pair (a, b) as :func:`contact_pair` takes them.
+
+    Returns the tuple of columns ``PAIR_E_EFF`` ... ``PAIR_DAMP`` of
+    ``pair_table[a, b]`` (units as listed with the columns).
+    """
+    return (pair_table[a, b, PAIR_E_EFF], pair_table[a, b, PAIR_G_EFF],
+            pair_table[a, b, PAIR_BETA], pair_table[a, b, PAIR_MU],
+            pair_table[a, b, PAIR_MU_R], pair_table[a, b, PAIR_YIELD],
+            pair_table[a, b, PAIR_UNLOAD], pair_table[a, b, PAIR_ETA_R],
+            pair_table[a, b, PAIR_DAMP])
+
+
+# Inlined into every kernel (Numba IR inlining): as a call it took 32 arguments through the
+# stack and LLVM would not inline a function of its size; inlined, the force pass of the
+# settled 10k settling bed ran 1.11-1.14x faster with the same bits (2026-12-21). Numba
+# inlines only calls of at most 30 positional arguments (CPython passes more as *args),
+# hence the three tuples.
+@njit(cache=True, inline="always")
+def contact_pair(normal_model, rolling_model, no_pull, dt, frame, params, history):
     """Evaluate one contact from body 1's side.
 
     Parameters
@@ -59,22 +75,16 @@ def contact_pair(normal_model, rolling_model, no_pull, dt, nx, ny, nz, overlap,
         Clip the Hertz normal force at zero (LIGGGHTS ``limitForce on``).
     dt : float
         Time step [s].
-    nx, ny, nz : float
-        Unit normal from body 1 to body 2 [-].
-    overlap : float
-        Overlap > 0 [m].
-    vrx, vry, vrz : float
-        Relative velocity of body 1's contact point w.r.t. body 2's [m/s].
-    wrx, wry, wrz : float
-        omega_1 - omega_2 [rad/s].
-    r_eff, m_eff : float
-        Effective radius [m] and mass [kg].
-    rolling_inertia : float
-        Rolling inertia of the pair about the contact [kg m^2].
-    e_eff, g_eff, beta, mu, mu_r, yield_min, unload_ratio, eta_r, zeta : float
-        The material-pair parameters, columns ``PAIR_*`` of the pair table (scalars, so
-        that the CUDA driver and its simulator can call this function too).
-    sx, sy, sz, delta0, mx, my, mz : float
+    frame : tuple of 13 floats
+        The contact frame (:mod:`.frame`): unit normal n from body 1 to body 2 (3) [-],
+        overlap > 0 [m], relative velocity of body 1's contact point w.r.t. body 2's (3)
+        [m/s], omega_1 - omega_2 (3) [rad/s], effective radius R* [m], effective mass m*
+        [kg], rolling inertia of the pair about the contact [kg m^2].
+    params : tuple of 9 floats
+        The material-pair parameters, columns ``PAIR_*`` of the pair table in order
+        (:func:`pair_parameters`; scalars, so that the CUDA driver and its simulator can
+        call this function too).
+    history : tuple of 7 floats
         Contact history (see module docstring).
 
     Returns
@@ -83,6 +93,9 @@ def contact_pair(normal_model, rolling_model, no_pull, dt, nx, ny, nz, overlap,
         F_n [N], F_t (3) [N], rolling torque on body 1 (3) [N m], then the updated
         history xi (3) [m], delta0 [m], rolling spring (3) [N m].
     """
+    nx, ny, nz, overlap, vrx, vry, vrz, wrx, wry, wrz, r_eff, m_eff, rolling_inertia = frame
+    e_eff, g_eff, beta, mu, mu_r, yield_min, unload_ratio, eta_r, zeta = params
+    sx, sy, sz, delta0, mx, my, mz = history
     vn = vrx * nx + vry * ny + vrz * nz
     if normal_model == NORMAL_HSCM:
         elastic, delta0, kn = hscm_normal(overlap, delta0, r_eff, yield_min, unload_ratio)
