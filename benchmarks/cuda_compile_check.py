@@ -1,0 +1,114 @@
+#!/usr/bin/env python3
+"""Compile every CUDA DEM kernel to PTX on a machine without a GPU (a developer check).
+
+The CUDA simulator tests (``tests/dem_cuda``) run the kernels as Python, so they cannot
+tell whether numba-cuda still compiles them for a device. This script does, without a
+GPU or a driver:
+
+1. it runs the simulator's test scenes for three steps and records the Numba types of
+   every kernel's arguments at its first launch;
+2. it compiles each kernel with ``numba.cuda.compile_ptx`` for compute capability 9.0
+   (H100) and prints its PTX size and whether the PTX still holds any call.
+
+It needs NVIDIA's NVVM and NVRTC libraries, which pip installs from the
+``nvidia-nvvm`` and ``nvidia-cuda-nvrtc`` wheels (CUDA 13), for example::
+
+    pip install --no-deps --target /tmp/nvvm nvidia-nvvm nvidia-cuda-nvrtc
+    LD_LIBRARY_PATH=/tmp/nvvm/nvidia/cu13/lib CUDA_HOME=/tmp/nvvm/nvidia/cu13 \\
+        PYTHONPATH=/tmp/nvvm python benchmarks/cuda_compile_check.py
+
+numba-cuda asks the current device for its compute capability when it compiles a
+device function (an ``@njit`` function called from a kernel); without a GPU the script
+answers 9.0 for it. Exit status 1 if any kernel fails to compile.
+"""
+
+import os
+import pickle
+import re
+import subprocess
+import sys
+import tempfile
+import time
+import types
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENES = ("rolling_a", "rolling_cdt", "hscm", "clumps", "settling")
+
+
+def record_argument_types(out: Path) -> None:
+    """Under the simulator: run the scenes and pickle {kernel: argument types} to ``out``."""
+    import numba
+
+    sys.path.insert(0, str(ROOT / "tests" / "dem_cuda"))
+    import scenes
+
+    from soilbin.dem import kernels_cuda
+
+    seen = {}
+
+    class Recorder:
+        def __init__(self, name, kernel):
+            self.name, self.kernel = name, kernel
+
+        def __getitem__(self, launch):
+            launched = self.kernel[launch]
+
+            def call(*args):
+                if self.name not in seen:
+                    seen[self.name] = tuple(
+                        numba.typeof(getattr(a, "_ary", a)) for a in args)
+                return launched(*args)
+            return call
+
+    for name in dir(kernels_cuda):
+        kernel = getattr(kernels_cuda, name)
+        if type(kernel).__name__ == "FakeCUDAKernel":
+            setattr(kernels_cuda, name, Recorder(name, kernel))
+    for scene in SCENES:
+        scenes.run_scene(scene, 3, "cuda")
+    out.write_bytes(pickle.dumps(seen))
+
+
+def compile_all(types_file: Path) -> int:
+    """Compile each recorded kernel to PTX; return the number that failed."""
+    import numba.cuda.dispatcher
+    from numba import cuda
+
+    from soilbin.dem import kernels_cuda
+
+    # no GPU: the compute capability a device would report
+    numba.cuda.dispatcher.get_current_device = (
+        lambda: types.SimpleNamespace(compute_capability=(9, 0)))
+    seen = pickle.loads(types_file.read_bytes())
+    failed = 0
+    for name, signature in sorted(seen.items()):
+        start = time.perf_counter()
+        try:
+            ptx, _ = cuda.compile_ptx(getattr(kernels_cuda, name).py_func, signature,
+                                      cc=(9, 0))
+        except Exception as error:  # report every kernel, then fail
+            failed += 1
+            print(f"FAIL {name}: {type(error).__name__}: {str(error)[:500]}")
+            continue
+        calls = len(re.findall(r"^\s*call", ptx, re.M))
+        print(f"ok   {name:24s} {len(ptx):7d} chars of PTX, {calls} calls, "
+              f"{time.perf_counter() - start:.1f} s")
+    print(f"{len(seen) - failed} of {len(seen)} kernels compiled")
+    return failed
+
+
+def main() -> int:
+    if len(sys.argv) == 3 and sys.argv[1] == "--record":
+        record_argument_types(Path(sys.argv[2]))
+        return 0
+    with tempfile.TemporaryDirectory() as folder:
+        types_file = Path(folder) / "types.pkl"
+        env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1")
+        subprocess.run([sys.executable, __file__, "--record", str(types_file)], env=env,
+                       check=True)
+        return 1 if compile_all(types_file) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
