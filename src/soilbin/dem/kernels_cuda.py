@@ -329,7 +329,7 @@ def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mas
                    torque):
     """Pass 1: owned contacts, plane walls and gravity of particle i = thread.
 
-    The device twin of :func:`soilbin.dem.kernels_cpu.compute_forces`: the same contact
+    The device twin of :func:`soilbin.dem.kernels_cpu.force_pass`'s kernel: the same contact
     geometry (effective radius and mass, contact-point velocity, rolling inertia), one
     call of :func:`~soilbin.dem.contact.pair.contact_pair` per touching contact, the
     partner's force [N] and torque [N m] into ``partner[i, s]``. ``walls`` is the number
