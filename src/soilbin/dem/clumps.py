@@ -642,6 +642,23 @@ def rigid_rotation_step(qw, qx, qy, qz, lx, ly, lz, tx, ty, tz, i1, i2, i3, dt):
                                i1, i2, i3, dt)
 
 
+def clump_sphere_rows(template_ids: np.ndarray, first: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """For every sphere of many clumps, clump by clump: its clump and its template-table row.
+
+    ``template_ids`` (n,) are the clumps' template indices, ``first`` the
+    ``template_first_sphere`` of :func:`template_table`. Returns ``clump`` (s,) and ``row``
+    (s,), int64: sphere k belongs to clump ``clump[k]`` and has the body-frame centre and
+    radius of row ``row[k]`` of the table.
+    """
+    ids = np.asarray(template_ids, dtype=np.int64)
+    counts = first[ids + 1] - first[ids]
+    clump = np.repeat(np.arange(ids.shape[0], dtype=np.int64), counts)
+    row = first[ids][clump] + np.arange(clump.shape[0]) - np.repeat(
+        np.cumsum(counts) - counts, counts)
+    return clump, row.astype(np.int64)
+
+
 def clump_sphere_world_positions(*, positions: np.ndarray, quaternions: np.ndarray,
                                  template_ids: np.ndarray,
                                  templates: tuple[ClumpTemplate, ...] | list[ClumpTemplate]
@@ -672,10 +689,7 @@ def clump_sphere_world_positions(*, positions: np.ndarray, quaternions: np.ndarr
     q = np.asarray(quaternions, dtype=float).reshape(-1, 4)
     ids = np.asarray(template_ids, dtype=np.int64)
     offsets, radii, first = template_table(templates)
-    counts = first[ids + 1] - first[ids]
-    clump = np.repeat(np.arange(len(ids)), counts)
-    local = np.concatenate([np.arange(first[i], first[i + 1]) for i in ids]) \
-        if len(ids) else np.zeros(0, dtype=np.int64)
+    clump, local = clump_sphere_rows(ids, first)
     b = offsets[local]
     w = q[clump, 0:1]
     u = q[clump, 1:4]

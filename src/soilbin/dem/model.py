@@ -554,6 +554,7 @@ def _assemble_clumps(batches, materials, first_sphere: int) -> dict | None:
         return None
     from soilbin.dem.clumps import (
         clump_mass_properties,
+        clump_sphere_rows,
         clump_sphere_world_positions,
         template_in_principal_frame,
         template_table,
@@ -580,11 +581,9 @@ def _assemble_clumps(batches, materials, first_sphere: int) -> dict | None:
         k = pos.shape[0]
         world, radii, owner = clump_sphere_world_positions(
             positions=pos, quaternions=quat, template_ids=ids, templates=principals)
-        # clump c's spheres are rows first[ids[c]]:first[ids[c] + 1] of the templates' table
         centres, _, first = template_table(principals)
+        _, rows = clump_sphere_rows(ids, first)
         counts = first[ids + 1] - first[ids]
-        rows = first[ids][owner] + np.arange(owner.shape[0]) - np.repeat(
-            np.cumsum(counts) - counts, counts)
         out["sphere_position"].append(world)
         out["sphere_velocity"].append(vel[owner])
         # body labels: free spheres 0 .. first_sphere - 1, then one per clump
