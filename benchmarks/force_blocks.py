@@ -28,15 +28,15 @@ def block_cost(model, state, solver, lo: int, hi: int) -> float:
     block_start = np.array([lo, lo, hi], np.int64)
     late = late_particles_for(nb, block_start)
     args = (state.position, state.velocity, state.angular_velocity, model.radius, model.mass,
-            model.inertia, model.gravity_mass, model.material, model.pair_table, nb.index,
-            nb.owned, nb.history.copy(), model.wall_point, model.wall_normal,
+            model.inertia, model.gravity_mass, model.material, model.pair_table,
+            nb.history_start, nb.partner, nb.history.copy(), model.wall_point, model.wall_normal,
             model.wall_velocity, model.wall_material, state.wall_history.copy(), model.gravity,
             model.no_pull, solver.dt, block_start,
             late.flag, late.slot, late.particles, late.start, late.buffer,
             np.zeros((n, 6)), solver._wall_near, np.zeros((n, 3)), np.zeros((n, 3)),
             np.zeros(2, np.int64))
     force_pass = kernels_cpu.force_pass(model.normal_model, model.rolling_model,
-                                        nb.history.shape[2])
+                                        nb.width)
     force_pass(*args)
     best = np.inf
     for _ in range(5):

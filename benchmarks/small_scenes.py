@@ -73,7 +73,7 @@ def state_digest(state) -> str:
     arrays = [state.position, state.velocity, state.angular_velocity, state.force,
               state.torque, state.clump_position, state.clump_velocity,
               state.clump_quaternion, state.clump_momentum, state.wall_history,
-              used_rows(state.neighbors.history, state.neighbors.owned),
+              state.neighbors.history,  # packed: the owned pairs' rows end to end
               used_rows(state.neighbors.index, state.neighbors.count)]
     if state.meshes is not None:
         arrays += list(state.meshes.arrays().values())

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from soilbin.dem.checkpoint import checkpoint_load, checkpoint_save
 from soilbin.dem.clumps import template_three_sphere
 from soilbin.dem.kinematics import KinematicsRotation
 from soilbin.dem.meshes import mesh_box
@@ -51,6 +52,29 @@ def test_restart_continues_bit_for_bit(tmp_path):
     assert np.array_equal(restored.clump_quaternion, state.clump_quaternion)
     assert np.array_equal(restored.meshes.loads()[0][1], state.meshes.loads()[0][1])
     assert state.meshes.contact_count() > 0
+
+
+def test_checkpoint_with_history_in_rows_still_loads_and_continues_bit_for_bit(tmp_path):
+    """Checkpoints written before 2026-12-22 keep the contact history in rows
+    (n, slots, width), lacking ``history_start`` and ``partner``."""
+    model, state = _scene()
+    solver = SolverDEM(model)
+    solver.run(state, steps=1500)
+    path = state_save(tmp_path / "run.ckpt.npz", model, state)
+    arrays, meta = checkpoint_load(path)
+    nb = state.neighbors
+    arrays["nbr_history"] = nb.history_rows(nb.slots)
+    start = nb.history_start.copy()  # (the run below may reuse nb's arrays)
+    del arrays["nbr_history_start"], arrays["nbr_partner"]
+    old = checkpoint_save(tmp_path / "old.ckpt.npz", arrays=arrays, metadata=meta)
+    solver.run(state, steps=1500)
+
+    restored, _ = state_load(old, model)
+    assert np.array_equal(restored.neighbors.history_start, start)
+    SolverDEM(model).run(restored, steps=1500)
+    assert np.array_equal(restored.position, state.position)
+    assert np.array_equal(restored.angular_velocity, state.angular_velocity)
+    assert np.array_equal(restored.neighbors.history, state.neighbors.history)
 
 
 def test_checkpoint_of_another_scene_is_refused(tmp_path):

@@ -59,9 +59,7 @@ def _clump_scene(motion=LIFT):
 
 def _digest(state) -> str:
     h = hashlib.sha256()
-    nb = state.neighbors
-    # the owned slots only: what lies past them is stale and depends on array reuse
-    history = np.concatenate([nb.history[i, :c] for i, c in enumerate(nb.owned)])
+    history = state.neighbors.history  # packed: the owned pairs only
     for a in [state.position, state.velocity, state.angular_velocity, state.force,
               state.torque, state.clump_quaternion, state.clump_momentum, state.wall_history,
               history, *state.meshes.arrays().values(),
@@ -224,10 +222,10 @@ def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
                 expected[i] = lower.size > 0 and lower.min() < lo
         assert np.array_equal(late.flag.astype(bool), expected)
         assert late.particles.shape[0] == expected.sum()
-        kernels_cpu.force_pass(model.normal_model, model.rolling_model, history.shape[2])(
+        kernels_cpu.force_pass(model.normal_model, model.rolling_model, history.shape[1])(
             state.position, state.velocity, state.angular_velocity, model.radius, model.mass,
-            model.inertia, model.gravity_mass, model.material, model.pair_table, nb.index,
-            nb.owned, history, model.wall_point, model.wall_normal, model.wall_velocity,
+            model.inertia, model.gravity_mass, model.material, model.pair_table,
+            nb.history_start, nb.partner, history, model.wall_point, model.wall_normal, model.wall_velocity,
             model.wall_material, wall_history, model.gravity, model.no_pull, solver.dt,
             block_start, late.flag, late.slot, late.particles, late.start, late.buffer,
             np.zeros((n, 6)), wall_near, force, torque,

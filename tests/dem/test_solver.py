@@ -8,7 +8,7 @@ import pytest
 from soilbin.benchcases.settling import build_settling
 from soilbin.dem.kernels_cpu import bounding_box
 from soilbin.dem.model import DemModelBuilder
-from soilbin.dem.neighbors import OWNED_SLOT_MARGIN, grid_for, rebuild
+from soilbin.dem.neighbors import grid_for, rebuild
 from soilbin.dem.solver import SolverDEM
 from soilbin.dem.state import NeighborList
 from soilbin.errors import InputError, SimulationError
@@ -54,8 +54,8 @@ def test_result_does_not_depend_on_force_blocks(blocks):
 def test_contact_history_survives_rebuild_bit_for_bit():
     model, state = _run_settling(6, 1500, 2)
     old = state.neighbors
-    # a pair's history lives in the row of its owner (the lower index), in the owned slots
-    pairs_before = {(i, int(old.index[i, s])): old.history[i, s].copy()
+    # a pair's history is kept by its owner (the lower index), packed in slot order
+    pairs_before = {(i, int(old.index[i, s])): old.history[old.history_start[i] + s].copy()
                     for i in range(model.particle_count) for s in range(old.owned[i])}
     # move every particle a little so the list changes order, then rebuild
     shifted = state.position + 1e-4
@@ -70,7 +70,8 @@ def test_contact_history_survives_rebuild_bit_for_bit():
         for s in range(fresh.owned[i]):
             key = (i, int(fresh.index[i, s]))
             if key in pairs_before:
-                assert np.array_equal(fresh.history[i, s], pairs_before[key])
+                assert np.array_equal(fresh.history[fresh.history_start[i] + s],
+                                      pairs_before[key])
                 carried += np.any(pairs_before[key] != 0)
     assert carried > 100, "the settled bed should have many contacts with history"
 
@@ -213,54 +214,45 @@ def test_blow_up_names_particle_time_and_cause():
     assert "particle 0" in message and "t = " in message and "Likely cause" in message
 
 
-def test_owned_slots_sized_at_the_first_build_and_widened_with_the_history():
-    """History rows hold only owned pairs: the first build sizes them to the
-    largest owned count; a build whose rows own more widens them and still carries every
-    pair's history bit for bit."""
+def _pairs_history(nb):
+    """{(i, j): history} of every owned pair of the list ``nb``."""
+    return {(i, int(nb.index[i, s])): nb.history[nb.history_start[i] + s]
+            for i in range(nb.owned.shape[0]) for s in range(nb.owned[i])}
+
+
+def test_owned_pairs_are_packed_in_slot_order_and_carried_when_rows_grow():
+    """The packed entries of row i are its owned slots in order (``history_start``,
+    ``partner``); a build whose rows own many more pairs (a skin four times wider) carries
+    every surviving pair's history bit for bit and starts the new ones at zero; the row
+    layout of the GPU driver and older checkpoints converts both ways unchanged."""
     model, state = _run_settling(6, 1500, 1)
     old = state.neighbors
-    assert old.owned_slots < old.slots
-    assert old.owned_slots >= old.owned.max()
-    first = rebuild(state.position, model.radius,
-                    NeighborList.empty(model.particle_count, old.slots, old.skin,
-                                       width=old.history.shape[2]))
-    assert first.owned_slots == first.owned.max() + OWNED_SLOT_MARGIN
-    # a slightly wider skin: the rows own more pairs than the owned slots hold, while the
-    # list's slots still suffice (the owned slots alone are widened)
-    for factor in (1.2, 1.4, 1.6, 1.8, 2.0):
-        wider = rebuild(state.position, model.radius,
-                        dataclasses.replace(old, skin=factor * old.skin))
-        if wider.owned_slots > old.owned_slots:
-            break
-    assert wider.slots == old.slots and wider.owned_slots > old.owned_slots, factor
-    assert wider.owned_slots >= wider.owned.max()
-    for i in range(model.particle_count):
-        before = {int(old.index[i, s]): old.history[i, s] for s in range(old.owned[i])}
-        for s in range(wider.owned[i]):
-            j = int(wider.index[i, s])
-            assert np.array_equal(wider.history[i, s], before.get(j, 0.0 * old.history[i, 0]))
-    # a list as wide as its slots (as a GPU download or an older file gives) is fitted
-    pad = old.slots - old.owned_slots
-    n, width = model.particle_count, old.history.shape[2]
-    wide_rows = dataclasses.replace(
-        old, history=np.concatenate([old.history, np.zeros((n, pad, width))], axis=1))
-    fitted = rebuild(state.position, model.radius, wide_rows)
-    assert fitted.owned_slots == fitted.owned.max() + OWNED_SLOT_MARGIN
-    # a much wider skin makes the rows own more pairs than the slots hold
-    wide = rebuild(state.position, model.radius, dataclasses.replace(old, skin=4 * old.skin))
-    assert wide.owned.max() > old.owned_slots
-    assert wide.owned_slots == wide.owned.max() + OWNED_SLOT_MARGIN
+    for nb in (old, rebuild(state.position, model.radius,
+                            dataclasses.replace(old, skin=4 * old.skin))):
+        assert nb.history_start[0] == 0
+        assert np.array_equal(np.diff(nb.history_start), nb.owned)
+        assert nb.partner.shape[0] == nb.history.shape[0] == nb.history_start[-1]
+        for i in range(model.particle_count):
+            first, last = nb.history_start[i], nb.history_start[i + 1]
+            assert np.array_equal(nb.partner[first:last], nb.index[i, :nb.owned[i]])
+    wide = nb
+    assert wide.owned.max() > old.owned.max() and wide.slots > old.slots
+    before, after = _pairs_history(old), _pairs_history(wide)
     carried = 0
-    for i in range(model.particle_count):
-        before = {int(old.index[i, s]): old.history[i, s] for s in range(old.owned[i])}
-        for s in range(wide.owned[i]):
-            j = int(wide.index[i, s])
-            if j in before:
-                assert np.array_equal(wide.history[i, s], before[j])
-                carried += np.any(before[j] != 0)
-            else:
-                assert not np.any(wide.history[i, s])
+    for pair, history in after.items():
+        if pair in before:
+            assert np.array_equal(history, before[pair])
+            carried += np.any(history != 0)
+        else:
+            assert not np.any(history)
     assert carried > 100
+    rows = old.history_rows(old.slots)
+    assert rows.shape == (model.particle_count, old.slots, old.width)
+    back = NeighborList.from_rows(index=old.index, count=old.count, owned=old.owned,
+                                  history=rows, mirror=old.mirror,
+                                  position_at_build=old.position_at_build, skin=old.skin)
+    for name in ("history_start", "partner", "history"):
+        assert np.array_equal(getattr(back, name), getattr(old, name)), name
 
 
 def test_rows_list_their_touching_owned_pairs_first():

@@ -100,8 +100,7 @@ def state_arrays(model, state, seen) -> dict:
     nb = state.neighbors
     pairs = [(i, int(nb.index[i, s])) for i in range(model.particle_count)
              for s in range(nb.owned[i])]
-    history = np.array([nb.history[i, s] for i in range(model.particle_count)
-                        for s in range(nb.owned[i])]).reshape(len(pairs), -1)
+    history = nb.history.reshape(len(pairs), -1)  # packed in the same order as pairs
     return {"position": state.position, "velocity": state.velocity,
             "angular_velocity": state.angular_velocity, "force": state.force,
             "torque": state.torque, "wall_history": state.wall_history,

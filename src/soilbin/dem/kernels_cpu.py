@@ -131,33 +131,23 @@ def gather_cells(position, radius, body, cell_items):
 
 @njit(parallel=True, cache=True)
 def build_neighbor_list(position, radius, body, skin, lo, cell_size, dims, cell_start,
-                        cell_items, cell_points, cell_bodies, old_index, old_owned,
-                        old_history, new_index, new_count, new_owned, new_history):
-    """Build the full Verlet list and carry each contact's history over.
+                        cell_items, cell_points, cell_bodies, new_index, new_count, new_owned):
+    """Build the full Verlet list (its history: :func:`carry_history`).
 
     A pair (i, j) of spheres of different rigid bodies (``body``: a clump's spheres share
     one) is listed in row i when |x_i - x_j| < r_i + r_j + skin. Each row lists first the
     pairs it owns (j > i), those touching now before the others, then the rest in
-    increasing index, so the force pass reads the owned slots contiguously. The history of
-    an owned pair moves from its old slot to its new one, bit for bit; new pairs start
-    with zero history. If a row needs more slots than ``new_index`` has, ``new_count``
-    still counts them and the caller grows the list and builds again. Likewise if a row
-    owns more pairs than ``new_history`` has slots (it is narrower than the list, see
-    ``NeighborList.history``): their history is then not carried, and the caller grows
-    the history and builds again. The candidates are read in cell order from
-    ``cell_points`` and ``cell_bodies`` (:func:`gather_cells`).
+    increasing index. If a row needs more slots than ``new_index`` has, ``new_count``
+    still counts them and the caller grows the list and builds again. The candidates are
+    read in cell order from ``cell_points`` and ``cell_bodies`` (:func:`gather_cells`).
 
     Returns
     -------
-    largest : int
+    int
         The largest neighbour count of any particle.
-    largest_owned : int
-        The largest owned count of any particle.
     """
     n = position.shape[0]
     slots = new_index.shape[1]
-    owned_slots = new_history.shape[1]
-    width = new_history.shape[2]
     for i in prange(n):
         xi = position[i, 0]
         yi = position[i, 1]
@@ -218,15 +208,6 @@ def build_neighbor_list(position, radius, body, skin, lo, cell_size, dims, cell_
                         m -= 1
                     new_index[i, touching] = j
                     touching += 1
-            for k in range(min(front, owned_slots)):
-                j = new_index[i, k]
-                found = -1
-                for s in range(old_owned[i]):
-                    if old_index[i, s] == j:
-                        found = s
-                        break
-                for h in range(width):
-                    new_history[i, k, h] = old_history[i, found, h] if found >= 0 else 0.0
             # the others behind the owned ones, in increasing index (the order in which
             # the force pass sums their reactions), by insertion sort: a row is short
             for k in range(back):
@@ -239,11 +220,36 @@ def build_neighbor_list(position, radius, body, skin, lo, cell_size, dims, cell_
         new_owned[i] = front
         new_count[i] = front + back
     largest = 0
-    largest_owned = 0
     for i in range(n):
         largest = max(largest, new_count[i])
-        largest_owned = max(largest_owned, new_owned[i])
-    return largest, largest_owned
+    return largest
+
+
+@njit(parallel=True, cache=True)
+def carry_history(old_start, old_partner, old_history, new_index, new_owned, new_start,
+                  new_partner, new_history):
+    """Pack a new list's owned pairs and carry each contact's history over.
+
+    Entry ``new_start[i] + s`` takes the partner ``new_index[i, s]`` of row i's owned slot
+    s and the history that pair had in the old list (``old_*``, packed the same way), bit
+    for bit; a pair new to the list starts with zero history.
+    """
+    n = new_owned.shape[0]
+    width = new_history.shape[1]
+    for i in prange(n):
+        lo = old_start[i]
+        hi = old_start[i + 1]
+        e = new_start[i]
+        for s in range(new_owned[i]):
+            j = new_index[i, s]
+            new_partner[e + s] = j
+            found = -1
+            for f in range(lo, hi):
+                if old_partner[f] == j:
+                    found = f
+                    break
+            for h in range(width):
+                new_history[e + s, h] = old_history[found, h] if found >= 0 else 0.0
 
 
 @njit(parallel=True, cache=True)
@@ -286,14 +292,15 @@ def _compile_force_pass(normal_model, rolling_model, width):
     """Compile :func:`force_pass`'s kernel; its three arguments become constants in it."""
     @njit(parallel=True, cache=True)
     def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mass,
-                       material, pair_table, nbr_index, nbr_owned, history, wall_point,
+                       material, pair_table, history_start, partner, history, wall_point,
                        wall_normal, wall_velocity, wall_material, wall_history, gravity,
                        no_pull, dt, block_start, late, late_slot, late_particles,
                        late_start, late_buffer, own, wall_near, force, torque, block_ticks):
         """Force [N] and torque [N m] on every sphere: weight, particle and wall contacts.
 
-        A pair (i, j) with i < j is owned by i and evaluated once, from i's side; only owner
-        slots carry contact history, and a separated pair has its history reset. The history
+        A pair (i, j) with i < j is owned by i and evaluated once, from i's side. The owned
+        pairs are read packed (``NeighborList.history_start``, ``partner``, ``history``),
+        and a separated pair has its history reset. The history
         width (3, 4 or ``HISTORY_SIZE`` columns) follows the laws in use, see ``DemState``;
         it and the laws are the constants of :func:`force_pass`.
 
@@ -306,9 +313,9 @@ def _compile_force_pass(normal_model, rolling_model, width):
         lower-index neighbours all lie in j's block (the sweep reaches them in increasing
         index, and no other thread writes j). Otherwise j is *late* (``late[j]``, set with
         the other ``late_*`` arrays by :func:`late_pairs` for these blocks): the owner leaves
-        the reaction in ``late_buffer[late_slot[i, s]]``, j keeps O_j in ``own[j]``, and a
-        second pass sums R_j from j's contiguous, owner-ordered run of the buffer, and clears
-        it. The entries of pairs that do not touch stay +0.0. Adding them leaves R_j's bits
+        the reaction in ``late_buffer[late_slot[entry]]`` (entry: the pair's packed entry),
+        j keeps O_j in ``own[j]``, and a second pass sums R_j from j's contiguous,
+        owner-ordered run of the buffer, and clears it. The entries of pairs that do not touch stay +0.0. Adding them leaves R_j's bits
         unchanged except a -0.0 (the weight of a clump's sphere, 0 x g) that turns +0.0, and
         F_j = R_j + O_j is the same bits either way, since O_j starts at +0.0 and never
         becomes -0.0. One block (one thread) has no late particle; with more, only the first
@@ -354,7 +361,8 @@ def _compile_force_pass(normal_model, rolling_model, width):
                 tx = 0.0
                 ty = 0.0
                 tz = 0.0
-                owned = nbr_owned[i]
+                first = history_start[i]  # i's owned pairs: packed entries first + s
+                owned = np.int64(history_start[i + 1] - first)
                 rest = wall_near[i]  # walls still to visit, one bit each
                 near = 0
                 bits = rest
@@ -365,9 +373,10 @@ def _compile_force_pass(normal_model, rolling_model, width):
                     near = walls
                 k = 0
                 for s in range(owned + near):
+                    # unsigned: Numba's indexing then skips the negative-index wrap
+                    entry = np.uintp(first + s)
                     if s < owned:
-                        # unsigned: Numba's indexing then skips the negative-index wrap
-                        j = np.uintp(nbr_index[i, s])
+                        j = np.uintp(partner[entry])
                         dx = position[j, 0] - xi
                         dy = position[j, 1] - yi
                         dz = position[j, 2] - zi
@@ -376,13 +385,13 @@ def _compile_force_pass(normal_model, rolling_model, width):
                         dist2 = dx * dx + dy * dy + dz * dz
                         if dist2 >= reach * reach:
                             # reset a separated contact; skip the write when it is already clear
-                            if history[i, s, 0] != 0.0 or history[i, s, 1] != 0.0 or (
-                                    history[i, s, 2] != 0.0):
+                            if history[entry, 0] != 0.0 or history[entry, 1] != 0.0 or (
+                                    history[entry, 2] != 0.0):
                                 for h in range(width):
-                                    history[i, s, h] = 0.0
+                                    history[entry, h] = 0.0
                             elif width > 3:
                                 for h in range(3, width):
-                                    history[i, s, h] = 0.0
+                                    history[entry, h] = 0.0
                             continue
                         (nx, ny, nz, overlap, ci, cj, r_eff, m_eff, i_roll, vrx, vry, vrz, wrx, wry,
                          wrz) = sphere_pair_frame(
@@ -391,13 +400,13 @@ def _compile_force_pass(normal_model, rolling_model, width):
                             velocity[j, 2], omega[i, 0], omega[i, 1], omega[i, 2], omega[j, 0],
                             omega[j, 1], omega[j, 2])
                         mat_j = material[j]
-                        h0 = history[i, s, 0]
-                        h1 = history[i, s, 1]
-                        h2 = history[i, s, 2]
-                        h3 = history[i, s, 3] if width > 3 else 0.0
-                        h4 = history[i, s, 4] if width > 4 else 0.0
-                        h5 = history[i, s, 5] if width > 4 else 0.0
-                        h6 = history[i, s, 6] if width > 4 else 0.0
+                        h0 = history[entry, 0]
+                        h1 = history[entry, 1]
+                        h2 = history[entry, 2]
+                        h3 = history[entry, 3] if width > 3 else 0.0
+                        h4 = history[entry, 4] if width > 4 else 0.0
+                        h5 = history[entry, 5] if width > 4 else 0.0
+                        h6 = history[entry, 6] if width > 4 else 0.0
                     else:
                         if walls > MAX_NEAR_WALLS:
                             k = s - owned
@@ -454,25 +463,25 @@ def _compile_force_pass(normal_model, rolling_model, width):
                     ty += ci * qy + try_
                     tz += ci * qz + trz
                     if s < owned:
-                        history[i, s, 0] = h0
-                        history[i, s, 1] = h1
-                        history[i, s, 2] = h2
+                        history[entry, 0] = h0
+                        history[entry, 1] = h1
+                        history[entry, 2] = h2
                         if width > 3:
-                            history[i, s, 3] = h3
+                            history[entry, 3] = h3
                         if width > 4:
-                            history[i, s, 4] = h4
-                            history[i, s, 5] = h5
-                            history[i, s, 6] = h6
+                            history[entry, 4] = h4
+                            history[entry, 5] = h5
+                            history[entry, 6] = h6
                         if late[j]:  # every j of a later block is
                             # -1 only in a list that lacks the pair in row j (none built here)
-                            e = late_slot[i, s]
-                            if e >= 0:
-                                late_buffer[e, 0] = -cfx
-                                late_buffer[e, 1] = -cfy
-                                late_buffer[e, 2] = -cfz
-                                late_buffer[e, 3] = cj * qx - trx
-                                late_buffer[e, 4] = cj * qy - try_
-                                late_buffer[e, 5] = cj * qz - trz
+                            b_e = late_slot[entry]
+                            if b_e >= 0:
+                                late_buffer[b_e, 0] = -cfx
+                                late_buffer[b_e, 1] = -cfy
+                                late_buffer[b_e, 2] = -cfz
+                                late_buffer[b_e, 3] = cj * qx - trx
+                                late_buffer[b_e, 4] = cj * qy - try_
+                                late_buffer[b_e, 5] = cj * qz - trz
                         else:
                             force[j, 0] += -cfx
                             force[j, 1] += -cfy
@@ -653,8 +662,8 @@ def is_late(nbr_index, nbr_count, nbr_owned, i, lo):
 
 
 @njit(cache=True)
-def late_pairs(nbr_index, nbr_count, nbr_owned, mirror, block_start, late, late_slot,
-               late_particles, late_start):
+def late_pairs(nbr_index, nbr_count, nbr_owned, mirror, history_start, block_start, late,
+               late_slot, late_particles, late_start):
     """The late particles of a cut, and their slots in the force pass's late buffer.
 
     A particle of block b > 0 is late when a lower-index neighbour lies in an earlier
@@ -662,7 +671,8 @@ def late_pairs(nbr_index, nbr_count, nbr_owned, mirror, block_start, late, late_
     lists them in increasing index in ``late_particles``; gives late particle r the
     buffer entries ``late_start[r]:late_start[r + 1]``, one per lower-index neighbour, in
     increasing neighbour index; and sets, for each such neighbour i owning the pair in
-    its slot s, ``late_slot[i, s]`` to the entry; every other slot to -1. A pair that only
+    its slot s, ``late_slot[history_start[i] + s]`` to the entry (``late_slot`` is packed
+    as ``NeighborList.history``); every other to -1. A pair that only
     the later row lists (``mirror`` -1, never in a list built here) keeps an entry that no
     owner writes.
 
@@ -684,7 +694,7 @@ def late_pairs(nbr_index, nbr_count, nbr_owned, mirror, block_start, late, late_
                 late_start[r] = e
                 for s in range(nbr_owned[i], nbr_count[i]):
                     if mirror[i, s] >= 0:
-                        late_slot[nbr_index[i, s], mirror[i, s]] = e
+                        late_slot[history_start[nbr_index[i, s]] + mirror[i, s]] = e
                     e += 1
                 r += 1
     late_start[r] = e

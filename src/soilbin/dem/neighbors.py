@@ -19,6 +19,7 @@ from soilbin.dem.kernels_cpu import (
     bin_particles,
     bounding_box,
     build_neighbor_list,
+    carry_history,
     gather_cells,
     late_pairs,
     mirror_slots,
@@ -60,20 +61,6 @@ def grid_for(position: np.ndarray, cell_min: float) -> tuple[np.ndarray, float, 
         cell_size *= 1.26
 
 
-OWNED_SLOT_MARGIN = 2
-"""Owned-pair slots (``NeighborList.owned_slots``) kept beyond the largest owned count
-when they are sized [-].
-
-Only the owner of a pair keeps its history, so that array needs only
-as many slots as the largest owned count, about half the list's. The force pass reads
-every row's owned history; the narrower the rows, the fewer cache lines they span (7 %
-less force-pass time on the settled 50k bed, ``benchmarks/RESULTS.md``). A build sizes
-them when they are more than twice this margin too wide (the first build, a list loaded
-from a file or copied from the GPU) and widens them, by at least a quarter, when a row
-outgrows them; never beyond the list's slots.
-"""
-
-
 @dataclass
 class LateParticles:
     """The late particles of a force-pass cut and their reaction buffer
@@ -83,8 +70,9 @@ class LateParticles:
     ----------
     flag : ndarray of shape (n,), uint8
         1 for a late particle.
-    slot : ndarray of shape (n, owned_slots), int32
-        Buffer entry of each owned pair with a late partner, else -1.
+    slot : ndarray of shape (entries,), int32
+        Buffer entry of each owned pair with a late partner, else -1 (packed as
+        ``NeighborList.history``).
     particles : ndarray of shape (late,), int64
         The late particles, in increasing index.
     start : ndarray of shape (late + 1,), int64
@@ -103,10 +91,11 @@ class LateParticles:
 def late_particles_for(neighbors: NeighborList, block_start: np.ndarray) -> LateParticles:
     """The late particles of ``neighbors`` for the force-pass blocks ``block_start``."""
     n = neighbors.index.shape[0]
-    flag, slot = np.zeros(n, np.uint8), np.zeros(neighbors.history.shape[:2], np.int32)
+    flag, slot = np.zeros(n, np.uint8), np.zeros(neighbors.partner.shape[0], np.int32)
     particles, start = np.zeros(n, np.int64), np.zeros(n + 1, np.int64)
     late, entries = late_pairs(neighbors.index, neighbors.count, neighbors.owned,
-                               neighbors.mirror, block_start, flag, slot, particles, start)
+                               neighbors.mirror, neighbors.history_start, block_start, flag,
+                               slot, particles, start)
     return LateParticles(flag=flag, slot=slot, particles=particles[:late],
                          start=start[:late + 1], buffer=np.zeros((entries, 6)))
 
@@ -144,35 +133,30 @@ def rebuild(position: np.ndarray, radius: np.ndarray, neighbors: NeighborList,
     lo, cell_size, dims = grid_for(position, 2.0 * float(radius.max()) + skin)
     cell_start, cell_items = bin_particles(position, lo, cell_size, dims)
     slots = neighbors.slots
-    owned_slots = neighbors.owned_slots
     n = position.shape[0]
-    width = neighbors.history.shape[2]
+    width = neighbors.width
     if body is None:
         body = np.arange(n, dtype=np.int32)
     cell_points, cell_bodies = gather_cells(position, radius, body, cell_items)
     while True:
         if (spare is not None and spare is not neighbors
-                and spare.index.shape == (n, slots)
-                and spare.history.shape == (n, owned_slots, width)):
+                and spare.index.shape == (n, slots)):
             fresh, spare = spare, None
         else:
-            fresh = NeighborList.empty(n, slots, skin, width=width, owned_slots=owned_slots)
-        largest, largest_owned = build_neighbor_list(
+            fresh = NeighborList.empty(n, slots, skin, width=width)
+        largest = build_neighbor_list(
             position, radius, body, skin, lo, cell_size, dims, cell_start, cell_items,
-            cell_points, cell_bodies, neighbors.index, neighbors.owned, neighbors.history,
-            fresh.index, fresh.count, fresh.owned, fresh.history)
-        if largest <= slots and largest_owned <= owned_slots:
+            cell_points, cell_bodies, fresh.index, fresh.count, fresh.owned)
+        if largest <= slots:
             break
-        if largest > slots:
-            slots = int(largest * 1.25) + 1
-        if largest_owned > owned_slots:
-            owned_slots = min(slots, max(largest_owned + OWNED_SLOT_MARGIN,
-                                         int(owned_slots * 1.25) + 1))
-    fitted = min(slots, largest_owned + OWNED_SLOT_MARGIN)
-    if owned_slots > fitted + OWNED_SLOT_MARGIN:
-        # far too wide (an empty list has as many as the list; a loaded or downloaded list
-        # may too): fit them to the rows, leaving a margin so that they rarely widen again
-        fresh.history = np.ascontiguousarray(fresh.history[:, :fitted])
+        slots = int(largest * 1.25) + 1
+    fresh.history_start = np.zeros(n + 1, np.int64)
+    np.cumsum(fresh.owned, out=fresh.history_start[1:])
+    entries = int(fresh.history_start[-1])
+    fresh.partner = np.empty(entries, np.int32)
+    fresh.history = np.empty((entries, width))
+    carry_history(neighbors.history_start, neighbors.partner, neighbors.history, fresh.index,
+                  fresh.owned, fresh.history_start, fresh.partner, fresh.history)
     mirror_slots(fresh.index, fresh.count, fresh.owned, fresh.mirror)
     fresh.position_at_build[:] = position
     fresh.skin = skin

@@ -19,8 +19,12 @@ from soilbin.errors import InputError
 
 _STATE_ARRAYS = ("position", "velocity", "angular_velocity", "force", "torque", "wall_history",
                  "clump_position", "clump_velocity", "clump_quaternion", "clump_momentum")
-# (files written before 2026-12-21 also hold "partner", a scratch array no longer kept)
-_NEIGHBOR_ARRAYS = ("index", "count", "owned", "history", "mirror", "position_at_build")
+# Files written before 2026-12-22 hold the history in rows, (n, slots, width), and lack
+# "history_start"; those before 2026-12-21 also hold a scratch "partner" of shape
+# (n, slots, 6). Both still load.
+_NEIGHBOR_ARRAYS = ("index", "count", "owned", "history_start", "partner", "history", "mirror",
+                    "position_at_build")
+_ROW_NEIGHBOR_ARRAYS = ("index", "count", "owned", "history", "mirror", "position_at_build")
 
 
 def model_fingerprint(model) -> dict:
@@ -66,9 +70,15 @@ def state_load(path: str | Path, model) -> tuple[DemState, dict]:
                      time=float(meta["time"]), step=int(meta["step"]),
                      forces_current=bool(meta["forces_current"]))
     if "nbr_index" in arrays:
-        state.neighbors = NeighborList(**{k: arrays[f"nbr_{k}"].copy() for k in _NEIGHBOR_ARRAYS},
-                                       skin=float(meta["neighbor_skin"]),
-                                       builds=int(meta["neighbor_builds"]))
+        skin, builds = float(meta["neighbor_skin"]), int(meta["neighbor_builds"])
+        if "nbr_history_start" in arrays:
+            state.neighbors = NeighborList(
+                **{k: arrays[f"nbr_{k}"].copy() for k in _NEIGHBOR_ARRAYS}, skin=skin,
+                builds=builds)
+        else:  # an older file: history in rows
+            state.neighbors = NeighborList.from_rows(
+                **{k: arrays[f"nbr_{k}"].copy() for k in _ROW_NEIGHBOR_ARRAYS}, skin=skin,
+                builds=builds)
     mesh_arrays = {k[len("mesh_"):]: v for k, v in arrays.items() if k.startswith("mesh_")}
     if mesh_arrays:
         from soilbin.dem.geometry import MeshContactSet

@@ -168,17 +168,17 @@ class SolverDEM:
             self._wall_near_of, self._wall_near_builds = nb, nb.builds
         if self._block_of is not nb or self._block_key != (nb.builds, self._blocks):
             self._cut_blocks(state.position, nb)
-        if nb.history.shape[2] != self._history_width or (
+        if nb.width != self._history_width or (
                 state.wall_history.shape[2] != self._history_width):
             raise InputError(
-                f"contact history of {nb.history.shape[2]} columns (walls "
+                f"contact history of {nb.width} columns (walls "
                 f"{state.wall_history.shape[2]}): this model's laws need "
                 f"{self._history_width} (a state made for another model?)")
         late = self._late
         self._force_pass(
             state.position, state.velocity, state.angular_velocity, m.radius, m.mass,
-            m.inertia, m.gravity_mass, m.material, m.pair_table, nb.index, nb.owned,
-            nb.history, m.wall_point, m.wall_normal, m.wall_velocity, m.wall_material,
+            m.inertia, m.gravity_mass, m.material, m.pair_table, nb.history_start,
+            nb.partner, nb.history, m.wall_point, m.wall_normal, m.wall_velocity, m.wall_material,
             state.wall_history, m.gravity, m.no_pull, self.dt, self._block_start, late.flag,
             late.slot, late.particles, late.start, late.buffer, self._own, self._wall_near,
             state.force, state.torque, self._block_ticks)

@@ -243,7 +243,7 @@ class SolverDEMCuda:
         n = m.particle_count
         largest = int(nb.count.max()) if n else 0
         slots = max(nb.slots, device_slots(m.radius, self.skin, largest))
-        width = nb.history.shape[2]
+        width = nb.width
 
         def padded(a, fill):
             out = np.full((n, slots) + a.shape[2:], fill, dtype=a.dtype)
@@ -262,7 +262,7 @@ class SolverDEMCuda:
         health[HEALTH_BUILDS] = 0.0
         d = {
             "index": padded(nb.index, 0), "count": cuda.to_device(nb.count),
-            "owned": cuda.to_device(nb.owned), "history": padded(nb.history, 0.0),
+            "owned": cuda.to_device(nb.owned), "history": cuda.to_device(nb.history_rows(slots)),
             "mirror": padded(nb.mirror, -1), "partner": cuda.to_device(np.zeros((n, slots, 6))),
             "position_at_build": cuda.to_device(nb.position_at_build),
             "new_index": cuda.device_array((n, slots), np.int32),
@@ -319,7 +319,7 @@ class SolverDEMCuda:
             state.clump_momentum[:] = d["clump_momentum"].copy_to_host()[:c]
         state.wall_history[:] = d["wall_history"].copy_to_host()[:, :m.wall_count]
         health = d["health"].copy_to_host()
-        state.neighbors = NeighborList(
+        state.neighbors = NeighborList.from_rows(
             index=d["index"].copy_to_host(), count=d["count"].copy_to_host(),
             owned=d["owned"].copy_to_host(), history=d["history"].copy_to_host(),
             mirror=d["mirror"].copy_to_host(),

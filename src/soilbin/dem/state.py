@@ -29,7 +29,13 @@ class NeighborList:
     """Verlet neighbour list with fixed slots per particle and per-contact history.
 
     Every particle lists all neighbours within r_i + r_j + skin (a full list: each pair
-    appears in both rows), so each particle sums its own force without atomics.
+    appears in both rows), so each particle sums its own force without atomics. A pair
+    (i, j) with i < j is owned by i: only the owner keeps its history, and the owned
+    pairs are also stored packed, row after row, for the force pass, which reads only
+    those (``partner`` and ``history``). Packed, they take the bytes of the contacts
+    alone: fixed rows of the largest owned count (about twice the mean) made the 50k
+    settling bed's force pass stream half again as many bytes (``benchmarks/RESULTS.md``,
+    2026-12-22).
 
     Attributes
     ----------
@@ -40,13 +46,16 @@ class NeighborList:
     owned : ndarray of shape (n,), int32
         How many of them have a higher index: those pairs are owned by the row's particle
         and listed first in its row.
-    history : ndarray of shape (n, owned_slots, width)
-        Contact history (width from :func:`history_width`), seen from the row's
-        particle. A pair (i, j) with i < j is owned by i: only the owner's slot carries
-        its history. It has ``owned_slots`` slots per row (at least
-        every ``owned[i]``, at most ``slots``, usually about half): the force pass reads
-        every row's owned history, and a narrower row packs it into fewer cache lines
-        (``neighbors.OWNED_SLOT_MARGIN``).
+    history_start : ndarray of shape (n + 1,), int64
+        Row i's owned pairs are the packed entries ``history_start[i]`` to
+        ``history_start[i + 1] - 1``, in its slot order (``history_start[i + 1] -
+        history_start[i] == owned[i]``).
+    partner : ndarray of shape (entries,), int32
+        The other sphere of each packed entry (``index[i, s]`` of entry
+        ``history_start[i] + s``).
+    history : ndarray of shape (entries, width)
+        Contact history of each owned pair (width from :func:`history_width`), seen from
+        its owner.
     mirror : ndarray of shape (n, slots), int32
         For a slot (i, s) with j < i, the slot of i in row j (-1 otherwise).
     position_at_build : ndarray of shape (n, 3)
@@ -60,6 +69,8 @@ class NeighborList:
     index: np.ndarray
     count: np.ndarray
     owned: np.ndarray
+    history_start: np.ndarray
+    partner: np.ndarray
     history: np.ndarray
     mirror: np.ndarray
     position_at_build: np.ndarray
@@ -67,17 +78,31 @@ class NeighborList:
     builds: int = 0
 
     @classmethod
-    def empty(cls, particle_count: int, slots: int, skin: float, width: int = HISTORY_SIZE,
-              owned_slots: int | None = None) -> NeighborList:
-        """An empty list: ``slots`` neighbour slots, ``owned_slots`` (default ``slots``)
-        owned-pair slots, ``width`` history columns."""
-        owned_slots = slots if owned_slots is None else owned_slots
+    def empty(cls, particle_count: int, slots: int, skin: float,
+              width: int = HISTORY_SIZE) -> NeighborList:
+        """An empty list: ``slots`` neighbour slots, ``width`` history columns."""
         return cls(index=np.zeros((particle_count, slots), np.int32),
                    count=np.zeros(particle_count, np.int32),
                    owned=np.zeros(particle_count, np.int32),
-                   history=np.zeros((particle_count, owned_slots, width)),
+                   history_start=np.zeros(particle_count + 1, np.int64),
+                   partner=np.zeros(0, np.int32), history=np.zeros((0, width)),
                    mirror=np.full((particle_count, slots), -1, np.int32),
                    position_at_build=np.full((particle_count, 3), np.inf), skin=skin)
+
+    @classmethod
+    def from_rows(cls, *, index: np.ndarray, count: np.ndarray, owned: np.ndarray,
+                  history: np.ndarray, mirror: np.ndarray, position_at_build: np.ndarray,
+                  skin: float, builds: int = 0) -> NeighborList:
+        """A list from history kept in rows, shape (n, row_slots, width), row i valid up
+        to ``owned[i]`` (the GPU driver's layout, and that of checkpoints written before
+        2026-12-22)."""
+        rows, cols = owned_slots_of(owned)
+        start = np.zeros(owned.shape[0] + 1, np.int64)
+        np.cumsum(owned, out=start[1:])
+        return cls(index=index, count=count, owned=owned, history_start=start,
+                   partner=np.ascontiguousarray(index[rows, cols], np.int32),
+                   history=np.ascontiguousarray(history[rows, cols]), mirror=mirror,
+                   position_at_build=position_at_build, skin=skin, builds=builds)
 
     @property
     def slots(self) -> int:
@@ -85,9 +110,25 @@ class NeighborList:
         return int(self.index.shape[1])
 
     @property
-    def owned_slots(self) -> int:
-        """Owned-pair slots per particle, of ``history`` (>= every owned count)."""
+    def width(self) -> int:
+        """History columns per contact."""
         return int(self.history.shape[1])
+
+    def history_rows(self, slots: int) -> np.ndarray:
+        """The history in rows, shape (n, slots, width), zero past each row's owned pairs
+        (``slots`` >= every owned count); the inverse of :meth:`from_rows`."""
+        rows, cols = owned_slots_of(self.owned)
+        out = np.zeros((self.owned.shape[0], slots, self.width))
+        out[rows, cols] = self.history
+        return out
+
+
+def owned_slots_of(owned: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Row and slot of every owned pair, in packed order (rows ascending, slots within)."""
+    rows = np.repeat(np.arange(owned.shape[0]), owned)
+    start = np.zeros(owned.shape[0] + 1, np.int64)
+    np.cumsum(owned, out=start[1:])
+    return rows, np.arange(rows.shape[0]) - start[rows]
 
 
 @dataclass
