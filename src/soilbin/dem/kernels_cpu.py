@@ -315,12 +315,12 @@ def _compile_force_pass(normal_model, rolling_model, width):
         the other ``late_*`` arrays by :func:`late_pairs` for these blocks): the owner leaves
         the reaction in ``late_buffer[late_slot[entry]]`` (entry: the pair's packed entry),
         j keeps O_j in ``own[j]``, and a second pass sums R_j from j's contiguous,
-        owner-ordered run of the buffer, and clears it. The entries of pairs that do not touch stay +0.0. Adding them leaves R_j's bits
-        unchanged except a -0.0 (the weight of a clump's sphere, 0 x g) that turns +0.0, and
-        F_j = R_j + O_j is the same bits either way, since O_j starts at +0.0 and never
-        becomes -0.0. One block (one thread) has no late particle; with more, only the first
-        rows of each block are late, and the result is the same bit for bit for any thread
-        count.
+        owner-ordered run of the buffer, and clears it. The entries of pairs that do not
+        touch stay +0.0. Adding them leaves R_j's bits unchanged except a -0.0 (the weight
+        of a clump's sphere, 0 x g) that turns +0.0, and F_j = R_j + O_j is the same bits
+        either way, since O_j starts at +0.0 and never becomes -0.0. One block (one thread)
+        has no late particle; with more, only the first rows of each block are late, and
+        the result is the same bit for bit for any thread count.
 
         ``block_ticks[b]`` (int64) gains the time-stamp ticks that block b's sweep took
         (:mod:`soilbin.dem.ticks`; the second pass, 1-2 % of the pass, is not timed), which
