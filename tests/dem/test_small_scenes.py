@@ -227,8 +227,8 @@ def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
             model.inertia, model.gravity_mass, model.material, model.pair_table,
             nb.history_start, nb.partner, history, model.wall_point, model.wall_normal,
             model.wall_velocity, model.wall_material, wall_history, model.gravity,
-            model.no_pull, solver.dt, block_start, late.flag, late.slot, late.particles, late.start, late.buffer,
-            np.zeros((n, 6)), wall_near, force, torque,
+            model.no_pull, solver.dt, block_start, late.flag, late.slot, late.particles,
+            late.start, late.buffer, np.zeros((n, 6)), wall_near, force, torque,
             np.zeros(block_start.shape[0] - 1, np.int64))
         # the late buffer is left all +0.0 for the next call
         assert not late.buffer.any() and not np.signbit(late.buffer).any()
