@@ -24,7 +24,7 @@ from soilbin.dem.kernels_cpu import (
     late_pairs,
     mirror_slots,
 )
-from soilbin.dem.state import NeighborList
+from soilbin.dem.state import NeighborList, packed_start
 
 MAX_CELLS_PER_PARTICLE = 4
 
@@ -150,8 +150,7 @@ def rebuild(position: np.ndarray, radius: np.ndarray, neighbors: NeighborList,
         if largest <= slots:
             break
         slots = int(largest * 1.25) + 1
-    fresh.history_start = np.zeros(n + 1, np.int64)
-    np.cumsum(fresh.owned, out=fresh.history_start[1:])
+    fresh.history_start = packed_start(fresh.owned)
     entries = int(fresh.history_start[-1])
     fresh.partner = np.empty(entries, np.int32)
     fresh.history = np.empty((entries, width))

@@ -33,8 +33,9 @@ class NeighborList:
     (i, j) with i < j is owned by i: only the owner keeps its history, and the owned
     pairs are also stored packed, row after row, for the force pass, which reads only
     those (``partner`` and ``history``). Packed, they take the bytes of the contacts
-    alone: fixed rows of the largest owned count (about twice the mean) made the 50k
-    settling bed's force pass stream half again as many bytes (``benchmarks/RESULTS.md``,
+    alone: in the settled 50k settling bed (4.5 owned pairs per particle on average, 11 at
+    most) the rows of the largest owned count put 264 B of history and 88 B of index rows
+    per particle in the sweep's path to use 108 B and 18 B (``benchmarks/RESULTS.md``,
     2026-12-22).
 
     Attributes
@@ -97,9 +98,7 @@ class NeighborList:
         to ``owned[i]`` (the GPU driver's layout, and that of checkpoints written before
         2026-12-22)."""
         rows, cols = owned_slots_of(owned)
-        start = np.zeros(owned.shape[0] + 1, np.int64)
-        np.cumsum(owned, out=start[1:])
-        return cls(index=index, count=count, owned=owned, history_start=start,
+        return cls(index=index, count=count, owned=owned, history_start=packed_start(owned),
                    partner=np.ascontiguousarray(index[rows, cols], np.int32),
                    history=np.ascontiguousarray(history[rows, cols]), mirror=mirror,
                    position_at_build=position_at_build, skin=skin, builds=builds)
@@ -123,12 +122,18 @@ class NeighborList:
         return out
 
 
+def packed_start(owned: np.ndarray) -> np.ndarray:
+    """``NeighborList.history_start`` of rows owning ``owned`` pairs: 0, then the running
+    sum, shape (n + 1,), int64."""
+    start = np.zeros(owned.shape[0] + 1, np.int64)
+    np.cumsum(owned, out=start[1:])
+    return start
+
+
 def owned_slots_of(owned: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Row and slot of every owned pair, in packed order (rows ascending, slots within)."""
     rows = np.repeat(np.arange(owned.shape[0]), owned)
-    start = np.zeros(owned.shape[0] + 1, np.int64)
-    np.cumsum(owned, out=start[1:])
-    return rows, np.arange(rows.shape[0]) - start[rows]
+    return rows, np.arange(rows.shape[0]) - packed_start(owned)[rows]
 
 
 @dataclass
