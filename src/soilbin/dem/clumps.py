@@ -63,6 +63,7 @@ from pydantic import model_validator
 
 import soilbin.numba_setup  # noqa: F401  (threading layer and cache before numba)
 from soilbin.config import ConfigModel, field, load_toml
+from soilbin.dem.state import ragged_positions
 from soilbin.errors import InputError
 
 from numba import njit  # noqa: E402  isort: skip
@@ -652,11 +653,8 @@ def clump_sphere_rows(template_ids: np.ndarray, first: np.ndarray
     radius of row ``row[k]`` of the table.
     """
     ids = np.asarray(template_ids, dtype=np.int64)
-    counts = first[ids + 1] - first[ids]
-    clump = np.repeat(np.arange(ids.shape[0], dtype=np.int64), counts)
-    row = first[ids][clump] + np.arange(clump.shape[0]) - np.repeat(
-        np.cumsum(counts) - counts, counts)
-    return clump, row.astype(np.int64)
+    clump, within = ragged_positions(first[ids + 1] - first[ids])
+    return clump.astype(np.int64), (first[ids][clump] + within).astype(np.int64)
 
 
 def clump_sphere_world_positions(*, positions: np.ndarray, quaternions: np.ndarray,

@@ -97,7 +97,7 @@ class NeighborList:
         """A list from history kept in rows, shape (n, row_slots, width), row i valid up
         to ``owned[i]`` (the GPU driver's layout, and that of checkpoints written before
         2026-12-22)."""
-        rows, cols = owned_slots_of(owned)
+        rows, cols = ragged_positions(owned)
         return cls(index=index, count=count, owned=owned, history_start=packed_start(owned),
                    partner=np.ascontiguousarray(index[rows, cols], np.int32),
                    history=np.ascontiguousarray(history[rows, cols]), mirror=mirror,
@@ -116,7 +116,7 @@ class NeighborList:
     def history_rows(self, slots: int) -> np.ndarray:
         """The history in rows, shape (n, slots, width), zero past each row's owned pairs
         (``slots`` >= every owned count); the inverse of :meth:`from_rows`."""
-        rows, cols = owned_slots_of(self.owned)
+        rows, cols = ragged_positions(self.owned)
         out = np.zeros((self.owned.shape[0], slots, self.width))
         out[rows, cols] = self.history
         return out
@@ -130,10 +130,12 @@ def packed_start(owned: np.ndarray) -> np.ndarray:
     return start
 
 
-def owned_slots_of(owned: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Row and slot of every owned pair, in packed order (rows ascending, slots within)."""
-    rows = np.repeat(np.arange(owned.shape[0]), owned)
-    return rows, np.arange(rows.shape[0]) - packed_start(owned)[rows]
+def ragged_positions(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Row and position within the row of every item of rows of ``counts`` items stored
+    back to back (rows ascending, positions within): for the owned pairs, their row and
+    slot in packed order; for clumps, each sphere's clump and its index in the clump."""
+    rows = np.repeat(np.arange(counts.shape[0]), counts)
+    return rows, np.arange(rows.shape[0]) - packed_start(counts)[rows]
 
 
 @dataclass
