@@ -15,6 +15,13 @@
   ``soilbin-<digest>`` named by a digest of their sources (:func:`kernel_source_digest`),
   and the folders of old sources are pruned (:func:`prune_stale_caches`).
 
+* Error model: every kernel of :data:`KERNEL_PACKAGES` is compiled with
+  ``error_model="numpy"``: a float division by zero gives inf or NaN, which the solvers'
+  health checks report (a blow-up message naming the particle), instead of a
+  ``ZeroDivisionError`` raised from inside a kernel; and no division carries a test of
+  its divisor. Same bits otherwise; the force pass of the settled 10k settling bed ran
+  1-2 % faster (2026-12-24).
+
 Import this module (``import soilbin.numba_setup``) before importing ``numba``
 anywhere in soilbin: every kernel module does so.
 """

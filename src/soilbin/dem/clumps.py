@@ -182,7 +182,7 @@ def reference_templates() -> tuple[ClumpTemplate, ClumpTemplate, ClumpTemplate]:
 # Mass properties of the union
 # ---------------------------------------------------------------------------------------
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def _union_moments(centres, radii, y0, z0, h, n):
     """Raw moments of the union of spheres over an n x n midpoint grid in (y, z).
 
@@ -428,7 +428,7 @@ def load_clump_templates(path: str | Path) -> tuple[ClumpTemplate, ...]:
 # Quaternions (scalar first, unit, body -> world)
 # ---------------------------------------------------------------------------------------
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def quat_multiply(aw, ax, ay, az, bw, bx, by, bz):
     """Hamilton product ``a * b`` of two quaternions; returns ``(w, x, y, z)``."""
     return (aw * bw - ax * bx - ay * by - az * bz,
@@ -437,7 +437,7 @@ def quat_multiply(aw, ax, ay, az, bw, bx, by, bz):
             aw * bz + ax * by - ay * bx + az * bw)
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def quat_normalise(w, x, y, z):
     """Unit quaternion along ``(w, x, y, z)``; the identity if it has zero norm."""
     n = math.sqrt(w * w + x * x + y * y + z * z)
@@ -447,7 +447,7 @@ def quat_normalise(w, x, y, z):
     return w * inv, x * inv, y * inv, z * inv
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def quat_rotate(w, x, y, z, vx, vy, vz):
     """Rotate a vector by a unit quaternion: ``R(q) v`` (body -> world).
 
@@ -461,20 +461,20 @@ def quat_rotate(w, x, y, z, vx, vy, vz):
             vz + w * tz + (x * ty - y * tx))
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def quat_rotate_inverse(w, x, y, z, vx, vy, vz):
     """Rotate a vector by the inverse of a unit quaternion: ``R(q)^T v`` (world -> body)."""
     return quat_rotate(w, -x, -y, -z, vx, vy, vz)
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def quat_from_axis_angle(ax, ay, az, angle):
     """Unit quaternion of a rotation by ``angle`` [rad] about the unit axis ``(ax, ay, az)``."""
     s = math.sin(0.5 * angle)
     return math.cos(0.5 * angle), ax * s, ay * s, az * s
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def clump_sphere_world_position(qw, qx, qy, qz, px, py, pz, bx, by, bz):
     """World position of a clump's sphere: ``p + R(q) b``.
 
@@ -491,7 +491,7 @@ def clump_sphere_world_position(qw, qx, qy, qz, px, py, pz, bx, by, bz):
     return px + rx, py + ry, pz + rz
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def rigid_angular_velocity(qw, qx, qy, qz, lx, ly, lz, i1, i2, i3):
     """World angular velocity ``omega = R I^-1 R^T L`` of a body with principal inertia.
 
@@ -512,7 +512,7 @@ def rigid_angular_velocity(qw, qx, qy, qz, lx, ly, lz, i1, i2, i3):
     return quat_rotate(qw, qx, qy, qz, bx / i1, by / i2, bz / i3)
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def rigid_kick(vx, vy, vz, lx, ly, lz, fx, fy, fz, tx, ty, tz, mass, dt):
     """A kick of a rigid body: ``V += dt F / M``, ``L += dt T`` over ``dt`` [s].
 
@@ -523,7 +523,7 @@ def rigid_kick(vx, vy, vz, lx, ly, lz, fx, fy, fz, tx, ty, tz, mass, dt):
             lx + dt * tx, ly + dt * ty, lz + dt * tz)
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def rigid_angular_momentum(qw, qx, qy, qz, wx, wy, wz, i1, i2, i3):
     """World angular momentum ``L = R I R^T omega`` from the world angular velocity.
 
@@ -545,7 +545,7 @@ _C6, _C12, _C20, _C30, _C42 = 1.0 / 6.0, 1.0 / 12.0, 1.0 / 20.0, 1.0 / 30.0, 1.0
 _C56, _C72, _C90, _C110 = 1.0 / 56.0, 1.0 / 72.0, 1.0 / 90.0, 1.0 / 110.0
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def _cos_sin(x):
     """``(cos x, sin x)``; Taylor polynomials (Horner) for ``|x| <=`` :data:`SMALL_ANGLE`."""
     if abs(x) > SMALL_ANGLE:
@@ -559,7 +559,7 @@ def _cos_sin(x):
     return c, s
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def _rotor_substep(qw, qx, qy, qz, b0, b1, b2, axis, inertia, h):
     """Exact flow of ``L_axis^2 / (2 I_axis)`` over ``h``: rotate the body about one axis.
 
@@ -584,7 +584,7 @@ def _rotor_substep(qw, qx, qy, qz, b0, b1, b2, axis, inertia, h):
     return qw, qx, qy, qz, b0, b1, b2
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def rigid_free_rotation(qw, qx, qy, qz, lx, ly, lz, i1, i2, i3, dt):
     """Advance a torque-free rigid body's orientation by ``dt`` (symplectic splitting).
 
@@ -620,7 +620,7 @@ def rigid_free_rotation(qw, qx, qy, qz, lx, ly, lz, i1, i2, i3, dt):
     return qw, qx, qy, qz, lx, ly, lz
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def rigid_rotation_step(qw, qx, qy, qz, lx, ly, lz, tx, ty, tz, i1, i2, i3, dt):
     """Leap-frog step of the rotation: kick ``L += T dt``, then free rotation over ``dt``.
 

@@ -106,13 +106,13 @@ class FillResult:
 # numba core
 # ---------------------------------------------------------------------------------------
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def _uniform():
     """A uniform number in [0, 1) from numba's generator (seeded in :func:`_fill`)."""
     return np.random.random()  # noqa: NPY002  (numba supports only the legacy API)
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def _inside(kind, rp, x, y, z, r, vox_origin, vox_h, vox_dims, vox_flag, vertices, triangles,
             tri_edges, edge_vertices, g_origin, g_h, g_dims, g_start, g_tris):
     """Whether a sphere (x, y, z, r) lies inside the region."""
@@ -148,7 +148,7 @@ def _inside(kind, rp, x, y, z, r, vox_origin, vox_h, vox_dims, vox_flag, vertice
     return True
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def _fill(seed, kind, rp, bb_lo, bb_hi, offsets, radii, first, probs, masses, target_count,
           target_mass, attempt_budget, obstacles, obstacle_radii, h, dims, grid_lo, capacity,
           vox_origin, vox_h, vox_dims, vox_flag, vertices, triangles, tri_edges, edge_vertices,

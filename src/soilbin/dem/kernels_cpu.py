@@ -37,9 +37,11 @@ from soilbin.dem.ticks import tick_counter
 from numba import njit, prange  # noqa: E402  isort: skip
 
 REDUCTION_CHUNKS = 64
+BUILD_CHUNKS = 256
+"""Chunks of particles the neighbour build shares among the threads [-]."""
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def spheres_touch(position, radius, i, j):
     """Whether spheres i and j overlap (centre distance below the sum of the radii)."""
     dx = position[j, 0] - position[i, 0]
@@ -49,7 +51,7 @@ def spheres_touch(position, radius, i, j):
     return dx * dx + dy * dy + dz * dz < reach * reach
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def bounding_box(position):
     """Lower and upper corners [m] of the centres ``position`` (n >= 1, 3), all finite
     (the kick-drift stops a run at a non-finite one before any build).
@@ -66,7 +68,7 @@ def bounding_box(position):
     return lo, hi
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def bin_particles(position, lo, cell_size, dims):
     """Counting sort of particles into a uniform grid of cells.
 
@@ -109,7 +111,7 @@ def bin_particles(position, lo, cell_size, dims):
     return counts, items
 
 
-@njit(parallel=True, cache=True)
+@njit(error_model="numpy", parallel=True, cache=True)
 def gather_cells(position, radius, body, cell_items):
     """The particles' centres and radii [m] (n, 4) and bodies (n,), in cell order.
 
@@ -129,7 +131,7 @@ def gather_cells(position, radius, body, cell_items):
     return points, bodies
 
 
-@njit(parallel=True, cache=True)
+@njit(error_model="numpy", parallel=True, cache=True)
 def build_neighbor_list(position, radius, body, skin, lo, cell_size, dims, cell_start,
                         cell_items, cell_points, cell_bodies, new_index, new_count, new_owned):
     """Build the full Verlet list (its history: :func:`carry_history`).
@@ -148,84 +150,94 @@ def build_neighbor_list(position, radius, body, skin, lo, cell_size, dims, cell_
     """
     n = position.shape[0]
     slots = new_index.shape[1]
-    for i in prange(n):
-        xi = position[i, 0]
-        yi = position[i, 1]
-        zi = position[i, 2]
-        ri = radius[i]
-        body_i = body[i]
-        cx = min(max(int((xi - lo[0]) / cell_size), 0), dims[0] - 1)
-        cy = min(max(int((yi - lo[1]) / cell_size), 0), dims[1] - 1)
-        cz = min(max(int((zi - lo[2]) / cell_size), 0), dims[2] - 1)
-        x_lo = max(cx - 1, 0)
-        x_hi = min(cx + 1, dims[0] - 1)
-        front = 0  # owned pairs fill the row from the front ...
-        back = 0  # ... the others from the back, moved behind them at the end
-        for dz in range(-1, 2):
-            z = cz + dz
-            if z < 0 or z >= dims[2]:
-                continue
-            for dy in range(-1, 2):
-                y = cy + dy
-                if y < 0 or y >= dims[1]:
+    # candidates within reach of one row, i itself and its clump's spheres included
+    capacity = 2 * slots + 8
+    chunks = min(n, BUILD_CHUNKS)
+    for c in prange(chunks):
+        found = np.empty(capacity, np.int64)  # cell-order positions of the hits
+        owned_j = np.empty(capacity, np.int64)  # their partners, split
+        earlier_j = np.empty(capacity, np.int64)
+        for i in range(c * n // chunks, (c + 1) * n // chunks):
+            xi = position[i, 0]
+            yi = position[i, 1]
+            zi = position[i, 2]
+            ri = radius[i]
+            body_i = body[i]
+            cx = min(max(int((xi - lo[0]) / cell_size), 0), dims[0] - 1)
+            cy = min(max(int((yi - lo[1]) / cell_size), 0), dims[1] - 1)
+            cz = min(max(int((zi - lo[2]) / cell_size), 0), dims[2] - 1)
+            x_lo = max(cx - 1, 0)
+            x_hi = min(cx + 1, dims[0] - 1)
+            hits = 0
+            for dz in range(-1, 2):
+                z = cz + dz
+                if z < 0 or z >= dims[2]:
                     continue
-                # cells x_lo..x_hi of this row follow each other in cell order: one run
-                # (the same candidates in the same order as cell by cell; 1.2x faster)
-                row = (z * dims[1] + y) * dims[0]
-                for k in range(cell_start[row + x_lo], cell_start[row + x_hi + 1]):
-                    ddx = cell_points[k, 0] - xi
-                    ddy = cell_points[k, 1] - yi
-                    ddz = cell_points[k, 2] - zi
-                    reach = ri + cell_points[k, 3] + skin
-                    if ddx * ddx + ddy * ddy + ddz * ddz >= reach * reach:
+                for dy in range(-1, 2):
+                    y = cy + dy
+                    if y < 0 or y >= dims[1]:
                         continue
-                    if cell_bodies[k] == body_i:  # i itself, or a sphere of its clump
-                        continue
-                    j = cell_items[k]
-                    if front + back >= slots:
-                        if j > i:
-                            front += 1
-                        else:
-                            back += 1
-                        continue
-                    if j < i:
-                        back += 1
-                        new_index[i, slots - back] = j
-                        continue
-                    new_index[i, front] = j
-                    front += 1
-        if front + back <= slots:
-            # the owned pairs that touch now first, each group in the order found: a
-            # contact lasts many steps, so the force pass's touching test then flips
-            # once per row instead of at random (11 % less force-pass time)
-            touching = 0
-            for k in range(front):
-                j = new_index[i, k]
-                if spheres_touch(position, radius, i, j):
-                    m = k
-                    while m > touching:
+                    # cells x_lo..x_hi of this row follow each other in cell order: one
+                    # run (the same candidates in the same order as cell by cell)
+                    row = (z * dims[1] + y) * dims[0]
+                    for k in range(cell_start[row + x_lo], cell_start[row + x_hi + 1]):
+                        ddx = cell_points[k, 0] - xi
+                        ddy = cell_points[k, 1] - yi
+                        ddz = cell_points[k, 2] - zi
+                        reach = ri + cell_points[k, 3] + skin
+                        # branch-free: about one candidate in four is a hit, a branch on
+                        # it mispredicts often; a write past the end stays on the last
+                        found[min(hits, capacity - 1)] = k
+                        hits += ddx * ddx + ddy * ddy + ddz * ddz < reach * reach
+            if hits >= capacity:  # some hits were not kept: make the caller grow the rows
+                new_owned[i] = 0
+                new_count[i] = hits
+                continue
+            # split the hits into owned (j > i) and earlier (j < i) partners, branch-free
+            # (j > i is a coin toss), each in the order found
+            front = 0
+            back = 0
+            for h in range(hits):
+                k = found[h]
+                j = cell_items[k]
+                other = cell_bodies[k] != body_i  # not i itself nor a sphere of its clump
+                owned_j[front] = j
+                front += other & (j > i)
+                earlier_j[back] = j
+                back += other & (j < i)
+            if front + back <= slots:
+                # the owned pairs that touch now first, each group in the order found: a
+                # contact lasts many steps, so the force pass's touching test then flips
+                # once per row instead of at random (11 % less force-pass time)
+                touching = 0
+                apart = 0
+                for k in range(front):
+                    j = owned_j[k]
+                    touch = spheres_touch(position, radius, i, j)
+                    new_index[i, touching] = j
+                    touching += touch
+                    found[apart] = j  # the hits are read: reuse their buffer
+                    apart += not touch
+                for k in range(apart):
+                    new_index[i, touching + k] = found[k]
+                # the others behind the owned ones, in increasing index (the order in which
+                # the force pass sums their reactions), by insertion sort: a row is short
+                for k in range(back):
+                    j = earlier_j[k]
+                    m = front + k
+                    while m > front and new_index[i, m - 1] > j:
                         new_index[i, m] = new_index[i, m - 1]
                         m -= 1
-                    new_index[i, touching] = j
-                    touching += 1
-            # the others behind the owned ones, in increasing index (the order in which
-            # the force pass sums their reactions), by insertion sort: a row is short
-            for k in range(back):
-                j = new_index[i, slots - back + k]
-                m = front + k
-                while m > front and new_index[i, m - 1] > j:
-                    new_index[i, m] = new_index[i, m - 1]
-                    m -= 1
-                new_index[i, m] = j
-        new_owned[i] = front
-        new_count[i] = front + back
+                    new_index[i, m] = j
+            new_owned[i] = front
+            new_count[i] = front + back
     largest = 0
     for i in range(n):
         largest = max(largest, new_count[i])
     return largest
 
 
-@njit(parallel=True, cache=True)
+@njit(error_model="numpy", parallel=True, cache=True)
 def carry_history(old_start, old_partner, old_history, new_index, new_owned, new_start,
                   new_partner, new_history):
     """Pack a new list's owned pairs and carry each contact's history over.
@@ -252,7 +264,7 @@ def carry_history(old_start, old_partner, old_history, new_index, new_owned, new
                 new_history[e + s, h] = old_history[found, h] if found >= 0 else 0.0
 
 
-@njit(parallel=True, cache=True)
+@njit(error_model="numpy", parallel=True, cache=True)
 def mirror_slots(nbr_index, nbr_count, nbr_owned, mirror):
     """For every slot (i, s) past the owned ones (j = index[i, s] < i), i's slot in row j.
 
@@ -290,7 +302,7 @@ def force_pass(normal_model: int, rolling_model: int, width: int):
 @functools.cache
 def _compile_force_pass(normal_model, rolling_model, width):
     """Compile :func:`force_pass`'s kernel; its three arguments become constants in it."""
-    @njit(parallel=True, cache=True)
+    @njit(error_model="numpy", parallel=True, cache=True)
     def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mass,
                        material, pair_table, history_start, partner, history, wall_point,
                        wall_normal, wall_velocity, wall_material, wall_history, gravity,
@@ -560,7 +572,7 @@ MAX_BLOCK_CORRECTION = 2.0
 either way [-]: noisy passes (a thread descheduled) must not move the cut far."""
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def _cut_blocks(work, blocks, block_start):
     """Boundaries of ``blocks`` contiguous blocks of about equal summed ``work``."""
     n = work.shape[0]
@@ -580,7 +592,7 @@ def _cut_blocks(work, blocks, block_start):
         b += 1
 
 
-@njit(parallel=True, cache=True)
+@njit(error_model="numpy", parallel=True, cache=True)
 def force_blocks(position, radius, nbr_index, nbr_count, nbr_owned, blocks, old_start,
                  old_late, old_ticks, scale, block_start):
     """Cut the particles into ``blocks`` contiguous blocks of about equal force-pass time.
@@ -647,7 +659,7 @@ def force_blocks(position, radius, nbr_index, nbr_count, nbr_owned, blocks, old_
     _cut_blocks(work, blocks, block_start)
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def is_late(nbr_index, nbr_count, nbr_owned, i, lo):
     """Whether particle i has a lower-index neighbour before ``lo`` (its block's start).
 
@@ -661,7 +673,7 @@ def is_late(nbr_index, nbr_count, nbr_owned, i, lo):
     return False
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def late_pairs(nbr_index, nbr_count, nbr_owned, mirror, history_start, block_start, late,
                late_slot, late_particles, late_start):
     """The late particles of a cut, and their slots in the force pass's late buffer.
@@ -701,7 +713,7 @@ def late_pairs(nbr_index, nbr_count, nbr_owned, mirror, history_start, block_sta
     return r, e
 
 
-@njit(parallel=True, cache=True)
+@njit(error_model="numpy", parallel=True, cache=True)
 def near_walls(position_at_build, radius, reach, wall_point, wall_normal, wall_history,
                wall_near):
     """Plane walls each sphere may touch until the next neighbour build.
@@ -732,7 +744,7 @@ def near_walls(position_at_build, radius, reach, wall_point, wall_normal, wall_h
         wall_near[i] = near
 
 
-@njit(parallel=True, cache=True)
+@njit(error_model="numpy", parallel=True, cache=True)
 def kick_drift(position, velocity, omega, force, torque, inv_mass, inv_inertia, dt_close,
                dt_kick, dt_drift, position_at_build, domain_lo, domain_hi, out):
     """v += dt_close F/m, then v += dt_kick F/m (w alike, with T/I), then x += dt_drift v.
@@ -813,7 +825,7 @@ def kick_drift(position, velocity, omega, force, torque, inv_mass, inv_inertia, 
     return disp2, speed2, bad, outside
 
 
-@njit(parallel=True, cache=True)
+@njit(error_model="numpy", parallel=True, cache=True)
 def count_contacts(position, radius, nbr_index, nbr_count):
     """Number of touching (i, j) entries in the full list (each pair counted twice)."""
     n = position.shape[0]
@@ -836,7 +848,7 @@ def mesh_force_pass(normal_model: int, rolling_model: int, width: int):
 @functools.cache
 def _compile_mesh_force_pass(normal_model, rolling_model, width):
     """Compile :func:`mesh_force_pass`'s kernel; its three arguments become constants."""
-    @njit(parallel=True, cache=True)
+    @njit(error_model="numpy", parallel=True, cache=True)
     def mesh_forces(position, velocity, omega, radius, mass, inertia, material, pair_table,
                     vertices, triangles, triangle_normals, triangle_edges, edge_vertices,
                     edge_start, edge_ids, vertex_start, vertex_ids, rotation, translation,
@@ -1025,7 +1037,7 @@ def _compile_mesh_force_pass(normal_model, rolling_model, width):
     return mesh_forces
 
 
-@njit(parallel=True, cache=True)
+@njit(error_model="numpy", parallel=True, cache=True)
 def clump_kick_drift(clump_position, clump_velocity, clump_quaternion, clump_momentum,
                      clump_mass, clump_inertia, sphere_start, sphere_index, body_offset,
                      position, velocity, omega, force, torque, gravity, dt_close, dt_kick,

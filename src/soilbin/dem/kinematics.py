@@ -220,7 +220,7 @@ def velocity_at(kinematics: MeshKinematics, *, time: float, points: np.ndarray) 
     return v0 + np.cross(omega, x - c)
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def rigid_point_velocity(px, py, pz, vx, vy, vz, wx, wy, wz, cx, cy, cz):
     """Velocity ``v0 + omega x (p - c)`` of a point of a rigid body (scalar kernel form).
 

@@ -351,7 +351,7 @@ def mesh_cylinder(*, radius: float, height: float, segment_count: int = 48,
 # Narrow phase (scalar @njit; arrays are read-only inputs, nothing is allocated)
 # ---------------------------------------------------------------------------------------
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def _segment_feature(px, py, pz, vertices, lo, hi):
     """Closest point on the segment (lo, hi) with a canonical vertex/edge classification.
 
@@ -371,7 +371,7 @@ def _segment_feature(px, py, pz, vertices, lo, hi):
     return kind, vert, cx, cy, cz, (px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def triangle_closest_feature(px, py, pz, vertices, triangles, triangle_edges,
                              edge_vertices, tri):
     """Closest point of triangle ``tri`` to the point p, and the feature it lies on.
@@ -428,7 +428,7 @@ def triangle_closest_feature(px, py, pz, vertices, triangles, triangle_edges,
     return best_kind, best_feature, bx, by, bz, best
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def sphere_triangle_contact(px, py, pz, radius, tri, vertices, triangles, triangle_edges,
                             edge_vertices, edge_triangle_start, edge_triangle_ids,
                             vertex_triangle_start, vertex_triangle_ids):
@@ -516,7 +516,7 @@ class MeshContacts(NamedTuple):
     kinds: np.ndarray
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def _sphere_mesh_contacts(px, py, pz, radius, candidates, vertices, triangles,
                           triangle_edges, edge_vertices, e_start, e_ids, v_start, v_ids,
                           out_f, out_i):
@@ -598,13 +598,13 @@ class MeshGrid:
     triangle_upper: np.ndarray
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def _cell_index(x, origin, h, dim):
     i = int(math.floor((x - origin) / h))
     return min(max(i, 0), dim - 1)
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def _grid_fill(tlo, thi, origin, h, dims, start, out, count_only):
     nt = len(tlo)
     for t in range(nt):
@@ -668,7 +668,7 @@ def mesh_grid_build(mesh: TriangleMesh, *, cell_size: float) -> MeshGrid:
                     cell_triangles=out, triangle_lower=tlo, triangle_upper=thi)
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def _query_one(p, rot, trans, r, origin, h, dims, cstart, ctris, tlo, thi, out, write):
     # particle centre in the mesh body frame: X = R^T (x - d)
     dx, dy, dz = p[0] - trans[0], p[1] - trans[1], p[2] - trans[2]
@@ -706,7 +706,7 @@ def _query_one(p, rot, trans, r, origin, h, dims, cstart, ctris, tlo, thi, out, 
     return m
 
 
-@njit(parallel=True, cache=True)
+@njit(error_model="numpy", parallel=True, cache=True)
 def _query_all(centres, reach, rot, trans, origin, h, dims, cstart, ctris, tlo, thi):
     n = len(centres)
     counts = np.zeros(n + 1, dtype=np.int64)

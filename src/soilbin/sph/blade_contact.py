@@ -36,7 +36,7 @@ njit = numba.njit
 prange = numba.prange
 
 
-@njit(cache=True, inline="always")
+@njit(error_model="numpy", cache=True, inline="always")
 def closest_point_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     """Closest point of triangle abc to p (Ericson 2005, Real-Time Collision Detection,
     sec. 5.1.5). All coordinates [m]; returns (qx, qy, qz)."""
@@ -75,7 +75,7 @@ def closest_point_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     return ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w
 
 
-@njit(cache=True, parallel=True)
+@njit(error_model="numpy", cache=True, parallel=True)
 def contact_pass(x, v, mass, kind, rot, centre, vel, omega_vec, tri, tri_normal, grid_lo,
                  grid_cell, grid_n, cell_start, cell_tris, contact_radius, stiffness,
                  damping_ratio, mu_static, mu_dynamic, decay, dt, force, point, vblade):

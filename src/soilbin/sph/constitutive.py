@@ -68,7 +68,7 @@ LODE_MOHR_COULOMB = 0
 LODE_WILLAM_WARNKE = 1
 
 
-@njit(cache=True, inline="always")
+@njit(error_model="numpy", cache=True, inline="always")
 def jaumann_trial(sxx, syy, szz, sxy, syz, szx,
                   l00, l01, l02, l10, l11, l12, l20, l21, l22,
                   dt, bulk_modulus, shear_modulus):
@@ -132,7 +132,7 @@ def jaumann_trial(sxx, syy, szz, sxy, syz, szx,
             szx + dt * (g2 * d20 + r20))
 
 
-@njit(cache=True, inline="always")
+@njit(error_model="numpy", cache=True, inline="always")
 def stress_invariants(sxx, syy, szz, sxy, syz, szx):
     """Mean stress p [Pa], q = sqrt(J2) [Pa] and Lode angle theta [rad] (|theta| <= pi/6)."""
     p = (sxx + syy + szz) / 3.0
@@ -149,7 +149,7 @@ def stress_invariants(sxx, syy, szz, sxy, syz, szx):
     return p, q, math.asin(arg) / 3.0
 
 
-@njit(cache=True, inline="always")
+@njit(error_model="numpy", cache=True, inline="always")
 def lode_factor(lode_id, theta, sin_phi):
     """Lode-angle function K(theta) of the MAT 147 surface [-].
 
@@ -176,7 +176,7 @@ def lode_factor(lode_id, theta, sin_phi):
     return k_comp / radius
 
 
-@njit(cache=True, inline="always")
+@njit(error_model="numpy", cache=True, inline="always")
 def yield_function(model_id, lode_id, p, q, theta, sin_phi, cos_phi, cohesion, ahyp,
                    dp_alpha, dp_k):
     """Yield function value [Pa] (negative inside the elastic domain).
@@ -205,14 +205,14 @@ def yield_function(model_id, lode_id, p, q, theta, sin_phi, cos_phi, cohesion, a
             - cohesion * cos_phi)
 
 
-@njit(cache=True, inline="always")
+@njit(error_model="numpy", cache=True, inline="always")
 def elastic_energy_density(sxx, syy, szz, sxy, syz, szx, bulk_modulus, shear_modulus):
     """Elastic strain energy per unit volume ``p^2/(2 K_b) + J2/(2 G)`` [J/m^3]."""
     p, q, _ = stress_invariants(sxx, syy, szz, sxy, syz, szx)
     return p * p / (2.0 * bulk_modulus) + q * q / (2.0 * shear_modulus)
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def return_map(sxx, syy, szz, sxy, syz, szx, model_id, lode_id, bulk_modulus,
                shear_modulus, sin_phi, cos_phi, sin_psi, cohesion, ahyp, dp_alpha, dp_k,
                dp_alpha_psi, tension_cutoff):

@@ -39,7 +39,7 @@ SUPPORT_RADIUS_FACTOR = 2.0
 """Kernel support radius in units of the smoothing length h (both kernels) [-]."""
 
 
-@njit(cache=True, inline="always")
+@njit(error_model="numpy", cache=True, inline="always")
 def kernel_sigma(kernel_id: int, h: float, dim: int) -> float:
     """Normalisation constant of the kernel.
 
@@ -66,7 +66,7 @@ def kernel_sigma(kernel_id: int, h: float, dim: int) -> float:
     return 21.0 / (16.0 * math.pi * h * h * h)
 
 
-@njit(cache=True, inline="always")
+@njit(error_model="numpy", cache=True, inline="always")
 def kernel_value(kernel_id: int, r: float, h: float, dim: int) -> float:
     """Kernel value W(r, h).
 
@@ -99,7 +99,7 @@ def kernel_value(kernel_id: int, r: float, h: float, dim: int) -> float:
     return s * t * t * t * t * (2.0 * q + 1.0)
 
 
-@njit(cache=True, inline="always")
+@njit(error_model="numpy", cache=True, inline="always")
 def kernel_derivative(kernel_id: int, r: float, h: float, dim: int) -> float:
     """Radial derivative dW/dr.
 

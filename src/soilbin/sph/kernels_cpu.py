@@ -47,7 +47,7 @@ njit = numba.njit
 prange = numba.prange
 
 
-@njit(cache=True, inline="always")
+@njit(error_model="numpy", cache=True, inline="always")
 def _pair_vector(x, i, j, periodic_length):
     """``x_i - x_j`` with the minimum image along a periodic x axis [m]."""
     dx = x[i, 0] - x[j, 0]
@@ -56,7 +56,7 @@ def _pair_vector(x, i, j, periodic_length):
     return dx, x[i, 1] - x[j, 1], x[i, 2] - x[j, 2]
 
 
-@njit(cache=True, parallel=True)
+@njit(error_model="numpy", cache=True, parallel=True)
 def wall_stress_extrapolate(x, rho, stress, kind, nb_index, nb_count, kernel_id, h, dim,
                             periodic_length, gx, gy, gz, k0):
     """Set the stress of every wall particle from its soil neighbours (in place).
@@ -121,7 +121,7 @@ def wall_stress_extrapolate(x, rho, stress, kind, nb_index, nb_count, kernel_id,
         stress[i, 5] = (a5 - hyd * pzx) / wsum
 
 
-@njit(cache=True, parallel=True)
+@njit(error_model="numpy", cache=True, parallel=True)
 def artificial_stress_all(stress, rho, epsilon, out):
     """Artificial stress R (Voigt, [Pa m^6/kg^2]) of every particle into ``out`` (n, 6)."""
     n = stress.shape[0]
@@ -132,7 +132,7 @@ def artificial_stress_all(stress, rho, epsilon, out):
             out[i, c] = r[c]
 
 
-@njit(cache=True, parallel=True)
+@njit(error_model="numpy", cache=True, parallel=True)
 def force_pass(x, v, rho, mass, stress, art, kind, nb_index, nb_count, kernel_id, h, dim,
                periodic_length, sound_speed, visc_alpha, visc_beta, as_exponent, w_dx,
                acc, acc_visc, acc_art, acc_wall):
@@ -245,7 +245,7 @@ def force_pass(x, v, rho, mass, stress, art, kind, nb_index, nb_count, kernel_id
         acc_wall[i, 2] = wz
 
 
-@njit(cache=True, parallel=True)
+@njit(error_model="numpy", cache=True, parallel=True)
 def kick(v, acc, acc_contact, mass, kind, gx, gy, gz, damping, dt, dim, v_new, power):
     """Leapfrog kick ``v^{n+1/2} = v^{n-1/2} + dt a`` for soil particles; walls stay at 0.
 
@@ -285,7 +285,7 @@ def kick(v, acc, acc_contact, mass, kind, gx, gy, gz, damping, dt, dim, v_new, p
         power[i, 3] = 0.0
 
 
-@njit(cache=True, parallel=True)
+@njit(error_model="numpy", cache=True, parallel=True)
 def rate_pass(x, v, rho, mass, stress, kind, nb_index, nb_count, kernel_id, h, dim,
               periodic_length, dt, model_id, lode_id, bulk_modulus, shear_modulus, sin_phi,
               cos_phi, sin_psi, cohesion, ahyp, dp_alpha, dp_k, dp_alpha_psi,
@@ -397,7 +397,7 @@ def rate_pass(x, v, rho, mass, stress, kind, nb_index, nb_count, kernel_id, h, d
         elastic[i] = vol * psi_new
 
 
-@njit(cache=True, parallel=True)
+@njit(error_model="numpy", cache=True, parallel=True)
 def elastic_energy_all(stress, rho, mass, kind, bulk_modulus, shear_modulus, out):
     """Elastic energy ``m/rho psi(sigma)`` of every soil particle [J] into ``out``."""
     n = stress.shape[0]
@@ -410,7 +410,7 @@ def elastic_energy_all(stress, rho, mass, kind, bulk_modulus, shear_modulus, out
             stress[i, 5], bulk_modulus, shear_modulus)
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def ledger_powers(mass, kind, v_old, v_new, acc_visc, acc_art, acc_wall, power):
     """Mid-step powers [W] summed over the soil.
 
@@ -436,7 +436,7 @@ def ledger_powers(mass, kind, v_old, v_new, acc_visc, acc_art, acc_wall, power):
     return pv, pa, pw, pg, pc, pd
 
 
-@njit(cache=True, parallel=True)
+@njit(error_model="numpy", cache=True, parallel=True)
 def commit(x, v, rho, stress, plastic_strain, kind, v_new, rho_new, stress_new, dplastic,
            dt, periodic_length, periodic_origin):
     """Copy the new soil state in and drift ``x += dt v_new`` (wrapping a periodic x)."""

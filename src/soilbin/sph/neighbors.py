@@ -23,7 +23,7 @@ MAX_CELLS_PER_PARTICLE = 64
 """A cell grid larger than this many cells per particle means particles flew apart."""
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def _grid(x, cell_size, periodic_length, periodic_origin):
     """Origin [m] and cell counts of the grid covering all particles."""
     n = x.shape[0]
@@ -46,7 +46,7 @@ def _grid(x, cell_size, periodic_length, periodic_origin):
     return lo0, lo1, lo2, n0, n1, n2
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def _cell_sort(x, cell_size, periodic_length, lo0, lo1, lo2, n0, n1, n2):
     """Counting sort of the particles into cells: (cell_start, order, cell_index)."""
     n = x.shape[0]
@@ -76,7 +76,7 @@ def _cell_sort(x, cell_size, periodic_length, lo0, lo1, lo2, n0, n1, n2):
     return counts, order, cell_index
 
 
-@njit(cache=True, parallel=True)
+@njit(error_model="numpy", cache=True, parallel=True)
 def _fill_rows(x, kind, radius, periodic_length, n0, n1, n2, cell_start, order, cell_index,
                max_neighbors, nb_index, nb_count):
     """Write each particle's neighbours (r < radius, j != i) into its own row; pairs of

@@ -29,7 +29,7 @@ from soilbin.numba_setup import numba  # configured: TBB threading layer, cache 
 njit = numba.njit
 
 
-@njit(cache=True, inline="always")
+@njit(error_model="numpy", cache=True, inline="always")
 def artificial_viscosity(vdotx, r2, h, c_mean, rho_mean, alpha, beta):
     """Monaghan artificial viscosity Pi_ij [m^5/(kg s^2)], the unit of sigma/rho^2.
 
@@ -57,7 +57,7 @@ def artificial_viscosity(vdotx, r2, h, c_mean, rho_mean, alpha, beta):
     return (-alpha * c_mean * mu + beta * mu * mu) / rho_mean
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def symmetric_eigen3(a00, a11, a22, a01, a12, a20):
     """Eigen-decomposition of a symmetric 3x3 matrix by cyclic Jacobi rotations.
 
@@ -121,7 +121,7 @@ def symmetric_eigen3(a00, a11, a22, a01, a12, a20):
     return m00, m11, m22, v00, v10, v20, v01, v11, v21, v02, v12, v22
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def artificial_stress(sxx, syy, szz, sxy, syz, szx, rho, epsilon):
     """Artificial stress tensor R of one particle (Voigt order) [Pa/(kg/m^3)^2].
 

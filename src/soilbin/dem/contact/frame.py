@@ -21,7 +21,7 @@ import soilbin.numba_setup  # noqa: F401  (threading layer and cache before numb
 from numba import njit  # noqa: E402  isort: skip
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def sphere_pair_frame(dx, dy, dz, dist2, r1, r2, m1, m2, i1, i2, v1x, v1y, v1z, v2x, v2y,
                       v2z, w1x, w1y, w1z, w2x, w2y, w2z):
     """Contact frame of two touching spheres (see the module docstring).
@@ -62,7 +62,7 @@ def sphere_pair_frame(dx, dy, dz, dist2, r1, r2, m1, m2, i1, i2, v1x, v1y, v1z, 
             v1z - v2z + (ax * ny - ay * nx), w1x - w2x, w1y - w2y, w1z - w2z)
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def sphere_wall_frame(nwx, nwy, nwz, overlap, r, m, inertia, vx, vy, vz, wx, wy, wz, vwx, vwy,
                       vwz):
     """Contact frame of a sphere touching a wall whose unit normal ``nw`` points at it.

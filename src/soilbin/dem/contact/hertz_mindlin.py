@@ -28,7 +28,7 @@ from numba import njit  # noqa: E402  isort: skip
 SQRT_5_6 = math.sqrt(5.0 / 6.0)
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def damping_beta(restitution):
     """Damping ratio beta(e) = ln e / sqrt(ln^2 e + pi^2) (negative; 0 for e = 1) [-]."""
     if restitution >= 1.0:
@@ -37,7 +37,7 @@ def damping_beta(restitution):
     return log_e / math.sqrt(log_e * log_e + math.pi * math.pi)
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def hertz_normal(overlap, approach_speed, r_eff, m_eff, e_eff, beta, no_pull):
     """Hertz normal force with viscous damping.
 
@@ -75,13 +75,13 @@ def hertz_normal(overlap, approach_speed, r_eff, m_eff, e_eff, beta, no_pull):
     return force, elastic, stiffness
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def mindlin_tangential_stiffness(overlap, r_eff, g_eff):
     """Mindlin-Deresiewicz no-slip tangential stiffness S_t = 8 G* sqrt(R* delta) [N/m]."""
     return 8.0 * g_eff * math.sqrt(r_eff * overlap)
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def viscous_damping_coefficient(stiffness, m_eff, beta):
     """Damping coefficient gamma = 2 sqrt(5/6) |beta| sqrt(S m*) [N s/m]."""
     return -2.0 * SQRT_5_6 * beta * math.sqrt(stiffness * m_eff)

@@ -25,13 +25,13 @@ from numba import njit  # noqa: E402  isort: skip
 
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def hscm_stiffness(r_eff, yield_min):
     """Loading stiffness K1 = 5 R* min(Y1, Y2) [N/m] from R* [m] and min(Y1, Y2) [Pa]."""
     return 5.0 * r_eff * yield_min
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def hscm_normal(overlap, delta0, r_eff, yield_min, unload_ratio):
     """Normal force of the hysteretic spring model and the updated residual overlap.
 

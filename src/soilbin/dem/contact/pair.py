@@ -44,7 +44,7 @@ PAIR_DAMP = 8  # normal viscous damping ratio of the HSCM [-] (0: pure Walton & 
 PAIR_SIZE = 9
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def pair_parameters(pair_table, a, b):
     """The parameters of material pair (a, b) as :func:`contact_pair` takes them.
 
@@ -63,7 +63,7 @@ def pair_parameters(pair_table, a, b):
 # settled 10k settling bed ran 1.11-1.14x faster with the same bits (2026-12-21). Numba
 # inlines only calls of at most 30 positional arguments (CPython passes more as *args),
 # hence the three tuples.
-@njit(cache=True, inline="always")
+@njit(error_model="numpy", cache=True, inline="always")
 def contact_pair(normal_model, rolling_model, no_pull, dt, frame, params, history):
     """Evaluate one contact from body 1's side.
 

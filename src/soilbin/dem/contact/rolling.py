@@ -43,7 +43,7 @@ ROLLING_EPSD = 2  # type C
 ROLLING_CDT_LIGGGHTS = 3  # LIGGGHTS rolling_friction cdt (for side-by-side checks)
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def rolling_torque(rolling_model, nx, ny, nz, wx, wy, wz, mx, my, mz, dt, mu_r, r_roll,
                    normal_force, normal_stiffness, rolling_inertia, damping_ratio):
     """Rolling-resistance torque on the first body and the updated spring history.

@@ -23,7 +23,7 @@ from numba import njit  # noqa: E402  isort: skip
 
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def rotate_into_plane(nx, ny, nz, ax, ay, az):
     """Rotate a history vector into the plane normal to unit n, keeping its length.
 
@@ -43,7 +43,7 @@ def rotate_into_plane(nx, ny, nz, ax, ay, az):
     return px * scale, py * scale, pz * scale
 
 
-@njit(cache=True)
+@njit(error_model="numpy", cache=True)
 def tangential_spring(nx, ny, nz, vtx, vty, vtz, sx, sy, sz, dt, stiffness, damping,
                       force_limit):
     """Tangential force of a Coulomb-limited spring-dashpot with history.
