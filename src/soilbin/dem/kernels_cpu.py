@@ -28,9 +28,11 @@ from soilbin.dem.clumps import (
 )
 from soilbin.dem.contact.frame import sphere_pair_frame, sphere_wall_frame
 from soilbin.dem.contact.pair import (
+    NORMAL_HSCM,
     contact_pair,
     pair_parameters,
 )
+from soilbin.dem.contact.rolling import ROLLING_NONE
 from soilbin.dem.meshes import sphere_triangle_contact
 from soilbin.dem.ticks import tick_counter
 
@@ -299,9 +301,175 @@ def force_pass(normal_model: int, rolling_model: int, width: int):
     return _compile_force_pass(int(normal_model), int(rolling_model), int(width))
 
 
+CONTACT_CHUNK = 64
+"""Touching contacts the force pass stages before it evaluates them as one vector loop
+[-]. 64 keeps the staging buffer (about 25 KB) in the L1 cache; 256 stopped the
+compiler vectorising the loop (2026-12-24)."""
+
+# Rows of the force pass's staging buffer, CONTACT_CHUNK values each (one per contact).
+# Inputs: centre offset and its square (a wall: its normal and the overlap), radii,
+# masses, moments of inertia, velocities and angular velocities of both bodies (a wall:
+# its velocity, no spin), 1.0 for a wall contact, the material-pair parameters; then the
+# history (width rows). Outputs: force on body 1, torques on bodies 1 and 2, new history.
+(_DX, _DY, _DZ, _D2, _RI, _RJ, _MI, _MJ, _II, _IJ, _VIX, _VIY, _VIZ, _VJX, _VJY, _VJZ, _WIX,
+ _WIY, _WIZ, _WJX, _WJY, _WJZ, _WALL, _PARAMS) = range(24)
+_PARAM_ROWS = 9  # pair_parameters' tuple
+_HISTORY = _PARAMS + _PARAM_ROWS
+
+
 @functools.cache
 def _compile_force_pass(normal_model, rolling_model, width):
     """Compile :func:`force_pass`'s kernel; its three arguments become constants in it."""
+    chunk = CONTACT_CHUNK
+    out_force = _HISTORY + width  # then the torques on 1 and 2, then the new history
+    out_torque_i = out_force + 3
+    out_torque_j = out_force + 6
+    out_history = out_force + 9
+    rows = out_history + width
+    # the pair parameters these laws read (E*, G*, beta, mu, mu_r, Y, K2/K1, eta_r, zeta):
+    # only those are staged
+    hscm = normal_model == NORMAL_HSCM
+    rolling = rolling_model != ROLLING_NONE
+    used = (not hscm, True, True, True, rolling, hscm, hscm, rolling, hscm)
+    param_rows = tuple(q for q in range(_PARAM_ROWS) if used[q])
+
+    @njit(error_model="numpy", cache=True, inline="always")
+    def evaluate_chunk(buf, no_pull, dt):
+        """The contact law on every column of the staging buffer, as one vector loop.
+
+        Only this buffer is read and written, at offsets fixed at compile time, so the
+        compiler proves the rows apart and vectorises (8 contacts per AVX-512
+        instruction; the same IEEE operations, hence the same bits, as one by one).
+        Columns past the staged ones hold stale contacts; their results are unused.
+        """
+        for c in range(chunk):
+            is_wall = buf[_WALL * chunk + c] != 0.0
+            (pnx, pny, pnz, p_overlap, pci, pcj, pr_eff, pm_eff, pi_roll, pvrx, pvry, pvrz,
+             pwrx, pwry, pwrz) = sphere_pair_frame(
+                buf[_DX * chunk + c], buf[_DY * chunk + c], buf[_DZ * chunk + c],
+                buf[_D2 * chunk + c], buf[_RI * chunk + c], buf[_RJ * chunk + c],
+                buf[_MI * chunk + c], buf[_MJ * chunk + c], buf[_II * chunk + c],
+                buf[_IJ * chunk + c], buf[_VIX * chunk + c], buf[_VIY * chunk + c],
+                buf[_VIZ * chunk + c], buf[_VJX * chunk + c], buf[_VJY * chunk + c],
+                buf[_VJZ * chunk + c], buf[_WIX * chunk + c], buf[_WIY * chunk + c],
+                buf[_WIZ * chunk + c], buf[_WJX * chunk + c], buf[_WJY * chunk + c],
+                buf[_WJZ * chunk + c])
+            (wnx, wny, wnz, wci, wr_eff, wm_eff, wi_roll, wvrx, wvry, wvrz, wwrx, wwry,
+             wwrz) = sphere_wall_frame(
+                buf[_DX * chunk + c], buf[_DY * chunk + c], buf[_DZ * chunk + c],
+                buf[_D2 * chunk + c], buf[_RI * chunk + c], buf[_MI * chunk + c],
+                buf[_II * chunk + c], buf[_VIX * chunk + c], buf[_VIY * chunk + c],
+                buf[_VIZ * chunk + c], buf[_WIX * chunk + c], buf[_WIY * chunk + c],
+                buf[_WIZ * chunk + c], buf[_VJX * chunk + c], buf[_VJY * chunk + c],
+                buf[_VJZ * chunk + c])
+            nx = wnx if is_wall else pnx
+            ny = wny if is_wall else pny
+            nz = wnz if is_wall else pnz
+            overlap = buf[_D2 * chunk + c] if is_wall else p_overlap
+            ci = wci if is_wall else pci
+            cj = 0.0 if is_wall else pcj
+            r_eff = wr_eff if is_wall else pr_eff
+            m_eff = wm_eff if is_wall else pm_eff
+            i_roll = wi_roll if is_wall else pi_roll
+            vrx = wvrx if is_wall else pvrx
+            vry = wvry if is_wall else pvry
+            vrz = wvrz if is_wall else pvrz
+            wrx = wwrx if is_wall else pwrx
+            wry = wwry if is_wall else pwry
+            wrz = wwrz if is_wall else pwrz
+            h = _HISTORY * chunk + c
+            (fn, ftx, fty, ftz, trx, try_, trz, h0, h1, h2, h3, h4, h5, h6) = contact_pair(
+                normal_model, rolling_model, no_pull, dt,
+                (nx, ny, nz, overlap, vrx, vry, vrz, wrx, wry, wrz, r_eff, m_eff, i_roll),
+                (buf[_PARAMS * chunk + c], buf[(_PARAMS + 1) * chunk + c],
+                 buf[(_PARAMS + 2) * chunk + c], buf[(_PARAMS + 3) * chunk + c],
+                 buf[(_PARAMS + 4) * chunk + c], buf[(_PARAMS + 5) * chunk + c],
+                 buf[(_PARAMS + 6) * chunk + c], buf[(_PARAMS + 7) * chunk + c],
+                 buf[(_PARAMS + 8) * chunk + c]),
+                (buf[h], buf[h + chunk], buf[h + 2 * chunk],
+                 buf[h + 3 * chunk] if width > 3 else 0.0,
+                 buf[h + 4 * chunk] if width > 4 else 0.0,
+                 buf[h + 5 * chunk] if width > 4 else 0.0,
+                 buf[h + 6 * chunk] if width > 4 else 0.0))
+            cfx = ftx - fn * nx
+            cfy = fty - fn * ny
+            cfz = ftz - fn * nz
+            # n x F_t, shared by both torques:
+            # T_1 = c_1 n x F_t + T_r, T_2 = c_2 n x F_t - T_r
+            qx = ny * ftz - nz * fty
+            qy = nz * ftx - nx * ftz
+            qz = nx * fty - ny * ftx
+            buf[out_force * chunk + c] = cfx
+            buf[(out_force + 1) * chunk + c] = cfy
+            buf[(out_force + 2) * chunk + c] = cfz
+            buf[out_torque_i * chunk + c] = ci * qx + trx
+            buf[(out_torque_i + 1) * chunk + c] = ci * qy + try_
+            buf[(out_torque_i + 2) * chunk + c] = ci * qz + trz
+            buf[out_torque_j * chunk + c] = cj * qx - trx
+            buf[(out_torque_j + 1) * chunk + c] = cj * qy - try_
+            buf[(out_torque_j + 2) * chunk + c] = cj * qz - trz
+            o = out_history * chunk + c
+            buf[o] = h0
+            buf[o + chunk] = h1
+            buf[o + 2 * chunk] = h2
+            if width > 3:
+                buf[o + 3 * chunk] = h3
+            if width > 4:
+                buf[o + 4 * chunk] = h4
+                buf[o + 5 * chunk] = h5
+                buf[o + 6 * chunk] = h6
+
+    @njit(error_model="numpy", cache=True, inline="always")
+    def scatter_chunk(buf, staged, owner, other, partner, history, wall_history, late,
+                      late_slot, late_buffer, own, force, torque):
+        """Add the evaluated contacts, in staging order, to their particles.
+
+        ``owner[c]``: the sphere i of column c; ``other[c]``: the pair's packed entry, or
+        -1 - k for wall k. i's own sum O_i grows in ``own[i]``; the reaction goes to j's
+        force and torque, or to j's late buffer entry.
+        """
+        for c in range(staged):
+            i = owner[c]
+            cfx = buf[out_force * chunk + c]
+            cfy = buf[(out_force + 1) * chunk + c]
+            cfz = buf[(out_force + 2) * chunk + c]
+            own[i, 0] += cfx
+            own[i, 1] += cfy
+            own[i, 2] += cfz
+            own[i, 3] += buf[out_torque_i * chunk + c]
+            own[i, 4] += buf[(out_torque_i + 1) * chunk + c]
+            own[i, 5] += buf[(out_torque_i + 2) * chunk + c]
+            o = out_history * chunk + c
+            if other[c] < 0:
+                k = np.uintp(-1 - other[c])
+                for h in range(width):
+                    wall_history[i, k, h] = buf[o + h * chunk]
+                continue
+            entry = np.uintp(other[c])
+            for h in range(width):
+                history[entry, h] = buf[o + h * chunk]
+            tjx = buf[out_torque_j * chunk + c]
+            tjy = buf[(out_torque_j + 1) * chunk + c]
+            tjz = buf[(out_torque_j + 2) * chunk + c]
+            j = np.uintp(partner[entry])
+            if late[j]:  # every j of a later block is
+                # -1 only in a list that lacks the pair in row j (none built here)
+                b_e = late_slot[entry]
+                if b_e >= 0:
+                    late_buffer[b_e, 0] = -cfx
+                    late_buffer[b_e, 1] = -cfy
+                    late_buffer[b_e, 2] = -cfz
+                    late_buffer[b_e, 3] = tjx
+                    late_buffer[b_e, 4] = tjy
+                    late_buffer[b_e, 5] = tjz
+            else:
+                force[j, 0] += -cfx
+                force[j, 1] += -cfy
+                force[j, 2] += -cfz
+                torque[j, 0] += tjx
+                torque[j, 1] += tjy
+                torque[j, 2] += tjz
+
     @njit(error_model="numpy", parallel=True, cache=True)
     def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mass,
                        material, pair_table, history_start, partner, history, wall_point,
@@ -318,21 +486,31 @@ def _compile_force_pass(normal_model, rolling_model, width):
 
         The particles are split into contiguous blocks (one per thread; block b holds
         ``block_start[b]:block_start[b + 1]``, see :func:`force_blocks`), each swept in
-        index order. The total on particle j is summed in one fixed order, whatever the
-        blocks: R_j = its weight plus the reactions of the pairs its lower-index neighbours
-        own, in increasing owner index, then O_j = its own pairs in slot order and its walls,
-        and F_j = R_j + O_j. An owner adds the reaction straight into ``force[j]`` when j's
-        lower-index neighbours all lie in j's block (the sweep reaches them in increasing
-        index, and no other thread writes j). Otherwise j is *late* (``late[j]``, set with
-        the other ``late_*`` arrays by :func:`late_pairs` for these blocks): the owner leaves
-        the reaction in ``late_buffer[late_slot[entry]]`` (entry: the pair's packed entry),
-        j keeps O_j in ``own[j]``, and a second pass sums R_j from j's contiguous,
-        owner-ordered run of the buffer, and clears it. The entries of pairs that do not
-        touch stay +0.0. Adding them leaves R_j's bits unchanged except a -0.0 (the weight
-        of a clump's sphere, 0 x g) that turns +0.0, and F_j = R_j + O_j is the same bits
-        either way, since O_j starts at +0.0 and never becomes -0.0. One block (one thread)
-        has no late particle; with more, only the first rows of each block are late, and
-        the result is the same bit for bit for any thread count.
+        index order. The sweep stages each touching contact (its bodies' state, the pair
+        parameters, the history) in a buffer of ``CONTACT_CHUNK`` columns; a full buffer
+        (and the last, partly full one) is evaluated as one vector loop
+        (``evaluate_chunk``) and its results are added in staging order
+        (``scatter_chunk``). On the settled 10k settling bed this ran the force pass
+        1.4x faster than one contact at a time, with the same bits
+        (``benchmarks/RESULTS.md``, 2026-12-24).
+
+        The total on particle j is summed in one fixed order, whatever the blocks and
+        the chunks: R_j = its weight plus the reactions of the pairs its lower-index
+        neighbours own, in increasing owner index, then O_j = its own pairs in slot order
+        and its walls (summed in ``own[j]``), and F_j = R_j + O_j, added once j's
+        contacts are all evaluated. An owner adds the reaction straight into
+        ``force[j]`` when j's lower-index neighbours all lie in j's block (the sweep
+        reaches them in increasing index, and no other thread writes j). Otherwise j is
+        *late* (``late[j]``, set with the other ``late_*`` arrays by :func:`late_pairs`
+        for these blocks): the owner leaves the reaction in
+        ``late_buffer[late_slot[entry]]`` (entry: the pair's packed entry), j keeps O_j
+        in ``own[j]``, and a second pass sums R_j from j's contiguous, owner-ordered run
+        of the buffer, and clears it. The entries of pairs that do not touch stay +0.0.
+        Adding them leaves R_j's bits unchanged except a -0.0 (the weight of a clump's
+        sphere, 0 x g) that turns +0.0, and F_j = R_j + O_j is the same bits either way,
+        since O_j starts at +0.0 and never becomes -0.0. One block (one thread) has no
+        late particle; with more, only the first rows of each block are late, and the
+        result is the same bit for bit for any thread count.
 
         ``block_ticks[b]`` (int64) gains the time-stamp ticks that block b's sweep took
         (:mod:`soilbin.dem.ticks`; the second pass, 1-2 % of the pass, is not timed), which
@@ -341,9 +519,6 @@ def _compile_force_pass(normal_model, rolling_model, width):
         Plane walls: ``wall_near[i]`` (:func:`near_walls`) has bit k set when wall k may touch
         sphere i before the next neighbour build; the loop visits only those, in increasing
         k (the others' history is already clear).
-
-        Particle and wall contacts share one call of the contact law (one loop over the
-        owned slots, then the walls), which keeps the compiled loop body small.
         """
         walls = wall_point.shape[0]
         blocks = block_start.shape[0] - 1
@@ -351,6 +526,11 @@ def _compile_force_pass(normal_model, rolling_model, width):
             ticks = tick_counter()
             lo = block_start[b]
             hi = block_start[b + 1]
+            buf = np.zeros(rows * chunk)
+            owner = np.zeros(chunk, np.int64)  # column c: sphere i, and the pair's
+            other = np.zeros(chunk, np.int64)  # packed entry or -1 - k for wall k
+            staged = 0
+            complete = lo  # spheres before it have every contact evaluated and added
             for i in range(lo, hi):
                 # R_i starts at the weight; a clump's weight acts on the clump (gravity_mass 0)
                 force[i, 0] = gravity_mass[i] * gravity[0]
@@ -360,19 +540,13 @@ def _compile_force_pass(normal_model, rolling_model, width):
                 torque[i, 1] = 0.0
                 torque[i, 2] = 0.0
             for i in range(lo, hi):
+                for h in range(6):
+                    own[i, h] = 0.0  # O_i, the contacts i evaluates
                 xi = position[i, 0]
                 yi = position[i, 1]
                 zi = position[i, 2]
                 ri = radius[i]
-                mi = mass[i]
-                ii = inertia[i]
                 mat_i = material[i]
-                fx = 0.0  # O_i, the contacts i evaluates
-                fy = 0.0
-                fz = 0.0
-                tx = 0.0
-                ty = 0.0
-                tz = 0.0
                 first = history_start[i]  # i's owned pairs: packed entries first + s
                 owned = np.int64(history_start[i + 1] - first)
                 rest = wall_near[i]  # walls still to visit, one bit each
@@ -383,11 +557,11 @@ def _compile_force_pass(normal_model, rolling_model, width):
                     near += 1
                 if walls > MAX_NEAR_WALLS:
                     near = walls
-                k = 0
                 for s in range(owned + near):
-                    # unsigned: Numba's indexing then skips the negative-index wrap
-                    entry = np.uintp(first + s)
+                    c = staged
                     if s < owned:
+                        # unsigned: Numba's indexing then skips the negative-index wrap
+                        entry = np.uintp(first + s)
                         j = np.uintp(partner[entry])
                         dx = position[j, 0] - xi
                         dy = position[j, 1] - yi
@@ -405,20 +579,24 @@ def _compile_force_pass(normal_model, rolling_model, width):
                                 for h in range(3, width):
                                     history[entry, h] = 0.0
                             continue
-                        (nx, ny, nz, overlap, ci, cj, r_eff, m_eff, i_roll, vrx, vry, vrz, wrx, wry,
-                         wrz) = sphere_pair_frame(
-                            dx, dy, dz, dist2, ri, rj, mi, mass[j], ii, inertia[j], velocity[i, 0],
-                            velocity[i, 1], velocity[i, 2], velocity[j, 0], velocity[j, 1],
-                            velocity[j, 2], omega[i, 0], omega[i, 1], omega[i, 2], omega[j, 0],
-                            omega[j, 1], omega[j, 2])
+                        buf[_DX * chunk + c] = dx
+                        buf[_DY * chunk + c] = dy
+                        buf[_DZ * chunk + c] = dz
+                        buf[_D2 * chunk + c] = dist2
+                        buf[_RJ * chunk + c] = rj
+                        buf[_MJ * chunk + c] = mass[j]
+                        buf[_IJ * chunk + c] = inertia[j]
+                        buf[_VJX * chunk + c] = velocity[j, 0]
+                        buf[_VJY * chunk + c] = velocity[j, 1]
+                        buf[_VJZ * chunk + c] = velocity[j, 2]
+                        buf[_WJX * chunk + c] = omega[j, 0]
+                        buf[_WJY * chunk + c] = omega[j, 1]
+                        buf[_WJZ * chunk + c] = omega[j, 2]
+                        buf[_WALL * chunk + c] = 0.0
                         mat_j = material[j]
-                        h0 = history[entry, 0]
-                        h1 = history[entry, 1]
-                        h2 = history[entry, 2]
-                        h3 = history[entry, 3] if width > 3 else 0.0
-                        h4 = history[entry, 4] if width > 4 else 0.0
-                        h5 = history[entry, 5] if width > 4 else 0.0
-                        h6 = history[entry, 6] if width > 4 else 0.0
+                        for h in range(width):
+                            buf[(_HISTORY + h) * chunk + c] = history[entry, h]
+                        other[c] = np.int64(entry)
                     else:
                         if walls > MAX_NEAR_WALLS:
                             k = s - owned
@@ -441,90 +619,69 @@ def _compile_force_pass(normal_model, rolling_model, width):
                                 for h in range(3, width):
                                     wall_history[i, k, h] = 0.0
                             continue
-                        cj = 0.0
+                        # the wall's normal and the overlap in the offset's rows; the
+                        # pair frame's other inputs are only kept finite
+                        buf[_DX * chunk + c] = wall_normal[k, 0]
+                        buf[_DY * chunk + c] = wall_normal[k, 1]
+                        buf[_DZ * chunk + c] = wall_normal[k, 2]
+                        buf[_D2 * chunk + c] = overlap
+                        buf[_RJ * chunk + c] = ri
+                        buf[_MJ * chunk + c] = mass[i]
+                        buf[_IJ * chunk + c] = inertia[i]
+                        buf[_VJX * chunk + c] = wall_velocity[k, 0]
+                        buf[_VJY * chunk + c] = wall_velocity[k, 1]
+                        buf[_VJZ * chunk + c] = wall_velocity[k, 2]
+                        buf[_WJX * chunk + c] = 0.0
+                        buf[_WJY * chunk + c] = 0.0
+                        buf[_WJZ * chunk + c] = 0.0
+                        buf[_WALL * chunk + c] = 1.0
                         mat_j = wall_material[k]
-                        (nx, ny, nz, ci, r_eff, m_eff, i_roll, vrx, vry, vrz, wrx, wry,
-                         wrz) = sphere_wall_frame(
-                            wall_normal[k, 0], wall_normal[k, 1], wall_normal[k, 2], overlap,
-                            ri, mi, ii, velocity[i, 0], velocity[i, 1], velocity[i, 2],
-                            omega[i, 0], omega[i, 1], omega[i, 2], wall_velocity[k, 0],
-                            wall_velocity[k, 1], wall_velocity[k, 2])
-                        h0 = wall_history[i, k, 0]
-                        h1 = wall_history[i, k, 1]
-                        h2 = wall_history[i, k, 2]
-                        h3 = wall_history[i, k, 3] if width > 3 else 0.0
-                        h4 = wall_history[i, k, 4] if width > 4 else 0.0
-                        h5 = wall_history[i, k, 5] if width > 4 else 0.0
-                        h6 = wall_history[i, k, 6] if width > 4 else 0.0
-                    (fn, ftx, fty, ftz, trx, try_, trz, h0, h1, h2, h3, h4, h5, h6) = contact_pair(
-                        normal_model, rolling_model, no_pull, dt,
-                        (nx, ny, nz, overlap, vrx, vry, vrz, wrx, wry, wrz, r_eff, m_eff, i_roll),
-                        pair_parameters(pair_table, mat_i, mat_j), (h0, h1, h2, h3, h4, h5, h6))
-                    cfx = ftx - fn * nx
-                    cfy = fty - fn * ny
-                    cfz = ftz - fn * nz
-                    fx += cfx
-                    fy += cfy
-                    fz += cfz
-                    # n x F_t, shared by both torques:
-                    # T_i = c_i n x F_t + T_r, T_j = c_j n x F_t - T_r
-                    qx = ny * ftz - nz * fty
-                    qy = nz * ftx - nx * ftz
-                    qz = nx * fty - ny * ftx
-                    tx += ci * qx + trx
-                    ty += ci * qy + try_
-                    tz += ci * qz + trz
-                    if s < owned:
-                        history[entry, 0] = h0
-                        history[entry, 1] = h1
-                        history[entry, 2] = h2
-                        if width > 3:
-                            history[entry, 3] = h3
-                        if width > 4:
-                            history[entry, 4] = h4
-                            history[entry, 5] = h5
-                            history[entry, 6] = h6
-                        if late[j]:  # every j of a later block is
-                            # -1 only in a list that lacks the pair in row j (none built here)
-                            b_e = late_slot[entry]
-                            if b_e >= 0:
-                                late_buffer[b_e, 0] = -cfx
-                                late_buffer[b_e, 1] = -cfy
-                                late_buffer[b_e, 2] = -cfz
-                                late_buffer[b_e, 3] = cj * qx - trx
-                                late_buffer[b_e, 4] = cj * qy - try_
-                                late_buffer[b_e, 5] = cj * qz - trz
-                        else:
-                            force[j, 0] += -cfx
-                            force[j, 1] += -cfy
-                            force[j, 2] += -cfz
-                            torque[j, 0] += cj * qx - trx
-                            torque[j, 1] += cj * qy - try_
-                            torque[j, 2] += cj * qz - trz
-                    else:  # k: the wall of this iteration
-                        wall_history[i, k, 0] = h0
-                        wall_history[i, k, 1] = h1
-                        wall_history[i, k, 2] = h2
-                        if width > 3:
-                            wall_history[i, k, 3] = h3
-                        if width > 4:
-                            wall_history[i, k, 4] = h4
-                            wall_history[i, k, 5] = h5
-                            wall_history[i, k, 6] = h6
-                if late[i]:
-                    own[i, 0] = fx
-                    own[i, 1] = fy
-                    own[i, 2] = fz
-                    own[i, 3] = tx
-                    own[i, 4] = ty
-                    own[i, 5] = tz
-                else:  # R_i is complete: its lower-index neighbours came earlier in the sweep
-                    force[i, 0] += fx
-                    force[i, 1] += fy
-                    force[i, 2] += fz
-                    torque[i, 0] += tx
-                    torque[i, 1] += ty
-                    torque[i, 2] += tz
+                        for h in range(width):
+                            buf[(_HISTORY + h) * chunk + c] = wall_history[i, k, h]
+                        other[c] = -1 - k
+                    buf[_RI * chunk + c] = ri
+                    buf[_MI * chunk + c] = mass[i]
+                    buf[_II * chunk + c] = inertia[i]
+                    buf[_VIX * chunk + c] = velocity[i, 0]
+                    buf[_VIY * chunk + c] = velocity[i, 1]
+                    buf[_VIZ * chunk + c] = velocity[i, 2]
+                    buf[_WIX * chunk + c] = omega[i, 0]
+                    buf[_WIY * chunk + c] = omega[i, 1]
+                    buf[_WIZ * chunk + c] = omega[i, 2]
+                    params = pair_parameters(pair_table, mat_i, mat_j)
+                    for q in param_rows:
+                        buf[(_PARAMS + q) * chunk + c] = params[q]
+                    owner[c] = i
+                    staged += 1
+                    if staged == chunk:
+                        evaluate_chunk(buf, no_pull, dt)
+                        scatter_chunk(buf, staged, owner, other, partner, history,
+                                      wall_history, late, late_slot, late_buffer, own, force,
+                                      torque)
+                        staged = 0
+                        # the spheres before i are complete: F = R + O (R is, since
+                        # their lower-index neighbours came earlier in the sweep)
+                        for p in range(complete, i):
+                            if not late[p]:
+                                force[p, 0] += own[p, 0]
+                                force[p, 1] += own[p, 1]
+                                force[p, 2] += own[p, 2]
+                                torque[p, 0] += own[p, 3]
+                                torque[p, 1] += own[p, 4]
+                                torque[p, 2] += own[p, 5]
+                        complete = i
+            if staged > 0:
+                evaluate_chunk(buf, no_pull, dt)
+                scatter_chunk(buf, staged, owner, other, partner, history, wall_history, late,
+                              late_slot, late_buffer, own, force, torque)
+            for p in range(complete, hi):
+                if not late[p]:
+                    force[p, 0] += own[p, 0]
+                    force[p, 1] += own[p, 1]
+                    force[p, 2] += own[p, 2]
+                    torque[p, 0] += own[p, 3]
+                    torque[p, 1] += own[p, 4]
+                    torque[p, 2] += own[p, 5]
             took = np.int64(tick_counter() - ticks)
             if took > 0:  # a counter that stepped back (another core's) adds nothing
                 block_ticks[b] += took
@@ -555,7 +712,6 @@ def _compile_force_pass(normal_model, rolling_model, width):
             torque[i, 2] = tz + own[i, 5]
 
     return compute_forces
-
 
 MAX_NEAR_WALLS = 63
 
