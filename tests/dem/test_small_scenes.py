@@ -253,10 +253,9 @@ def test_force_pass_gives_the_same_bits_for_any_contiguous_blocks():
     # a list whose lower-index slots are not sorted (as the GPU build leaves them): every
     # late particle is still found (forces() checks them by the minimum), so no thread
     # writes another block's sphere
-    unsorted = dataclasses.replace(nb, index=nb.index.copy(), mirror=nb.mirror.copy())
+    unsorted = dataclasses.replace(nb, index=nb.index.copy())
     for i in range(n):
         unsorted.index[i, nb.owned[i]:nb.count[i]] = nb.index[i, nb.owned[i]:nb.count[i]][::-1]
-    kernels_cpu.mirror_slots(unsorted.index, unsorted.count, unsorted.owned, unsorted.mirror)
     forces(block_start, unsorted)
 
 

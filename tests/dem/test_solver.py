@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from soilbin.benchcases.settling import build_settling
+from soilbin.dem import kernels_cpu
 from soilbin.dem.kernels_cpu import bounding_box
 from soilbin.dem.model import DemModelBuilder
 from soilbin.dem.neighbors import grid_for, rebuild
@@ -91,13 +92,21 @@ def test_bounding_box_is_numpys():
 
 
 def test_mirror_slots_point_back():
+    """The map the GPU driver gets with a CPU list: every lower-index slot points at the
+    slot where its neighbour owns the pair."""
     model, state = _run_settling(5, 300, 2)
     nb = state.neighbors
+    mirror = np.full(nb.index.shape, 7, np.int32)
+    kernels_cpu.mirror_slots(nb.index, nb.count, nb.owned, mirror)
+    checked = 0
     for i in range(model.particle_count):
-        for s in range(nb.count[i]):
+        assert np.all(mirror[i, :nb.owned[i]] == -1)
+        for s in range(nb.owned[i], nb.count[i]):
             j = nb.index[i, s]
-            if j < i:
-                assert nb.index[j, nb.mirror[i, s]] == i
+            assert j < i and nb.index[j, mirror[i, s]] == i
+            assert kernels_cpu.owner_slot(nb.index, nb.owned, j, i) == mirror[i, s]
+            checked += 1
+    assert checked > 300  # 350 spheres settling: 365 lower-index pairs at step 300
 
 
 def test_momentum_is_conserved_between_particles():
@@ -249,7 +258,7 @@ def test_owned_pairs_are_packed_in_slot_order_and_carried_when_rows_grow():
     rows = old.history_rows(old.slots)
     assert rows.shape == (model.particle_count, old.slots, old.width)
     back = NeighborList.from_rows(index=old.index, count=old.count, owned=old.owned,
-                                  history=rows, mirror=old.mirror,
+                                  history=rows,
                                   position_at_build=old.position_at_build, skin=old.skin)
     for name in ("history_start", "partner", "history"):
         assert np.array_equal(getattr(back, name), getattr(old, name)), name

@@ -270,8 +270,9 @@ def carry_history(old_start, old_partner, old_history, new_index, new_owned, new
 def mirror_slots(nbr_index, nbr_count, nbr_owned, mirror):
     """For every slot (i, s) past the owned ones (j = index[i, s] < i), i's slot in row j.
 
-    :func:`late_pairs` (and the CUDA driver's gather pass) find through it the slot where
-    j owns the pair.
+    The CUDA driver's gather pass finds through it the slot where j owns the pair; this
+    fills it for a list built on the CPU when the list goes to the device (the CPU path
+    needs it only for its few late particles, :func:`late_pairs`).
     """
     n = nbr_index.shape[0]
     for i in prange(n):
@@ -830,7 +831,16 @@ def is_late(nbr_index, nbr_count, nbr_owned, i, lo):
 
 
 @njit(error_model="numpy", cache=True)
-def late_pairs(nbr_index, nbr_count, nbr_owned, mirror, history_start, block_start, late,
+def owner_slot(nbr_index, nbr_owned, owner, j):
+    """The slot of j among the pairs ``owner`` owns, or -1 (j not in that part of its row)."""
+    for t in range(nbr_owned[owner]):
+        if nbr_index[owner, t] == j:
+            return t
+    return -1
+
+
+@njit(error_model="numpy", cache=True)
+def late_pairs(nbr_index, nbr_count, nbr_owned, history_start, block_start, late,
                late_slot, late_particles, late_start):
     """The late particles of a cut, and their slots in the force pass's late buffer.
 
@@ -840,9 +850,9 @@ def late_pairs(nbr_index, nbr_count, nbr_owned, mirror, history_start, block_sta
     buffer entries ``late_start[r]:late_start[r + 1]``, one per lower-index neighbour, in
     increasing neighbour index; and sets, for each such neighbour i owning the pair in
     its slot s, ``late_slot[history_start[i] + s]`` to the entry (``late_slot`` is packed
-    as ``NeighborList.history``); every other to -1. A pair that only
-    the later row lists (``mirror`` -1, never in a list built here) keeps an entry that no
-    owner writes.
+    as ``NeighborList.history``; s from :func:`owner_slot`, a scan of i's owned pairs
+    done only for the late particles); every other to -1. A pair that only the later row
+    lists (never in a list built here) keeps an entry that no owner writes.
 
     Returns
     -------
@@ -861,8 +871,10 @@ def late_pairs(nbr_index, nbr_count, nbr_owned, mirror, history_start, block_sta
                 late_particles[r] = i
                 late_start[r] = e
                 for s in range(nbr_owned[i], nbr_count[i]):
-                    if mirror[i, s] >= 0:
-                        late_slot[history_start[nbr_index[i, s]] + mirror[i, s]] = e
+                    owner = nbr_index[i, s]
+                    t = owner_slot(nbr_index, nbr_owned, owner, i)
+                    if t >= 0:
+                        late_slot[history_start[owner] + t] = e
                     e += 1
                 r += 1
     late_start[r] = e

@@ -22,7 +22,6 @@ from soilbin.dem.kernels_cpu import (
     carry_history,
     gather_cells,
     late_pairs,
-    mirror_slots,
 )
 from soilbin.dem.state import NeighborList, packed_start
 
@@ -94,8 +93,8 @@ def late_particles_for(neighbors: NeighborList, block_start: np.ndarray) -> Late
     flag, slot = np.zeros(n, np.uint8), np.zeros(neighbors.partner.shape[0], np.int32)
     particles, start = np.zeros(n, np.int64), np.zeros(n + 1, np.int64)
     late, entries = late_pairs(neighbors.index, neighbors.count, neighbors.owned,
-                               neighbors.mirror, neighbors.history_start, block_start, flag,
-                               slot, particles, start)
+                               neighbors.history_start, block_start, flag, slot, particles,
+                               start)
     return LateParticles(flag=flag, slot=slot, particles=particles[:late],
                          start=start[:late + 1], buffer=np.zeros((entries, 6)))
 
@@ -156,7 +155,6 @@ def rebuild(position: np.ndarray, radius: np.ndarray, neighbors: NeighborList,
     fresh.history = np.empty((entries, width))
     carry_history(neighbors.history_start, neighbors.partner, neighbors.history, fresh.index,
                   fresh.owned, fresh.history_start, fresh.partner, fresh.history)
-    mirror_slots(fresh.index, fresh.count, fresh.owned, fresh.mirror)
     fresh.position_at_build[:] = position
     fresh.skin = skin
     fresh.builds = neighbors.builds + 1

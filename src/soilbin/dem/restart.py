@@ -21,10 +21,11 @@ _STATE_ARRAYS = ("position", "velocity", "angular_velocity", "force", "torque", 
                  "clump_position", "clump_velocity", "clump_quaternion", "clump_momentum")
 # Files written before 2026-12-22 hold the history in rows, (n, slots, width), and lack
 # "history_start"; those before 2026-12-21 also hold a scratch "partner" of shape
-# (n, slots, 6). Both still load.
-_NEIGHBOR_ARRAYS = ("index", "count", "owned", "history_start", "partner", "history", "mirror",
+# (n, slots, 6). Both still load. Files before 2026-12-24 also hold a "mirror" (n, slots),
+# which the list no longer keeps; it is not read.
+_NEIGHBOR_ARRAYS = ("index", "count", "owned", "history_start", "partner", "history",
                     "position_at_build")
-_ROW_NEIGHBOR_ARRAYS = ("index", "count", "owned", "history", "mirror", "position_at_build")
+_ROW_NEIGHBOR_ARRAYS = ("index", "count", "owned", "history", "position_at_build")
 
 
 def model_fingerprint(model) -> dict:

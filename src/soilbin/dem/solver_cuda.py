@@ -23,6 +23,7 @@ from typing import Literal
 
 import numpy as np
 
+from soilbin.dem.kernels_cpu import mirror_slots
 from soilbin.dem.neighbors import MAX_CELLS_PER_PARTICLE, initial_slots, rebuild
 from soilbin.dem.solver import skin_and_speed_limit
 from soilbin.dem.state import DemState, NeighborList, history_width
@@ -245,6 +246,11 @@ class SolverDEMCuda:
         slots = max(nb.slots, device_slots(m.radius, self.skin, largest))
         width = nb.width
 
+        # where each lower-index neighbour owns the pair: the gather pass's map (the CPU
+        # list does not keep it; the device rebuilds it with every list it builds)
+        mirror = np.full(nb.index.shape, -1, np.int32)
+        mirror_slots(nb.index, nb.count, nb.owned, mirror)
+
         def padded(a, fill):
             out = np.full((n, slots) + a.shape[2:], fill, dtype=a.dtype)
             out[:, :a.shape[1]] = a
@@ -263,7 +269,7 @@ class SolverDEMCuda:
         d = {
             "index": padded(nb.index, 0), "count": cuda.to_device(nb.count),
             "owned": cuda.to_device(nb.owned), "history": cuda.to_device(nb.history_rows(slots)),
-            "mirror": padded(nb.mirror, -1), "partner": cuda.to_device(np.zeros((n, slots, 6))),
+            "mirror": padded(mirror, -1), "partner": cuda.to_device(np.zeros((n, slots, 6))),
             "position_at_build": cuda.to_device(nb.position_at_build),
             "new_index": cuda.device_array((n, slots), np.int32),
             "new_count": cuda.device_array(n, np.int32),
@@ -322,7 +328,6 @@ class SolverDEMCuda:
         state.neighbors = NeighborList.from_rows(
             index=d["index"].copy_to_host(), count=d["count"].copy_to_host(),
             owned=d["owned"].copy_to_host(), history=d["history"].copy_to_host(),
-            mirror=d["mirror"].copy_to_host(),
             position_at_build=d["position_at_build"].copy_to_host(), skin=self.skin,
             builds=scene.base_builds + int(health[HEALTH_BUILDS]))
 

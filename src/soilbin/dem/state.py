@@ -57,8 +57,6 @@ class NeighborList:
     history : ndarray of shape (entries, width)
         Contact history of each owned pair (width from :func:`history_width`), seen from
         its owner.
-    mirror : ndarray of shape (n, slots), int32
-        For a slot (i, s) with j < i, the slot of i in row j (-1 otherwise).
     position_at_build : ndarray of shape (n, 3)
         Positions when the list was built [m].
     skin : float
@@ -73,7 +71,6 @@ class NeighborList:
     history_start: np.ndarray
     partner: np.ndarray
     history: np.ndarray
-    mirror: np.ndarray
     position_at_build: np.ndarray
     skin: float
     builds: int = 0
@@ -87,12 +84,11 @@ class NeighborList:
                    owned=np.zeros(particle_count, np.int32),
                    history_start=np.zeros(particle_count + 1, np.int64),
                    partner=np.zeros(0, np.int32), history=np.zeros((0, width)),
-                   mirror=np.full((particle_count, slots), -1, np.int32),
                    position_at_build=np.full((particle_count, 3), np.inf), skin=skin)
 
     @classmethod
     def from_rows(cls, *, index: np.ndarray, count: np.ndarray, owned: np.ndarray,
-                  history: np.ndarray, mirror: np.ndarray, position_at_build: np.ndarray,
+                  history: np.ndarray, position_at_build: np.ndarray,
                   skin: float, builds: int = 0) -> NeighborList:
         """A list from history kept in rows, shape (n, row_slots, width), row i valid up
         to ``owned[i]`` (the GPU driver's layout, and that of checkpoints written before
@@ -100,7 +96,7 @@ class NeighborList:
         rows, cols = ragged_positions(owned)
         return cls(index=index, count=count, owned=owned, history_start=packed_start(owned),
                    partner=np.ascontiguousarray(index[rows, cols], np.int32),
-                   history=np.ascontiguousarray(history[rows, cols]), mirror=mirror,
+                   history=np.ascontiguousarray(history[rows, cols]),
                    position_at_build=position_at_build, skin=skin, builds=builds)
 
     @property
