@@ -308,12 +308,18 @@ CONTACT_CHUNK = 64
 compiler vectorising the loop (2026-12-24)."""
 
 # Rows of the force pass's staging buffer, CONTACT_CHUNK values each (one per contact).
-# Inputs: centre offset and its square (a wall: its normal and the overlap), radii,
-# masses, moments of inertia, velocities and angular velocities of both bodies (a wall:
-# its velocity, no spin), 1.0 for a wall contact, the material-pair parameters; then the
-# history (width rows). Outputs: force on body 1, torques on bodies 1 and 2, new history.
-(_DX, _DY, _DZ, _D2, _RI, _RJ, _MI, _MJ, _II, _IJ, _VIX, _VIY, _VIZ, _VJX, _VJY, _VJZ, _WIX,
- _WIY, _WIZ, _WJX, _WJY, _WJZ, _WALL, _PARAMS) = range(24)
+# Inputs: centre offset and its square (a wall: its normal and the overlap); each body's
+# radius, mass, moment of inertia, velocity and angular velocity (a wall: the sphere's
+# radius, mass and inertia again, the wall's velocity, no spin); 1.0 for a wall contact;
+# the material-pair parameters; then the history (width rows). Outputs: force on body 1,
+# torques on bodies 1 and 2, new history.
+_DX, _DY, _DZ, _D2 = range(4)
+_R, _M, _I, _V, _W = 0, 1, 2, 3, 6  # a body's rows, from its first
+_BODY_ROWS = 9
+_BODY1 = 4
+_BODY2 = _BODY1 + _BODY_ROWS
+_WALL = _BODY2 + _BODY_ROWS
+_PARAMS = _WALL + 1
 _PARAM_ROWS = 9  # pair_parameters' tuple
 _HISTORY = _PARAMS + _PARAM_ROWS
 
@@ -335,6 +341,29 @@ def _compile_force_pass(normal_model, rolling_model, width):
     param_rows = tuple(q for q in range(_PARAM_ROWS) if used[q])
 
     @njit(error_model="numpy", cache=True, inline="always")
+    def stage_body(buf, c, first_row, r, m, inertia, vx, vy, vz, wx, wy, wz):
+        """Put one body's radius [m], mass [kg], moment of inertia [kg m^2], velocity
+        [m/s] and angular velocity [rad/s] into column c, from row ``first_row``."""
+        buf[(first_row + _R) * chunk + c] = r
+        buf[(first_row + _M) * chunk + c] = m
+        buf[(first_row + _I) * chunk + c] = inertia
+        buf[(first_row + _V) * chunk + c] = vx
+        buf[(first_row + _V + 1) * chunk + c] = vy
+        buf[(first_row + _V + 2) * chunk + c] = vz
+        buf[(first_row + _W) * chunk + c] = wx
+        buf[(first_row + _W + 1) * chunk + c] = wy
+        buf[(first_row + _W + 2) * chunk + c] = wz
+
+    @njit(error_model="numpy", cache=True, inline="always")
+    def read_body(buf, c, first_row):
+        """The body that :func:`stage_body` put into column c from row ``first_row``."""
+        return (buf[(first_row + _R) * chunk + c], buf[(first_row + _M) * chunk + c],
+                buf[(first_row + _I) * chunk + c], buf[(first_row + _V) * chunk + c],
+                buf[(first_row + _V + 1) * chunk + c], buf[(first_row + _V + 2) * chunk + c],
+                buf[(first_row + _W) * chunk + c], buf[(first_row + _W + 1) * chunk + c],
+                buf[(first_row + _W + 2) * chunk + c])
+
+    @njit(error_model="numpy", cache=True, inline="always")
     def evaluate_chunk(buf, no_pull, dt):
         """The contact law on every column of the staging buffer, as one vector loop.
 
@@ -345,28 +374,25 @@ def _compile_force_pass(normal_model, rolling_model, width):
         """
         for c in range(chunk):
             is_wall = buf[_WALL * chunk + c] != 0.0
+            dx = buf[_DX * chunk + c]
+            dy = buf[_DY * chunk + c]
+            dz = buf[_DZ * chunk + c]
+            d2 = buf[_D2 * chunk + c]
+            r1, m1, i1, v1x, v1y, v1z, w1x, w1y, w1z = read_body(buf, c, _BODY1)
+            r2, m2, i2, v2x, v2y, v2z, w2x, w2y, w2z = read_body(buf, c, _BODY2)
             (pnx, pny, pnz, p_overlap, pci, pcj, pr_eff, pm_eff, pi_roll, pvrx, pvry, pvrz,
-             pwrx, pwry, pwrz) = sphere_pair_frame(
-                buf[_DX * chunk + c], buf[_DY * chunk + c], buf[_DZ * chunk + c],
-                buf[_D2 * chunk + c], buf[_RI * chunk + c], buf[_RJ * chunk + c],
-                buf[_MI * chunk + c], buf[_MJ * chunk + c], buf[_II * chunk + c],
-                buf[_IJ * chunk + c], buf[_VIX * chunk + c], buf[_VIY * chunk + c],
-                buf[_VIZ * chunk + c], buf[_VJX * chunk + c], buf[_VJY * chunk + c],
-                buf[_VJZ * chunk + c], buf[_WIX * chunk + c], buf[_WIY * chunk + c],
-                buf[_WIZ * chunk + c], buf[_WJX * chunk + c], buf[_WJY * chunk + c],
-                buf[_WJZ * chunk + c])
+             pwrx, pwry, pwrz) = sphere_pair_frame(dx, dy, dz, d2, r1, r2, m1, m2, i1, i2, v1x,
+                                                   v1y, v1z, v2x, v2y, v2z, w1x, w1y, w1z, w2x,
+                                                   w2y, w2z)
+            # a wall: its normal in the offset's rows, the overlap in d2's, its velocity
+            # as body 2's
             (wnx, wny, wnz, wci, wr_eff, wm_eff, wi_roll, wvrx, wvry, wvrz, wwrx, wwry,
-             wwrz) = sphere_wall_frame(
-                buf[_DX * chunk + c], buf[_DY * chunk + c], buf[_DZ * chunk + c],
-                buf[_D2 * chunk + c], buf[_RI * chunk + c], buf[_MI * chunk + c],
-                buf[_II * chunk + c], buf[_VIX * chunk + c], buf[_VIY * chunk + c],
-                buf[_VIZ * chunk + c], buf[_WIX * chunk + c], buf[_WIY * chunk + c],
-                buf[_WIZ * chunk + c], buf[_VJX * chunk + c], buf[_VJY * chunk + c],
-                buf[_VJZ * chunk + c])
+             wwrz) = sphere_wall_frame(dx, dy, dz, d2, r1, m1, i1, v1x, v1y, v1z, w1x, w1y,
+                                       w1z, v2x, v2y, v2z)
             nx = wnx if is_wall else pnx
             ny = wny if is_wall else pny
             nz = wnz if is_wall else pnz
-            overlap = buf[_D2 * chunk + c] if is_wall else p_overlap
+            overlap = d2 if is_wall else p_overlap
             ci = wci if is_wall else pci
             cj = 0.0 if is_wall else pcj
             r_eff = wr_eff if is_wall else pr_eff
@@ -470,6 +496,20 @@ def _compile_force_pass(normal_model, rolling_model, width):
                 torque[j, 0] += tjx
                 torque[j, 1] += tjy
                 torque[j, 2] += tjz
+
+    @njit(error_model="numpy", cache=True, inline="always")
+    def add_own_sums(complete, upto, late, own, force, torque):
+        """F = R + O for the spheres ``complete`` .. ``upto - 1``, whose contacts are all
+        added (R is complete: their lower-index neighbours came earlier in the sweep),
+        except the late ones (the second pass adds theirs)."""
+        for p in range(complete, upto):
+            if not late[p]:
+                force[p, 0] += own[p, 0]
+                force[p, 1] += own[p, 1]
+                force[p, 2] += own[p, 2]
+                torque[p, 0] += own[p, 3]
+                torque[p, 1] += own[p, 4]
+                torque[p, 2] += own[p, 5]
 
     @njit(error_model="numpy", parallel=True, cache=True)
     def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mass,
@@ -584,15 +624,9 @@ def _compile_force_pass(normal_model, rolling_model, width):
                         buf[_DY * chunk + c] = dy
                         buf[_DZ * chunk + c] = dz
                         buf[_D2 * chunk + c] = dist2
-                        buf[_RJ * chunk + c] = rj
-                        buf[_MJ * chunk + c] = mass[j]
-                        buf[_IJ * chunk + c] = inertia[j]
-                        buf[_VJX * chunk + c] = velocity[j, 0]
-                        buf[_VJY * chunk + c] = velocity[j, 1]
-                        buf[_VJZ * chunk + c] = velocity[j, 2]
-                        buf[_WJX * chunk + c] = omega[j, 0]
-                        buf[_WJY * chunk + c] = omega[j, 1]
-                        buf[_WJZ * chunk + c] = omega[j, 2]
+                        stage_body(buf, c, _BODY2, rj, mass[j], inertia[j], velocity[j, 0],
+                                   velocity[j, 1], velocity[j, 2], omega[j, 0], omega[j, 1],
+                                   omega[j, 2])
                         buf[_WALL * chunk + c] = 0.0
                         mat_j = material[j]
                         for h in range(width):
@@ -626,29 +660,16 @@ def _compile_force_pass(normal_model, rolling_model, width):
                         buf[_DY * chunk + c] = wall_normal[k, 1]
                         buf[_DZ * chunk + c] = wall_normal[k, 2]
                         buf[_D2 * chunk + c] = overlap
-                        buf[_RJ * chunk + c] = ri
-                        buf[_MJ * chunk + c] = mass[i]
-                        buf[_IJ * chunk + c] = inertia[i]
-                        buf[_VJX * chunk + c] = wall_velocity[k, 0]
-                        buf[_VJY * chunk + c] = wall_velocity[k, 1]
-                        buf[_VJZ * chunk + c] = wall_velocity[k, 2]
-                        buf[_WJX * chunk + c] = 0.0
-                        buf[_WJY * chunk + c] = 0.0
-                        buf[_WJZ * chunk + c] = 0.0
+                        stage_body(buf, c, _BODY2, ri, mass[i], inertia[i], wall_velocity[k, 0],
+                                   wall_velocity[k, 1], wall_velocity[k, 2], 0.0, 0.0, 0.0)
                         buf[_WALL * chunk + c] = 1.0
                         mat_j = wall_material[k]
                         for h in range(width):
                             buf[(_HISTORY + h) * chunk + c] = wall_history[i, k, h]
                         other[c] = -1 - k
-                    buf[_RI * chunk + c] = ri
-                    buf[_MI * chunk + c] = mass[i]
-                    buf[_II * chunk + c] = inertia[i]
-                    buf[_VIX * chunk + c] = velocity[i, 0]
-                    buf[_VIY * chunk + c] = velocity[i, 1]
-                    buf[_VIZ * chunk + c] = velocity[i, 2]
-                    buf[_WIX * chunk + c] = omega[i, 0]
-                    buf[_WIY * chunk + c] = omega[i, 1]
-                    buf[_WIZ * chunk + c] = omega[i, 2]
+                    stage_body(buf, c, _BODY1, ri, mass[i], inertia[i], velocity[i, 0],
+                               velocity[i, 1], velocity[i, 2], omega[i, 0], omega[i, 1],
+                               omega[i, 2])
                     params = pair_parameters(pair_table, mat_i, mat_j)
                     for q in param_rows:
                         buf[(_PARAMS + q) * chunk + c] = params[q]
@@ -660,29 +681,13 @@ def _compile_force_pass(normal_model, rolling_model, width):
                                       wall_history, late, late_slot, late_buffer, own, force,
                                       torque)
                         staged = 0
-                        # the spheres before i are complete: F = R + O (R is, since
-                        # their lower-index neighbours came earlier in the sweep)
-                        for p in range(complete, i):
-                            if not late[p]:
-                                force[p, 0] += own[p, 0]
-                                force[p, 1] += own[p, 1]
-                                force[p, 2] += own[p, 2]
-                                torque[p, 0] += own[p, 3]
-                                torque[p, 1] += own[p, 4]
-                                torque[p, 2] += own[p, 5]
+                        add_own_sums(complete, i, late, own, force, torque)
                         complete = i
             if staged > 0:
                 evaluate_chunk(buf, no_pull, dt)
                 scatter_chunk(buf, staged, owner, other, partner, history, wall_history, late,
                               late_slot, late_buffer, own, force, torque)
-            for p in range(complete, hi):
-                if not late[p]:
-                    force[p, 0] += own[p, 0]
-                    force[p, 1] += own[p, 1]
-                    force[p, 2] += own[p, 2]
-                    torque[p, 0] += own[p, 3]
-                    torque[p, 1] += own[p, 4]
-                    torque[p, 2] += own[p, 5]
+            add_own_sums(complete, hi, late, own, force, torque)
             took = np.int64(tick_counter() - ticks)
             if took > 0:  # a counter that stepped back (another core's) adds nothing
                 block_ticks[b] += took
