@@ -315,3 +315,18 @@ def test_force_pass_times_its_blocks():
     solver = SolverDEM(model, dt=1.25e-4, skin=0.0025, threads=2)
     solver.run(state, steps=50)
     assert solver._block_ticks.shape == (2,) and np.all(solver._block_ticks > 0)
+
+
+def test_force_pass_kernels_go_into_the_cache():
+    """A new force-pass kernel (as in a new process) loads from Numba's cache: one over
+    inner njit functions was compiled again by every process (11-17 s each), so the
+    helpers are module functions."""
+    from soilbin.benchcases.settling import SKIN, TIME_STEP, build_settling
+
+    model, state = build_settling(3)
+    for _ in range(2):  # the first may compile and save; the second must load
+        kernels_cpu._compile_force_pass.cache_clear()
+        solver = SolverDEM(model, dt=TIME_STEP, skin=SKIN, threads=1)
+        solver.run(state, steps=2)
+    stats = solver._force_pass.stats
+    assert sum(stats.cache_hits.values()) == 1 and not sum(stats.cache_misses.values())

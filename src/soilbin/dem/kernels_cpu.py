@@ -324,192 +324,208 @@ _PARAM_ROWS = 9  # pair_parameters' tuple
 _HISTORY = _PARAMS + _PARAM_ROWS
 
 
-@functools.cache
-def _compile_force_pass(normal_model, rolling_model, width):
-    """Compile :func:`force_pass`'s kernel; its three arguments become constants in it."""
+@njit(error_model="numpy", cache=True, inline="always")
+def _stage_body(buf, c, first_row, r, m, inertia, vx, vy, vz, wx, wy, wz):
+    """Put one body's radius [m], mass [kg], moment of inertia [kg m^2], velocity
+    [m/s] and angular velocity [rad/s] into column c, from row ``first_row``."""
+    chunk = CONTACT_CHUNK
+    buf[(first_row + _R) * chunk + c] = r
+    buf[(first_row + _M) * chunk + c] = m
+    buf[(first_row + _I) * chunk + c] = inertia
+    buf[(first_row + _V) * chunk + c] = vx
+    buf[(first_row + _V + 1) * chunk + c] = vy
+    buf[(first_row + _V + 2) * chunk + c] = vz
+    buf[(first_row + _W) * chunk + c] = wx
+    buf[(first_row + _W + 1) * chunk + c] = wy
+    buf[(first_row + _W + 2) * chunk + c] = wz
+
+
+@njit(error_model="numpy", cache=True, inline="always")
+def _read_body(buf, c, first_row):
+    """The body that :func:`_stage_body` put into column c from row ``first_row``."""
+    chunk = CONTACT_CHUNK
+    return (buf[(first_row + _R) * chunk + c], buf[(first_row + _M) * chunk + c],
+            buf[(first_row + _I) * chunk + c], buf[(first_row + _V) * chunk + c],
+            buf[(first_row + _V + 1) * chunk + c], buf[(first_row + _V + 2) * chunk + c],
+            buf[(first_row + _W) * chunk + c], buf[(first_row + _W + 1) * chunk + c],
+            buf[(first_row + _W + 2) * chunk + c])
+
+
+@njit(error_model="numpy", cache=True, inline="always")
+def _evaluate_chunk(buf, normal_model, rolling_model, width, no_pull, dt):
+    """The contact law on every column of the staging buffer, as one vector loop.
+
+    Only this buffer is read and written, at offsets that are constants once this is
+    inlined into the force pass (the laws and the width are constants there; a
+    closure over these helpers would not be cached), so the compiler proves the rows
+    apart and vectorises (8 contacts per AVX-512 instruction; the same IEEE operations,
+    hence the same bits, as one by one). Columns past the staged ones hold stale
+    contacts; their results are unused.
+    """
     chunk = CONTACT_CHUNK
     out_force = _HISTORY + width  # then the torques on 1 and 2, then the new history
     out_torque_i = out_force + 3
     out_torque_j = out_force + 6
     out_history = out_force + 9
-    rows = out_history + width
+    for c in range(chunk):
+        is_wall = buf[_WALL * chunk + c] != 0.0
+        dx = buf[_DX * chunk + c]
+        dy = buf[_DY * chunk + c]
+        dz = buf[_DZ * chunk + c]
+        d2 = buf[_D2 * chunk + c]
+        r1, m1, i1, v1x, v1y, v1z, w1x, w1y, w1z = _read_body(buf, c, _BODY1)
+        r2, m2, i2, v2x, v2y, v2z, w2x, w2y, w2z = _read_body(buf, c, _BODY2)
+        (pnx, pny, pnz, p_overlap, pci, pcj, pr_eff, pm_eff, pi_roll, pvrx, pvry, pvrz,
+         pwrx, pwry, pwrz) = sphere_pair_frame(dx, dy, dz, d2, r1, r2, m1, m2, i1, i2, v1x,
+                                               v1y, v1z, v2x, v2y, v2z, w1x, w1y, w1z, w2x,
+                                               w2y, w2z)
+        # a wall: its normal in the offset's rows, the overlap in d2's, its velocity
+        # as body 2's
+        (wnx, wny, wnz, wci, wr_eff, wm_eff, wi_roll, wvrx, wvry, wvrz, wwrx, wwry,
+         wwrz) = sphere_wall_frame(dx, dy, dz, d2, r1, m1, i1, v1x, v1y, v1z, w1x, w1y,
+                                   w1z, v2x, v2y, v2z)
+        nx = wnx if is_wall else pnx
+        ny = wny if is_wall else pny
+        nz = wnz if is_wall else pnz
+        overlap = d2 if is_wall else p_overlap
+        ci = wci if is_wall else pci
+        cj = 0.0 if is_wall else pcj
+        r_eff = wr_eff if is_wall else pr_eff
+        m_eff = wm_eff if is_wall else pm_eff
+        i_roll = wi_roll if is_wall else pi_roll
+        vrx = wvrx if is_wall else pvrx
+        vry = wvry if is_wall else pvry
+        vrz = wvrz if is_wall else pvrz
+        wrx = wwrx if is_wall else pwrx
+        wry = wwry if is_wall else pwry
+        wrz = wwrz if is_wall else pwrz
+        h = _HISTORY * chunk + c
+        (fn, ftx, fty, ftz, trx, try_, trz, h0, h1, h2, h3, h4, h5, h6) = contact_pair(
+            normal_model, rolling_model, no_pull, dt,
+            (nx, ny, nz, overlap, vrx, vry, vrz, wrx, wry, wrz, r_eff, m_eff, i_roll),
+            (buf[_PARAMS * chunk + c], buf[(_PARAMS + 1) * chunk + c],
+             buf[(_PARAMS + 2) * chunk + c], buf[(_PARAMS + 3) * chunk + c],
+             buf[(_PARAMS + 4) * chunk + c], buf[(_PARAMS + 5) * chunk + c],
+             buf[(_PARAMS + 6) * chunk + c], buf[(_PARAMS + 7) * chunk + c],
+             buf[(_PARAMS + 8) * chunk + c]),
+            (buf[h], buf[h + chunk], buf[h + 2 * chunk],
+             buf[h + 3 * chunk] if width > 3 else 0.0,
+             buf[h + 4 * chunk] if width > 4 else 0.0,
+             buf[h + 5 * chunk] if width > 4 else 0.0,
+             buf[h + 6 * chunk] if width > 4 else 0.0))
+        cfx = ftx - fn * nx
+        cfy = fty - fn * ny
+        cfz = ftz - fn * nz
+        # n x F_t, shared by both torques:
+        # T_1 = c_1 n x F_t + T_r, T_2 = c_2 n x F_t - T_r
+        qx = ny * ftz - nz * fty
+        qy = nz * ftx - nx * ftz
+        qz = nx * fty - ny * ftx
+        buf[out_force * chunk + c] = cfx
+        buf[(out_force + 1) * chunk + c] = cfy
+        buf[(out_force + 2) * chunk + c] = cfz
+        buf[out_torque_i * chunk + c] = ci * qx + trx
+        buf[(out_torque_i + 1) * chunk + c] = ci * qy + try_
+        buf[(out_torque_i + 2) * chunk + c] = ci * qz + trz
+        buf[out_torque_j * chunk + c] = cj * qx - trx
+        buf[(out_torque_j + 1) * chunk + c] = cj * qy - try_
+        buf[(out_torque_j + 2) * chunk + c] = cj * qz - trz
+        o = out_history * chunk + c
+        buf[o] = h0
+        buf[o + chunk] = h1
+        buf[o + 2 * chunk] = h2
+        if width > 3:
+            buf[o + 3 * chunk] = h3
+        if width > 4:
+            buf[o + 4 * chunk] = h4
+            buf[o + 5 * chunk] = h5
+            buf[o + 6 * chunk] = h6
+
+
+@njit(error_model="numpy", cache=True, inline="always")
+def _scatter_chunk(buf, width, staged, owner, other, partner, history, wall_history,
+                   late, late_slot, late_buffer, own, force, torque):
+    """Add the evaluated contacts, in staging order, to their particles.
+
+    ``owner[c]``: the sphere i of column c; ``other[c]``: the pair's packed entry, or
+    -1 - k for wall k. i's own sum O_i grows in ``own[i]``; the reaction goes to j's
+    force and torque, or to j's late buffer entry.
+    """
+    chunk = CONTACT_CHUNK
+    out_force = _HISTORY + width  # then the torques on 1 and 2, then the new history
+    out_torque_i = out_force + 3
+    out_torque_j = out_force + 6
+    out_history = out_force + 9
+    for c in range(staged):
+        i = owner[c]
+        cfx = buf[out_force * chunk + c]
+        cfy = buf[(out_force + 1) * chunk + c]
+        cfz = buf[(out_force + 2) * chunk + c]
+        own[i, 0] += cfx
+        own[i, 1] += cfy
+        own[i, 2] += cfz
+        own[i, 3] += buf[out_torque_i * chunk + c]
+        own[i, 4] += buf[(out_torque_i + 1) * chunk + c]
+        own[i, 5] += buf[(out_torque_i + 2) * chunk + c]
+        o = out_history * chunk + c
+        if other[c] < 0:
+            k = np.uintp(-1 - other[c])
+            for h in range(width):
+                wall_history[i, k, h] = buf[o + h * chunk]
+            continue
+        entry = np.uintp(other[c])
+        for h in range(width):
+            history[entry, h] = buf[o + h * chunk]
+        tjx = buf[out_torque_j * chunk + c]
+        tjy = buf[(out_torque_j + 1) * chunk + c]
+        tjz = buf[(out_torque_j + 2) * chunk + c]
+        j = np.uintp(partner[entry])
+        if late[j]:  # every j of a later block is
+            # -1 only in a list that lacks the pair in row j (none built here)
+            b_e = late_slot[entry]
+            if b_e >= 0:
+                late_buffer[b_e, 0] = -cfx
+                late_buffer[b_e, 1] = -cfy
+                late_buffer[b_e, 2] = -cfz
+                late_buffer[b_e, 3] = tjx
+                late_buffer[b_e, 4] = tjy
+                late_buffer[b_e, 5] = tjz
+        else:
+            force[j, 0] += -cfx
+            force[j, 1] += -cfy
+            force[j, 2] += -cfz
+            torque[j, 0] += tjx
+            torque[j, 1] += tjy
+            torque[j, 2] += tjz
+
+
+@njit(error_model="numpy", cache=True, inline="always")
+def _add_own_sums(complete, upto, late, own, force, torque):
+    """F = R + O for the spheres ``complete`` .. ``upto - 1``, whose contacts are all
+    added (R is complete: their lower-index neighbours came earlier in the sweep),
+    except the late ones (the second pass adds theirs)."""
+    for p in range(complete, upto):
+        if not late[p]:
+            force[p, 0] += own[p, 0]
+            force[p, 1] += own[p, 1]
+            force[p, 2] += own[p, 2]
+            torque[p, 0] += own[p, 3]
+            torque[p, 1] += own[p, 4]
+            torque[p, 2] += own[p, 5]
+
+
+@functools.cache
+def _compile_force_pass(normal_model, rolling_model, width):
+    """Compile :func:`force_pass`'s kernel; its three arguments become constants in it."""
+    chunk = CONTACT_CHUNK
+    # inputs, then the outputs: force and torques (9 rows) and the new history
+    rows = _HISTORY + width + 9 + width
     # the pair parameters these laws read (E*, G*, beta, mu, mu_r, Y, K2/K1, eta_r, zeta):
     # only those are staged
     hscm = normal_model == NORMAL_HSCM
     rolling = rolling_model != ROLLING_NONE
     used = (not hscm, True, True, True, rolling, hscm, hscm, rolling, hscm)
     param_rows = tuple(q for q in range(_PARAM_ROWS) if used[q])
-
-    @njit(error_model="numpy", cache=True, inline="always")
-    def stage_body(buf, c, first_row, r, m, inertia, vx, vy, vz, wx, wy, wz):
-        """Put one body's radius [m], mass [kg], moment of inertia [kg m^2], velocity
-        [m/s] and angular velocity [rad/s] into column c, from row ``first_row``."""
-        buf[(first_row + _R) * chunk + c] = r
-        buf[(first_row + _M) * chunk + c] = m
-        buf[(first_row + _I) * chunk + c] = inertia
-        buf[(first_row + _V) * chunk + c] = vx
-        buf[(first_row + _V + 1) * chunk + c] = vy
-        buf[(first_row + _V + 2) * chunk + c] = vz
-        buf[(first_row + _W) * chunk + c] = wx
-        buf[(first_row + _W + 1) * chunk + c] = wy
-        buf[(first_row + _W + 2) * chunk + c] = wz
-
-    @njit(error_model="numpy", cache=True, inline="always")
-    def read_body(buf, c, first_row):
-        """The body that :func:`stage_body` put into column c from row ``first_row``."""
-        return (buf[(first_row + _R) * chunk + c], buf[(first_row + _M) * chunk + c],
-                buf[(first_row + _I) * chunk + c], buf[(first_row + _V) * chunk + c],
-                buf[(first_row + _V + 1) * chunk + c], buf[(first_row + _V + 2) * chunk + c],
-                buf[(first_row + _W) * chunk + c], buf[(first_row + _W + 1) * chunk + c],
-                buf[(first_row + _W + 2) * chunk + c])
-
-    @njit(error_model="numpy", cache=True, inline="always")
-    def evaluate_chunk(buf, no_pull, dt):
-        """The contact law on every column of the staging buffer, as one vector loop.
-
-        Only this buffer is read and written, at offsets fixed at compile time, so the
-        compiler proves the rows apart and vectorises (8 contacts per AVX-512
-        instruction; the same IEEE operations, hence the same bits, as one by one).
-        Columns past the staged ones hold stale contacts; their results are unused.
-        """
-        for c in range(chunk):
-            is_wall = buf[_WALL * chunk + c] != 0.0
-            dx = buf[_DX * chunk + c]
-            dy = buf[_DY * chunk + c]
-            dz = buf[_DZ * chunk + c]
-            d2 = buf[_D2 * chunk + c]
-            r1, m1, i1, v1x, v1y, v1z, w1x, w1y, w1z = read_body(buf, c, _BODY1)
-            r2, m2, i2, v2x, v2y, v2z, w2x, w2y, w2z = read_body(buf, c, _BODY2)
-            (pnx, pny, pnz, p_overlap, pci, pcj, pr_eff, pm_eff, pi_roll, pvrx, pvry, pvrz,
-             pwrx, pwry, pwrz) = sphere_pair_frame(dx, dy, dz, d2, r1, r2, m1, m2, i1, i2, v1x,
-                                                   v1y, v1z, v2x, v2y, v2z, w1x, w1y, w1z, w2x,
-                                                   w2y, w2z)
-            # a wall: its normal in the offset's rows, the overlap in d2's, its velocity
-            # as body 2's
-            (wnx, wny, wnz, wci, wr_eff, wm_eff, wi_roll, wvrx, wvry, wvrz, wwrx, wwry,
-             wwrz) = sphere_wall_frame(dx, dy, dz, d2, r1, m1, i1, v1x, v1y, v1z, w1x, w1y,
-                                       w1z, v2x, v2y, v2z)
-            nx = wnx if is_wall else pnx
-            ny = wny if is_wall else pny
-            nz = wnz if is_wall else pnz
-            overlap = d2 if is_wall else p_overlap
-            ci = wci if is_wall else pci
-            cj = 0.0 if is_wall else pcj
-            r_eff = wr_eff if is_wall else pr_eff
-            m_eff = wm_eff if is_wall else pm_eff
-            i_roll = wi_roll if is_wall else pi_roll
-            vrx = wvrx if is_wall else pvrx
-            vry = wvry if is_wall else pvry
-            vrz = wvrz if is_wall else pvrz
-            wrx = wwrx if is_wall else pwrx
-            wry = wwry if is_wall else pwry
-            wrz = wwrz if is_wall else pwrz
-            h = _HISTORY * chunk + c
-            (fn, ftx, fty, ftz, trx, try_, trz, h0, h1, h2, h3, h4, h5, h6) = contact_pair(
-                normal_model, rolling_model, no_pull, dt,
-                (nx, ny, nz, overlap, vrx, vry, vrz, wrx, wry, wrz, r_eff, m_eff, i_roll),
-                (buf[_PARAMS * chunk + c], buf[(_PARAMS + 1) * chunk + c],
-                 buf[(_PARAMS + 2) * chunk + c], buf[(_PARAMS + 3) * chunk + c],
-                 buf[(_PARAMS + 4) * chunk + c], buf[(_PARAMS + 5) * chunk + c],
-                 buf[(_PARAMS + 6) * chunk + c], buf[(_PARAMS + 7) * chunk + c],
-                 buf[(_PARAMS + 8) * chunk + c]),
-                (buf[h], buf[h + chunk], buf[h + 2 * chunk],
-                 buf[h + 3 * chunk] if width > 3 else 0.0,
-                 buf[h + 4 * chunk] if width > 4 else 0.0,
-                 buf[h + 5 * chunk] if width > 4 else 0.0,
-                 buf[h + 6 * chunk] if width > 4 else 0.0))
-            cfx = ftx - fn * nx
-            cfy = fty - fn * ny
-            cfz = ftz - fn * nz
-            # n x F_t, shared by both torques:
-            # T_1 = c_1 n x F_t + T_r, T_2 = c_2 n x F_t - T_r
-            qx = ny * ftz - nz * fty
-            qy = nz * ftx - nx * ftz
-            qz = nx * fty - ny * ftx
-            buf[out_force * chunk + c] = cfx
-            buf[(out_force + 1) * chunk + c] = cfy
-            buf[(out_force + 2) * chunk + c] = cfz
-            buf[out_torque_i * chunk + c] = ci * qx + trx
-            buf[(out_torque_i + 1) * chunk + c] = ci * qy + try_
-            buf[(out_torque_i + 2) * chunk + c] = ci * qz + trz
-            buf[out_torque_j * chunk + c] = cj * qx - trx
-            buf[(out_torque_j + 1) * chunk + c] = cj * qy - try_
-            buf[(out_torque_j + 2) * chunk + c] = cj * qz - trz
-            o = out_history * chunk + c
-            buf[o] = h0
-            buf[o + chunk] = h1
-            buf[o + 2 * chunk] = h2
-            if width > 3:
-                buf[o + 3 * chunk] = h3
-            if width > 4:
-                buf[o + 4 * chunk] = h4
-                buf[o + 5 * chunk] = h5
-                buf[o + 6 * chunk] = h6
-
-    @njit(error_model="numpy", cache=True, inline="always")
-    def scatter_chunk(buf, staged, owner, other, partner, history, wall_history, late,
-                      late_slot, late_buffer, own, force, torque):
-        """Add the evaluated contacts, in staging order, to their particles.
-
-        ``owner[c]``: the sphere i of column c; ``other[c]``: the pair's packed entry, or
-        -1 - k for wall k. i's own sum O_i grows in ``own[i]``; the reaction goes to j's
-        force and torque, or to j's late buffer entry.
-        """
-        for c in range(staged):
-            i = owner[c]
-            cfx = buf[out_force * chunk + c]
-            cfy = buf[(out_force + 1) * chunk + c]
-            cfz = buf[(out_force + 2) * chunk + c]
-            own[i, 0] += cfx
-            own[i, 1] += cfy
-            own[i, 2] += cfz
-            own[i, 3] += buf[out_torque_i * chunk + c]
-            own[i, 4] += buf[(out_torque_i + 1) * chunk + c]
-            own[i, 5] += buf[(out_torque_i + 2) * chunk + c]
-            o = out_history * chunk + c
-            if other[c] < 0:
-                k = np.uintp(-1 - other[c])
-                for h in range(width):
-                    wall_history[i, k, h] = buf[o + h * chunk]
-                continue
-            entry = np.uintp(other[c])
-            for h in range(width):
-                history[entry, h] = buf[o + h * chunk]
-            tjx = buf[out_torque_j * chunk + c]
-            tjy = buf[(out_torque_j + 1) * chunk + c]
-            tjz = buf[(out_torque_j + 2) * chunk + c]
-            j = np.uintp(partner[entry])
-            if late[j]:  # every j of a later block is
-                # -1 only in a list that lacks the pair in row j (none built here)
-                b_e = late_slot[entry]
-                if b_e >= 0:
-                    late_buffer[b_e, 0] = -cfx
-                    late_buffer[b_e, 1] = -cfy
-                    late_buffer[b_e, 2] = -cfz
-                    late_buffer[b_e, 3] = tjx
-                    late_buffer[b_e, 4] = tjy
-                    late_buffer[b_e, 5] = tjz
-            else:
-                force[j, 0] += -cfx
-                force[j, 1] += -cfy
-                force[j, 2] += -cfz
-                torque[j, 0] += tjx
-                torque[j, 1] += tjy
-                torque[j, 2] += tjz
-
-    @njit(error_model="numpy", cache=True, inline="always")
-    def add_own_sums(complete, upto, late, own, force, torque):
-        """F = R + O for the spheres ``complete`` .. ``upto - 1``, whose contacts are all
-        added (R is complete: their lower-index neighbours came earlier in the sweep),
-        except the late ones (the second pass adds theirs)."""
-        for p in range(complete, upto):
-            if not late[p]:
-                force[p, 0] += own[p, 0]
-                force[p, 1] += own[p, 1]
-                force[p, 2] += own[p, 2]
-                torque[p, 0] += own[p, 3]
-                torque[p, 1] += own[p, 4]
-                torque[p, 2] += own[p, 5]
 
     @njit(error_model="numpy", parallel=True, cache=True)
     def compute_forces(position, velocity, omega, radius, mass, inertia, gravity_mass,
@@ -624,9 +640,9 @@ def _compile_force_pass(normal_model, rolling_model, width):
                         buf[_DY * chunk + c] = dy
                         buf[_DZ * chunk + c] = dz
                         buf[_D2 * chunk + c] = dist2
-                        stage_body(buf, c, _BODY2, rj, mass[j], inertia[j], velocity[j, 0],
-                                   velocity[j, 1], velocity[j, 2], omega[j, 0], omega[j, 1],
-                                   omega[j, 2])
+                        _stage_body(buf, c, _BODY2, rj, mass[j], inertia[j], velocity[j, 0],
+                                    velocity[j, 1], velocity[j, 2], omega[j, 0], omega[j, 1],
+                                    omega[j, 2])
                         buf[_WALL * chunk + c] = 0.0
                         mat_j = material[j]
                         for h in range(width):
@@ -660,34 +676,35 @@ def _compile_force_pass(normal_model, rolling_model, width):
                         buf[_DY * chunk + c] = wall_normal[k, 1]
                         buf[_DZ * chunk + c] = wall_normal[k, 2]
                         buf[_D2 * chunk + c] = overlap
-                        stage_body(buf, c, _BODY2, ri, mass[i], inertia[i], wall_velocity[k, 0],
-                                   wall_velocity[k, 1], wall_velocity[k, 2], 0.0, 0.0, 0.0)
+                        _stage_body(buf, c, _BODY2, ri, mass[i], inertia[i],
+                                    wall_velocity[k, 0], wall_velocity[k, 1],
+                                    wall_velocity[k, 2], 0.0, 0.0, 0.0)
                         buf[_WALL * chunk + c] = 1.0
                         mat_j = wall_material[k]
                         for h in range(width):
                             buf[(_HISTORY + h) * chunk + c] = wall_history[i, k, h]
                         other[c] = -1 - k
-                    stage_body(buf, c, _BODY1, ri, mass[i], inertia[i], velocity[i, 0],
-                               velocity[i, 1], velocity[i, 2], omega[i, 0], omega[i, 1],
-                               omega[i, 2])
+                    _stage_body(buf, c, _BODY1, ri, mass[i], inertia[i], velocity[i, 0],
+                                velocity[i, 1], velocity[i, 2], omega[i, 0], omega[i, 1],
+                                omega[i, 2])
                     params = pair_parameters(pair_table, mat_i, mat_j)
                     for q in param_rows:
                         buf[(_PARAMS + q) * chunk + c] = params[q]
                     owner[c] = i
                     staged += 1
                     if staged == chunk:
-                        evaluate_chunk(buf, no_pull, dt)
-                        scatter_chunk(buf, staged, owner, other, partner, history,
-                                      wall_history, late, late_slot, late_buffer, own, force,
-                                      torque)
+                        _evaluate_chunk(buf, normal_model, rolling_model, width, no_pull, dt)
+                        _scatter_chunk(buf, width, staged, owner, other, partner, history,
+                                       wall_history, late, late_slot, late_buffer, own,
+                                       force, torque)
                         staged = 0
-                        add_own_sums(complete, i, late, own, force, torque)
+                        _add_own_sums(complete, i, late, own, force, torque)
                         complete = i
             if staged > 0:
-                evaluate_chunk(buf, no_pull, dt)
-                scatter_chunk(buf, staged, owner, other, partner, history, wall_history, late,
-                              late_slot, late_buffer, own, force, torque)
-            add_own_sums(complete, hi, late, own, force, torque)
+                _evaluate_chunk(buf, normal_model, rolling_model, width, no_pull, dt)
+                _scatter_chunk(buf, width, staged, owner, other, partner, history,
+                               wall_history, late, late_slot, late_buffer, own, force, torque)
+            _add_own_sums(complete, hi, late, own, force, torque)
             took = np.int64(tick_counter() - ticks)
             if took > 0:  # a counter that stepped back (another core's) adds nothing
                 block_ticks[b] += took
