@@ -546,10 +546,10 @@ def _compile_force_pass(normal_model, rolling_model, width):
         index order. The sweep stages each touching contact (its bodies' state, the pair
         parameters, the history) in a buffer of ``CONTACT_CHUNK`` columns; a full buffer
         (and the last, partly full one) is evaluated as one vector loop
-        (``evaluate_chunk``) and its results are added in staging order
-        (``scatter_chunk``). On the settled 10k settling bed this ran the force pass
-        1.4x faster than one contact at a time, with the same bits
-        (``benchmarks/RESULTS.md``, 2026-12-24).
+        (:func:`_evaluate_chunk`) and its results are added in staging order
+        (:func:`_scatter_chunk`). On the settled 10k settling bed this ran the force pass
+        1.2x faster than one contact at a time (79 -> 66 ns per particle on one thread,
+        38.5 -> 31.8 on two), with the same bits (``benchmarks/RESULTS.md``, 2026-12-24).
 
         The total on particle j is summed in one fixed order, whatever the blocks and
         the chunks: R_j = its weight plus the reactions of the pairs its lower-index
