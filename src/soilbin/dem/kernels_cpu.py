@@ -325,6 +325,14 @@ _HISTORY = _PARAMS + _PARAM_ROWS
 
 
 @njit(error_model="numpy", cache=True, inline="always")
+def _output_rows(width):
+    """First rows of the staging buffer's outputs for a history ``width``: the force on
+    body 1 (3 rows), the torques on bodies 1 and 2 (3 each), the new history (width)."""
+    out_force = _HISTORY + width
+    return out_force, out_force + 3, out_force + 6, out_force + 9
+
+
+@njit(error_model="numpy", cache=True, inline="always")
 def _stage_body(buf, c, first_row, r, m, inertia, vx, vy, vz, wx, wy, wz):
     """Put one body's radius [m], mass [kg], moment of inertia [kg m^2], velocity
     [m/s] and angular velocity [rad/s] into column c, from row ``first_row``."""
@@ -363,10 +371,7 @@ def _evaluate_chunk(buf, normal_model, rolling_model, width, no_pull, dt):
     contacts; their results are unused.
     """
     chunk = CONTACT_CHUNK
-    out_force = _HISTORY + width  # then the torques on 1 and 2, then the new history
-    out_torque_i = out_force + 3
-    out_torque_j = out_force + 6
-    out_history = out_force + 9
+    out_force, out_torque_i, out_torque_j, out_history = _output_rows(width)
     for c in range(chunk):
         is_wall = buf[_WALL * chunk + c] != 0.0
         dx = buf[_DX * chunk + c]
@@ -452,10 +457,7 @@ def _scatter_chunk(buf, width, staged, owner, other, partner, history, wall_hist
     force and torque, or to j's late buffer entry.
     """
     chunk = CONTACT_CHUNK
-    out_force = _HISTORY + width  # then the torques on 1 and 2, then the new history
-    out_torque_i = out_force + 3
-    out_torque_j = out_force + 6
-    out_history = out_force + 9
+    out_force, out_torque_i, out_torque_j, out_history = _output_rows(width)
     for c in range(staged):
         i = owner[c]
         cfx = buf[out_force * chunk + c]
@@ -518,8 +520,7 @@ def _add_own_sums(complete, upto, late, own, force, torque):
 def _compile_force_pass(normal_model, rolling_model, width):
     """Compile :func:`force_pass`'s kernel; its three arguments become constants in it."""
     chunk = CONTACT_CHUNK
-    # inputs, then the outputs: force and torques (9 rows) and the new history
-    rows = _HISTORY + width + 9 + width
+    rows = _output_rows.py_func(width)[3] + width  # inputs, then the outputs
     # the pair parameters these laws read (E*, G*, beta, mu, mu_r, Y, K2/K1, eta_r, zeta):
     # only those are staged
     hscm = normal_model == NORMAL_HSCM
