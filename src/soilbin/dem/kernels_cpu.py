@@ -279,12 +279,7 @@ def mirror_slots(nbr_index, nbr_count, nbr_owned, mirror):
         for s in range(nbr_owned[i]):
             mirror[i, s] = -1
         for s in range(nbr_owned[i], nbr_count[i]):
-            j = nbr_index[i, s]
-            mirror[i, s] = -1
-            for t in range(nbr_owned[j]):
-                if nbr_index[j, t] == i:
-                    mirror[i, s] = t
-                    break
+            mirror[i, s] = owner_slot(nbr_index, nbr_owned, nbr_index[i, s], i)
 
 
 def force_pass(normal_model: int, rolling_model: int, width: int):
