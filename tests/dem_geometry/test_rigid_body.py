@@ -157,3 +157,72 @@ def test_angular_velocity_momentum_round_trip():
     # L = R I R^T w checked against the matrix form
     R = as_scipy(q).as_matrix()
     np.testing.assert_allclose(L, R @ np.diag(inertia) @ R.T @ np.array(w), atol=1e-13)
+
+
+@pytest.mark.parametrize("dt_close, dt_drift", [(0.0, 2e-5), (1e-5, 2e-5), (1e-5, 0.0)])
+def test_clump_pass_matches_one_clump_at_a_time_to_the_bit(dt_close, dt_drift):
+    """The CPU clump pass stages clumps in chunks and steps them as one vector loop with
+    Taylor cosines, doing again with the library those that turn past SMALL_ANGLE. Its
+    result must be the plain scalar sequence (kick, free rotation, angular velocity, rigid
+    placement), bit for bit: over a partial last chunk, and with fast spinners."""
+    from soilbin.dem.clumps import SMALL_ANGLE, rigid_kick
+    from soilbin.dem.kernels_cpu import CLUMP_CHUNK, clump_kick_drift
+
+    rng = np.random.default_rng(3)
+    n = 2 * CLUMP_CHUNK + 3  # a partial last chunk
+    mass = rng.uniform(1e-4, 2e-4, n)
+    inertia = rng.uniform(1e-10, 3e-10, (n, 3))
+    quaternion = np.array([quat_normalise(*q) for q in rng.normal(size=(n, 4))])
+    momentum = rng.normal(scale=1e-8, size=(n, 3))
+    momentum[::5] *= 2000.0  # turns of about 1 rad per step: the library path
+    centre = rng.normal(scale=0.01, size=(n, 3))
+    velocity = rng.normal(size=(n, 3))
+    sphere_start = np.arange(0, 2 * n + 1, 2)
+    sphere_index = rng.permutation(2 * n)
+    body_offset = rng.normal(scale=1e-3, size=(2 * n, 3))
+    position = rng.normal(scale=0.01, size=(2 * n, 3))
+    force = rng.normal(scale=1e-3, size=(2 * n, 3))
+    torque = rng.normal(scale=1e-6, size=(2 * n, 3))
+    gravity = np.array([0.0, 0.0, -9.81])
+    dt_kick = 1e-5
+
+    args = [a.copy() for a in (centre, velocity, quaternion, momentum)]
+    spheres = [position.copy(), np.zeros((2 * n, 3)), np.zeros((2 * n, 3))]
+    clump_kick_drift(*args, mass, inertia, sphere_start, sphere_index, body_offset,
+                     *spheres, force, torque, gravity, dt_close, dt_kick, dt_drift)
+
+    fast = 0
+    for c in range(n):
+        f = list(mass[c] * gravity)
+        t = [0.0, 0.0, 0.0]
+        for k in range(2 * c, 2 * c + 2):  # the kernel's order of sums
+            s = sphere_index[k]
+            (rx, ry, rz), (fx, fy, fz) = position[s] - centre[c], force[s]
+            f = [f[0] + fx, f[1] + fy, f[2] + fz]
+            t = [t[0] + (torque[s, 0] + ry * fz - rz * fy),
+                 t[1] + (torque[s, 1] + rz * fx - rx * fz),
+                 t[2] + (torque[s, 2] + rx * fy - ry * fx)]
+        v, L = tuple(velocity[c]), tuple(momentum[c])
+        if dt_close != 0.0:
+            *v, lx, ly, lz = rigid_kick(*v, *L, *f, *t, mass[c], dt_close)
+            L = (lx, ly, lz)
+        *v, lx, ly, lz = rigid_kick(*v, *L, *f, *t, mass[c], dt_kick)
+        q, L = tuple(quaternion[c]), (lx, ly, lz)
+        x = centre[c].copy()
+        if dt_drift > 0.0:
+            x = x + dt_drift * np.array(v)
+            *q, lx, ly, lz = rigid_free_rotation(*q, *L, *inertia[c], dt_drift)
+            L = (lx, ly, lz)
+            b = quat_rotate_inverse(*quaternion[c], *momentum[c])
+            fast += bool(np.max(np.abs(np.array(b) / inertia[c])) * dt_drift > 2 * SMALL_ANGLE)
+        w = rigid_angular_velocity(*q, *L, *inertia[c])
+        assert tuple(args[1][c]) == tuple(v)
+        assert tuple(args[2][c]) == tuple(q)
+        assert tuple(args[3][c]) == L
+        assert tuple(args[0][c]) == tuple(x)
+        for k in range(2 * c, 2 * c + 2):
+            s = sphere_index[k]
+            o = quat_rotate(*q, *body_offset[k])
+            assert tuple(spheres[0][s]) == tuple(x + np.array(o))
+            assert tuple(spheres[2][s]) == tuple(w)
+    assert dt_drift == 0.0 or fast > 10  # the library path was taken

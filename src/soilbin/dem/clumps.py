@@ -546,10 +546,9 @@ _C56, _C72, _C90, _C110 = 1.0 / 56.0, 1.0 / 72.0, 1.0 / 90.0, 1.0 / 110.0
 
 
 @njit(error_model="numpy", cache=True)
-def _cos_sin(x):
-    """``(cos x, sin x)``; Taylor polynomials (Horner) for ``|x| <=`` :data:`SMALL_ANGLE`."""
-    if abs(x) > SMALL_ANGLE:
-        return math.cos(x), math.sin(x)
+def _cos_sin_taylor(x):
+    """``(cos x, sin x)`` from Taylor polynomials (Horner), exact to round-off for
+    ``|x| <=`` :data:`SMALL_ANGLE`; no branch, so a loop over many bodies vectorises."""
     x2 = x * x
     # products with the reciprocals: divisions would cost more than the library calls
     c = 1.0 - x2 * 0.5 * (1.0 - x2 * _C12 * (1.0 - x2 * _C30 * (1.0 - x2 * _C56 * (
@@ -560,14 +559,29 @@ def _cos_sin(x):
 
 
 @njit(error_model="numpy", cache=True)
-def _rotor_substep(qw, qx, qy, qz, b0, b1, b2, axis, inertia, h):
+def _cos_sin(x):
+    """``(cos x, sin x)``: :func:`_cos_sin_taylor` for ``|x| <=`` :data:`SMALL_ANGLE`, else
+    the library functions."""
+    if abs(x) > SMALL_ANGLE:
+        return math.cos(x), math.sin(x)
+    return _cos_sin_taylor(x)
+
+
+@njit(error_model="numpy", cache=True, inline="always")
+def _rotor_substep(qw, qx, qy, qz, b0, b1, b2, axis, inertia, h, taylor):
     """Exact flow of ``L_axis^2 / (2 I_axis)`` over ``h``: rotate the body about one axis.
 
     The body turns by ``phi = L_axis / I_axis * h`` about its own axis (``q <- q *
-    exp(phi e_axis / 2)``) and the body components of ``L`` turn by ``-phi``.
+    exp(phi e_axis / 2)``) and the body components of ``L`` turn by ``-phi``. With
+    ``taylor`` the half angle's cosine and sine always come from
+    :func:`_cos_sin_taylor` (exact only up to :data:`SMALL_ANGLE`). Also returns
+    ``|phi| / 2`` [rad].
     """
     phi = (b0 if axis == 0 else (b1 if axis == 1 else b2)) / inertia * h
-    hc, hs = _cos_sin(0.5 * phi)
+    if taylor:
+        hc, hs = _cos_sin_taylor(0.5 * phi)
+    else:
+        hc, hs = _cos_sin(0.5 * phi)
     # the double angle from the half angle: one cos/sin pair fewer, and c^2 + s^2 = 1
     # to round-off as before
     c = 1.0 - 2.0 * hs * hs
@@ -581,7 +595,28 @@ def _rotor_substep(qw, qx, qy, qz, b0, b1, b2, axis, inertia, h):
     else:
         qw, qx, qy, qz = quat_multiply(qw, qx, qy, qz, hc, 0.0, 0.0, hs)
         b0, b1 = c * b0 + s * b1, -s * b0 + c * b1
-    return qw, qx, qy, qz, b0, b1, b2
+    return qw, qx, qy, qz, b0, b1, b2, abs(0.5 * phi)
+
+
+@njit(error_model="numpy", cache=True, inline="always")
+def _free_rotation(qw, qx, qy, qz, lx, ly, lz, i1, i2, i3, dt, taylor):
+    """:func:`rigid_free_rotation`, with ``taylor`` as in :func:`_rotor_substep`; also
+    returns the largest half angle of its five substeps [rad]."""
+    b0, b1, b2 = quat_rotate_inverse(qw, qx, qy, qz, lx, ly, lz)
+    h = 0.5 * dt
+    qw, qx, qy, qz, b0, b1, b2, a1 = _rotor_substep(qw, qx, qy, qz, b0, b1, b2, 0, i1, h,
+                                                    taylor)
+    qw, qx, qy, qz, b0, b1, b2, a2 = _rotor_substep(qw, qx, qy, qz, b0, b1, b2, 1, i2, h,
+                                                    taylor)
+    qw, qx, qy, qz, b0, b1, b2, a3 = _rotor_substep(qw, qx, qy, qz, b0, b1, b2, 2, i3, dt,
+                                                    taylor)
+    qw, qx, qy, qz, b0, b1, b2, a4 = _rotor_substep(qw, qx, qy, qz, b0, b1, b2, 1, i2, h,
+                                                    taylor)
+    qw, qx, qy, qz, b0, b1, b2, a5 = _rotor_substep(qw, qx, qy, qz, b0, b1, b2, 0, i1, h,
+                                                    taylor)
+    qw, qx, qy, qz = quat_normalise(qw, qx, qy, qz)
+    lx, ly, lz = quat_rotate(qw, qx, qy, qz, b0, b1, b2)
+    return qw, qx, qy, qz, lx, ly, lz, max(max(max(a1, a2), max(a3, a4)), a5)
 
 
 @njit(error_model="numpy", cache=True)
@@ -608,15 +643,8 @@ def rigid_free_rotation(qw, qx, qy, qz, lx, ly, lz, i1, i2, i3, dt):
     (qw, qx, qy, qz, lx, ly, lz)
         Orientation at ``t + dt`` (normalised) and the world angular momentum.
     """
-    b0, b1, b2 = quat_rotate_inverse(qw, qx, qy, qz, lx, ly, lz)
-    h = 0.5 * dt
-    qw, qx, qy, qz, b0, b1, b2 = _rotor_substep(qw, qx, qy, qz, b0, b1, b2, 0, i1, h)
-    qw, qx, qy, qz, b0, b1, b2 = _rotor_substep(qw, qx, qy, qz, b0, b1, b2, 1, i2, h)
-    qw, qx, qy, qz, b0, b1, b2 = _rotor_substep(qw, qx, qy, qz, b0, b1, b2, 2, i3, dt)
-    qw, qx, qy, qz, b0, b1, b2 = _rotor_substep(qw, qx, qy, qz, b0, b1, b2, 1, i2, h)
-    qw, qx, qy, qz, b0, b1, b2 = _rotor_substep(qw, qx, qy, qz, b0, b1, b2, 0, i1, h)
-    qw, qx, qy, qz = quat_normalise(qw, qx, qy, qz)
-    lx, ly, lz = quat_rotate(qw, qx, qy, qz, b0, b1, b2)
+    qw, qx, qy, qz, lx, ly, lz, _ = _free_rotation(qw, qx, qy, qz, lx, ly, lz, i1, i2, i3,
+                                                   dt, False)
     return qw, qx, qy, qz, lx, ly, lz
 
 
@@ -641,6 +669,33 @@ def rigid_rotation_step(qw, qx, qy, qz, lx, ly, lz, tx, ty, tz, i1, i2, i3, dt):
     """
     return rigid_free_rotation(qw, qx, qy, qz, lx + tx * dt, ly + ty * dt, lz + tz * dt,
                                i1, i2, i3, dt)
+
+
+@njit(error_model="numpy", cache=True, inline="always")
+def rigid_body_step(vx, vy, vz, lx, ly, lz, qw, qx, qy, qz, fx, fy, fz, tx, ty, tz, mass,
+                    i1, i2, i3, dt_close, dt_kick, dt_drift, taylor):
+    """One rigid clump's kick and rotation, as the clump drivers do it.
+
+    A pending closing half kick over ``dt_close`` first (when not 0; the bits of a
+    separate pass), the kick over ``dt_kick``, then (when ``dt_drift > 0``) the free
+    rotation over ``dt_drift``; ``taylor`` as in :func:`_rotor_substep`.
+
+    Velocity [m/s], world angular momentum [kg m^2/s], orientation [-], force [N] and
+    torque [N m] about the centre of mass, mass [kg], principal moments [kg m^2], times
+    [s]. Returns the new velocity, orientation and angular momentum, the world angular
+    velocity [rad/s] and the largest half angle of the rotation's substeps [rad].
+    """
+    if dt_close != 0.0:
+        vx, vy, vz, lx, ly, lz = rigid_kick(vx, vy, vz, lx, ly, lz, fx, fy, fz, tx, ty, tz,
+                                            mass, dt_close)
+    vx, vy, vz, lx, ly, lz = rigid_kick(vx, vy, vz, lx, ly, lz, fx, fy, fz, tx, ty, tz, mass,
+                                        dt_kick)
+    turn = 0.0
+    if dt_drift > 0.0:
+        qw, qx, qy, qz, lx, ly, lz, turn = _free_rotation(qw, qx, qy, qz, lx, ly, lz, i1, i2,
+                                                          i3, dt_drift, taylor)
+    wx, wy, wz = rigid_angular_velocity(qw, qx, qy, qz, lx, ly, lz, i1, i2, i3)
+    return vx, vy, vz, qw, qx, qy, qz, lx, ly, lz, wx, wy, wz, turn
 
 
 def clump_sphere_rows(template_ids: np.ndarray, first: np.ndarray

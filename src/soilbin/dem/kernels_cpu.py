@@ -21,10 +21,9 @@ import numpy as np
 
 import soilbin.numba_setup  # noqa: F401  (threading layer and cache before numba)
 from soilbin.dem.clumps import (
+    SMALL_ANGLE,
     quat_rotate,
-    rigid_angular_velocity,
-    rigid_free_rotation,
-    rigid_kick,
+    rigid_body_step,
 )
 from soilbin.dem.contact.frame import sphere_pair_frame, sphere_wall_frame
 from soilbin.dem.contact.pair import (
@@ -1223,25 +1222,34 @@ def _compile_mesh_force_pass(normal_model, rolling_model, width):
     return mesh_forces
 
 
-@njit(error_model="numpy", parallel=True, cache=True)
-def clump_kick_drift(clump_position, clump_velocity, clump_quaternion, clump_momentum,
-                     clump_mass, clump_inertia, sphere_start, sphere_index, body_offset,
-                     position, velocity, omega, force, torque, gravity, dt_close, dt_kick,
-                     dt_drift):
-    """Rigid clumps: kick and drift each clump, then place its spheres.
+CLUMP_CHUNK = 64
+"""Clumps the clump pass stages before it moves them as one vector loop [-]."""
 
-    ``dt_close`` [s] is a pending closing half kick applied first, as in :func:`kick_drift`
-    (the same bits as a separate pass).
+# Rows of the clump pass's staging buffer, CLUMP_CHUNK values each (one per clump).
+# Inputs: velocity, world angular momentum, orientation, force and torque about the
+# centre of mass, mass, principal moments. Outputs: rigid_body_step's results.
+_CV, _CL, _CQ, _CF, _CT, _CM, _CI = 0, 3, 6, 10, 13, 16, 17
+_CLUMP_INPUTS = 20
+_CLUMP_OUTPUTS = 14
 
-    The force on a clump is its weight plus the contact forces on its spheres; its torque
-    about the centre of mass adds the spheres' contact torques and (x_s - X) x F_s.
-    Translation: V += dt_kick F/M, X += dt_drift V. Rotation in world angular momentum:
-    L += dt_kick T, then the symplectic free rotation of :mod:`soilbin.dem.clumps` over
-    dt_drift. The member spheres then get x_s = X + R(q) b_s, v_s = V + w x (x_s - X) and
-    w_s = w (:func:`kick_drift` leaves them alone: their inverse mass is 0).
-    """
-    count = clump_position.shape[0]
-    for c in prange(count):
+
+@njit(error_model="numpy", cache=True, inline="always")
+def _stage_clumps(buf, lo, hi, clump_position, clump_velocity, clump_quaternion,
+                  clump_momentum, clump_mass, clump_inertia, sphere_start, sphere_index,
+                  position, force, torque, gravity):
+    """Clumps lo..hi-1 into the buffer's columns: their state, and the force (weight
+    plus the member spheres' forces) [N] and torque about the centre of mass [N m]."""
+    chunk = CLUMP_CHUNK
+    for j in range(hi - lo, chunk):  # a still, unit body in the columns past the last clump
+        buf[_CQ * chunk + j] = 1.0
+        buf[_CM * chunk + j] = 1.0
+        for r in (_CV, _CV + 1, _CV + 2, _CL, _CL + 1, _CL + 2, _CQ + 1, _CQ + 2, _CQ + 3,
+                  _CF, _CF + 1, _CF + 2, _CT, _CT + 1, _CT + 2):
+            buf[r * chunk + j] = 0.0
+        for r in range(_CI, _CI + 3):
+            buf[r * chunk + j] = 1.0
+    for c in range(lo, hi):
+        j = c - lo
         m = clump_mass[c]
         fx = m * gravity[0]
         fy = m * gravity[1]
@@ -1260,32 +1268,91 @@ def clump_kick_drift(clump_position, clump_velocity, clump_quaternion, clump_mom
             tx += torque[s, 0] + ry * force[s, 2] - rz * force[s, 1]
             ty += torque[s, 1] + rz * force[s, 0] - rx * force[s, 2]
             tz += torque[s, 2] + rx * force[s, 1] - ry * force[s, 0]
-        vx = clump_velocity[c, 0]
-        vy = clump_velocity[c, 1]
-        vz = clump_velocity[c, 2]
-        lx = clump_momentum[c, 0]
-        ly = clump_momentum[c, 1]
-        lz = clump_momentum[c, 2]
-        if dt_close != 0.0:  # the pending closing half kick first: the bits of two passes
-            vx, vy, vz, lx, ly, lz = rigid_kick(vx, vy, vz, lx, ly, lz, fx, fy, fz, tx, ty, tz,
-                                                m, dt_close)
-        vx, vy, vz, lx, ly, lz = rigid_kick(vx, vy, vz, lx, ly, lz, fx, fy, fz, tx, ty, tz, m,
-                                            dt_kick)
+        for d in range(3):
+            buf[(_CV + d) * chunk + j] = clump_velocity[c, d]
+            buf[(_CL + d) * chunk + j] = clump_momentum[c, d]
+            buf[(_CI + d) * chunk + j] = clump_inertia[c, d]
+        for d in range(4):
+            buf[(_CQ + d) * chunk + j] = clump_quaternion[c, d]
+        buf[_CF * chunk + j] = fx
+        buf[(_CF + 1) * chunk + j] = fy
+        buf[(_CF + 2) * chunk + j] = fz
+        buf[_CT * chunk + j] = tx
+        buf[(_CT + 1) * chunk + j] = ty
+        buf[(_CT + 2) * chunk + j] = tz
+        buf[_CM * chunk + j] = m
+
+
+@njit(error_model="numpy", cache=True, inline="always")
+def _clump_step(buf, j, dt_close, dt_kick, dt_drift, taylor):
+    """:func:`rigid_body_step` on column j of the staging buffer."""
+    chunk = CLUMP_CHUNK
+    return rigid_body_step(
+        buf[_CV * chunk + j], buf[(_CV + 1) * chunk + j], buf[(_CV + 2) * chunk + j],
+        buf[_CL * chunk + j], buf[(_CL + 1) * chunk + j], buf[(_CL + 2) * chunk + j],
+        buf[_CQ * chunk + j], buf[(_CQ + 1) * chunk + j], buf[(_CQ + 2) * chunk + j],
+        buf[(_CQ + 3) * chunk + j], buf[_CF * chunk + j], buf[(_CF + 1) * chunk + j],
+        buf[(_CF + 2) * chunk + j], buf[_CT * chunk + j], buf[(_CT + 1) * chunk + j],
+        buf[(_CT + 2) * chunk + j], buf[_CM * chunk + j], buf[_CI * chunk + j],
+        buf[(_CI + 1) * chunk + j], buf[(_CI + 2) * chunk + j], dt_close, dt_kick,
+        dt_drift, taylor)
+
+
+@njit(error_model="numpy", cache=True, inline="always")
+def _step_clumps(buf, dt_close, dt_kick, dt_drift):
+    """:func:`rigid_body_step` with Taylor cosines on every column, as one vector loop.
+
+    It reads and writes only the buffer, at constant offsets, so the compiler vectorises
+    it (the same IEEE operations, hence the same bits, as one by one). A column whose
+    largest half angle (the last output) exceeds ``SMALL_ANGLE`` is done again by
+    :func:`_place_clumps` with the library cosines, as one clump alone would be.
+    """
+    chunk = CLUMP_CHUNK
+    for j in range(chunk):
+        (vx, vy, vz, qw, qx, qy, qz, lx, ly, lz, wx, wy, wz, turn) = _clump_step(
+            buf, j, dt_close, dt_kick, dt_drift, True)
+        o = _CLUMP_INPUTS * chunk + j
+        buf[o] = vx
+        buf[o + chunk] = vy
+        buf[o + 2 * chunk] = vz
+        buf[o + 3 * chunk] = qw
+        buf[o + 4 * chunk] = qx
+        buf[o + 5 * chunk] = qy
+        buf[o + 6 * chunk] = qz
+        buf[o + 7 * chunk] = lx
+        buf[o + 8 * chunk] = ly
+        buf[o + 9 * chunk] = lz
+        buf[o + 10 * chunk] = wx
+        buf[o + 11 * chunk] = wy
+        buf[o + 12 * chunk] = wz
+        buf[o + 13 * chunk] = turn
+
+
+@njit(error_model="numpy", cache=True, inline="always")
+def _place_clumps(buf, lo, hi, clump_position, clump_velocity, clump_quaternion,
+                  clump_momentum, sphere_start, sphere_index, body_offset, position,
+                  velocity, omega, dt_close, dt_kick, dt_drift):
+    """Store the stepped clumps lo..hi-1 and place their spheres rigidly: x_s = X + R(q)
+    b_s, v_s = V + w x (x_s - X), w_s = w."""
+    chunk = CLUMP_CHUNK
+    for c in range(lo, hi):
+        j = c - lo
+        o = _CLUMP_INPUTS * chunk + j
+        (vx, vy, vz, qw, qx, qy, qz, lx, ly, lz, wx, wy, wz, turn) = (
+            buf[o], buf[o + chunk], buf[o + 2 * chunk], buf[o + 3 * chunk],
+            buf[o + 4 * chunk], buf[o + 5 * chunk], buf[o + 6 * chunk], buf[o + 7 * chunk],
+            buf[o + 8 * chunk], buf[o + 9 * chunk], buf[o + 10 * chunk],
+            buf[o + 11 * chunk], buf[o + 12 * chunk], buf[o + 13 * chunk])
+        if turn > SMALL_ANGLE:
+            (vx, vy, vz, qw, qx, qy, qz, lx, ly, lz, wx, wy, wz, turn) = _clump_step(
+                buf, j, dt_close, dt_kick, dt_drift, False)
         clump_velocity[c, 0] = vx
         clump_velocity[c, 1] = vy
         clump_velocity[c, 2] = vz
-        qw = clump_quaternion[c, 0]
-        qx = clump_quaternion[c, 1]
-        qy = clump_quaternion[c, 2]
-        qz = clump_quaternion[c, 3]
-        i1 = clump_inertia[c, 0]
-        i2 = clump_inertia[c, 1]
-        i3 = clump_inertia[c, 2]
         if dt_drift > 0.0:
-            for d in range(3):
-                clump_position[c, d] += dt_drift * clump_velocity[c, d]
-            qw, qx, qy, qz, lx, ly, lz = rigid_free_rotation(qw, qx, qy, qz, lx, ly, lz,
-                                                             i1, i2, i3, dt_drift)
+            clump_position[c, 0] += dt_drift * vx
+            clump_position[c, 1] += dt_drift * vy
+            clump_position[c, 2] += dt_drift * vz
         clump_quaternion[c, 0] = qw
         clump_quaternion[c, 1] = qx
         clump_quaternion[c, 2] = qy
@@ -1293,7 +1360,6 @@ def clump_kick_drift(clump_position, clump_velocity, clump_quaternion, clump_mom
         clump_momentum[c, 0] = lx
         clump_momentum[c, 1] = ly
         clump_momentum[c, 2] = lz
-        wx, wy, wz = rigid_angular_velocity(qw, qx, qy, qz, lx, ly, lz, i1, i2, i3)
         for k in range(sphere_start[c], sphere_start[c + 1]):
             s = sphere_index[k]
             ox, oy, oz = quat_rotate(qw, qx, qy, qz, body_offset[k, 0], body_offset[k, 1],
@@ -1301,9 +1367,45 @@ def clump_kick_drift(clump_position, clump_velocity, clump_quaternion, clump_mom
             position[s, 0] = clump_position[c, 0] + ox
             position[s, 1] = clump_position[c, 1] + oy
             position[s, 2] = clump_position[c, 2] + oz
-            velocity[s, 0] = clump_velocity[c, 0] + wy * oz - wz * oy
-            velocity[s, 1] = clump_velocity[c, 1] + wz * ox - wx * oz
-            velocity[s, 2] = clump_velocity[c, 2] + wx * oy - wy * ox
+            velocity[s, 0] = vx + wy * oz - wz * oy
+            velocity[s, 1] = vy + wz * ox - wx * oz
+            velocity[s, 2] = vz + wx * oy - wy * ox
             omega[s, 0] = wx
             omega[s, 1] = wy
             omega[s, 2] = wz
+
+
+@njit(error_model="numpy", parallel=True, cache=True)
+def clump_kick_drift(clump_position, clump_velocity, clump_quaternion, clump_momentum,
+                     clump_mass, clump_inertia, sphere_start, sphere_index, body_offset,
+                     position, velocity, omega, force, torque, gravity, dt_close, dt_kick,
+                     dt_drift):
+    """Rigid clumps: kick and drift each clump, then place its spheres.
+
+    ``dt_close`` [s] is a pending closing half kick applied first, as in :func:`kick_drift`
+    (the same bits as a separate pass).
+
+    The force on a clump is its weight plus the contact forces on its spheres; its torque
+    about the centre of mass adds the spheres' contact torques and (x_s - X) x F_s.
+    Translation: V += dt_kick F/M, X += dt_drift V. Rotation in world angular momentum:
+    L += dt_kick T, then the symplectic free rotation of :mod:`soilbin.dem.clumps` over
+    dt_drift (:func:`soilbin.dem.clumps.rigid_body_step`). The member spheres then get
+    x_s = X + R(q) b_s, v_s = V + w x (x_s - X) and w_s = w (:func:`kick_drift` leaves
+    them alone: their inverse mass is 0).
+
+    Clumps go in chunks of ``CLUMP_CHUNK``: staged, stepped as one vector loop, then
+    stored (the rotation's polynomial cosines dominated the clump pass one by one).
+    """
+    count = clump_position.shape[0]
+    chunk = CLUMP_CHUNK
+    for k in prange((count + chunk - 1) // chunk):
+        lo = k * chunk
+        hi = min(count, lo + chunk)
+        buf = np.empty((_CLUMP_INPUTS + _CLUMP_OUTPUTS) * chunk)
+        _stage_clumps(buf, lo, hi, clump_position, clump_velocity, clump_quaternion,
+                      clump_momentum, clump_mass, clump_inertia, sphere_start,
+                      sphere_index, position, force, torque, gravity)
+        _step_clumps(buf, dt_close, dt_kick, dt_drift)
+        _place_clumps(buf, lo, hi, clump_position, clump_velocity, clump_quaternion,
+                      clump_momentum, sphere_start, sphere_index, body_offset, position,
+                      velocity, omega, dt_close, dt_kick, dt_drift)

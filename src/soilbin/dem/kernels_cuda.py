@@ -32,12 +32,7 @@ Every kernel takes its sizes as arguments and guards ``i < n``; launch with
 import math
 
 import soilbin.numba_setup  # noqa: F401  (threading layer and cache before numba)
-from soilbin.dem.clumps import (
-    quat_rotate,
-    rigid_angular_velocity,
-    rigid_free_rotation,
-    rigid_kick,
-)
+from soilbin.dem.clumps import quat_rotate, rigid_body_step
 from soilbin.dem.contact.frame import sphere_pair_frame, sphere_wall_frame
 from soilbin.dem.contact.pair import (
     PAIR_BETA,
@@ -611,32 +606,19 @@ def clump_kick_drift(clump_position, clump_velocity, clump_quaternion, clump_mom
             tx += torque[s, 0] + ry * force[s, 2] - rz * force[s, 1]
             ty += torque[s, 1] + rz * force[s, 0] - rx * force[s, 2]
             tz += torque[s, 2] + rx * force[s, 1] - ry * force[s, 0]
-        vx = clump_velocity[c, 0]
-        vy = clump_velocity[c, 1]
-        vz = clump_velocity[c, 2]
-        lx = clump_momentum[c, 0]
-        ly = clump_momentum[c, 1]
-        lz = clump_momentum[c, 2]
-        if dt_close != 0.0:  # the pending closing half kick first: the bits of two passes
-            vx, vy, vz, lx, ly, lz = rigid_kick(vx, vy, vz, lx, ly, lz, fx, fy, fz, tx, ty, tz,
-                                                m, dt_close)
-        vx, vy, vz, lx, ly, lz = rigid_kick(vx, vy, vz, lx, ly, lz, fx, fy, fz, tx, ty, tz, m,
-                                            dt_kick)
+        (vx, vy, vz, qw, qx, qy, qz, lx, ly, lz, wx, wy, wz, _) = rigid_body_step(
+            clump_velocity[c, 0], clump_velocity[c, 1], clump_velocity[c, 2],
+            clump_momentum[c, 0], clump_momentum[c, 1], clump_momentum[c, 2],
+            clump_quaternion[c, 0], clump_quaternion[c, 1], clump_quaternion[c, 2],
+            clump_quaternion[c, 3], fx, fy, fz, tx, ty, tz, m, clump_inertia[c, 0],
+            clump_inertia[c, 1], clump_inertia[c, 2], dt_close, dt_kick, dt_drift, False)
         clump_velocity[c, 0] = vx
         clump_velocity[c, 1] = vy
         clump_velocity[c, 2] = vz
-        qw = clump_quaternion[c, 0]
-        qx = clump_quaternion[c, 1]
-        qy = clump_quaternion[c, 2]
-        qz = clump_quaternion[c, 3]
-        i1 = clump_inertia[c, 0]
-        i2 = clump_inertia[c, 1]
-        i3 = clump_inertia[c, 2]
         if dt_drift > 0.0:
-            for d in range(3):
-                clump_position[c, d] += dt_drift * clump_velocity[c, d]
-            qw, qx, qy, qz, lx, ly, lz = rigid_free_rotation(qw, qx, qy, qz, lx, ly, lz,
-                                                             i1, i2, i3, dt_drift)
+            clump_position[c, 0] += dt_drift * vx
+            clump_position[c, 1] += dt_drift * vy
+            clump_position[c, 2] += dt_drift * vz
         clump_quaternion[c, 0] = qw
         clump_quaternion[c, 1] = qx
         clump_quaternion[c, 2] = qy
@@ -644,7 +626,6 @@ def clump_kick_drift(clump_position, clump_velocity, clump_quaternion, clump_mom
         clump_momentum[c, 0] = lx
         clump_momentum[c, 1] = ly
         clump_momentum[c, 2] = lz
-        wx, wy, wz = rigid_angular_velocity(qw, qx, qy, qz, lx, ly, lz, i1, i2, i3)
         for k in range(sphere_start[c], sphere_start[c + 1]):
             s = sphere_index[k]
             ox, oy, oz = quat_rotate(qw, qx, qy, qz, body_offset[k, 0], body_offset[k, 1],
