@@ -58,3 +58,46 @@ def test_soil_parameters_refuse_nonsense():
     with pytest.raises(InputError, match="ahyp"):
         SoilParameters(density=1800, youngs_modulus=1e6, poisson_ratio=0.3,
                        friction_angle=0.5, cohesion=1000, ahyp=5000, yield_model=1)
+
+
+def test_soil_that_leaves_the_bin_is_frozen_and_its_energy_booked():
+    """Soil flowing off the open end of a bin falls below the floor. Each such particle
+    becomes KIND_LOST: no velocity, no stress, in no neighbour row, and frozen where it
+    left; the energy it carried goes to the ledger, so the balance still closes (without
+    that term it would be off by the whole fall)."""
+    from dataclasses import replace
+
+    from soilbin.sph.model import KIND_LOST, KIND_SOIL
+    from soilbin.sph.results import energy_totals
+
+    soil = SoilParameters(density=1800.0, youngs_modulus=2e6, poisson_ratio=0.3,
+                          friction_angle=math.radians(20))
+    model, state = build_soil_box(dim=2, length=0.1, height=0.05, spacing=0.01, soil=soil,
+                                  numerics=NumericalParameters(cfl=0.2), wall_x_max=False)
+    assert model.lost_below == pytest.approx(-0.02 - 2 * 0.012)  # 2 wall layers, 2h
+    solver = SolverSPH(model=model)
+    solver.start(state)
+    e0 = energy_totals(solver=solver, state=state)
+    while solver.lost_count < 3 and state.time < 0.4:
+        solver.step(state)
+    assert solver.lost_count >= 3
+    lost = np.flatnonzero(solver.kind == KIND_LOST)
+    assert lost.size == solver.lost_count and (model.kind[lost] == KIND_SOIL).all()
+    frozen = state.x[lost].copy()
+    for _ in range(50):
+        solver.step(state)
+    lost = lost[np.isin(lost, np.flatnonzero(solver.kind == KIND_LOST))]
+    np.testing.assert_array_equal(state.x[lost], frozen)
+    assert (state.v[lost] == 0.0).all() and (state.stress[lost] == 0.0).all()
+    assert (frozen[:, 2] < model.lost_below).all()
+    nb_index, nb_count = solver._neighbors(state)
+    assert (nb_count[lost] == 0).all()
+    rows = [nb_index[i, :nb_count[i]] for i in range(len(nb_count))]
+    assert not np.isin(lost, np.concatenate(rows)).any()
+    soil_now = solver.kind == KIND_SOIL
+    assert (state.x[soil_now, 2] >= model.lost_below).all()
+
+    e1 = energy_totals(solver=solver, state=state)
+    assert e1.lost_energy > 0.1 * (e1.gravity_work - e0.gravity_work)
+    assert e1.balance_residual(initial=e0) < 1e-3
+    assert replace(e1, lost_energy=0.0).balance_residual(initial=e0) > 0.1

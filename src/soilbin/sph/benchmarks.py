@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -357,9 +357,7 @@ def run_flat_blade_cut(*, depth: float = 0.04, rake_angle_deg: float = 60.0,
         ((state.x[:, 2] > tip_z) & (state.x[:, 0] < face_x))
         | np.any(probe != 0.0, axis=1))
     keep = ~remove
-    model = type(model)(dim=model.dim, spacing=model.spacing, soil=model.soil,
-                        numerics=model.numerics, mass=model.mass[keep],
-                        kind=model.kind[keep], gravity=model.gravity)
+    model = replace(model, mass=model.mass[keep], kind=model.kind[keep])
     state = type(state)(x=state.x[keep], v=state.v[keep], rho=state.rho[keep],
                         stress=state.stress[keep], plastic_strain=state.plastic_strain[keep])
     blade = make_blade(float(model.mass[0]))

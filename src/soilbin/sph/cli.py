@@ -66,5 +66,8 @@ def _run(args: argparse.Namespace) -> int:
         print(f"kinetic energy (end)  {summary.kinetic_energy_J:.4g} J")
         print(f"mean blade force      {summary.mean_blade_force_N:.4g} N")
         print(f"energy balance error  {100 * summary.energy_balance_residual:.2f} %")
+        if summary.lost_particles:
+            print(f"lost over the walls   {summary.lost_particles} particles, "
+                  f"{summary.lost_energy_J:.4g} J")
         print(f"time series           {summary.timeseries_csv}")
     return 0

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from soilbin.sph.model import KIND_SOIL
 from soilbin.sph.results import LAYERS, CutTimeSeries, SphCutSummary, energy_totals
 from soilbin.sph.scene import CutScene, CutSetup
 
@@ -55,7 +56,7 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: Path | None,
         speed = np.sqrt(np.sum(state.v ** 2, axis=1))
         for k in LAYERS:
             series.tracked_speed[k].append(float(speed[setup.tracked[k]]))
-            m = setup.layer_masks[k]
+            m = setup.layer_masks[k] & (solver.kind == KIND_SOIL)  # not the lost
             series.layer_mean_speed[k].append(float(speed[m].mean()) if m.any() else 0.0)
             series.layer_max_speed[k].append(float(speed[m].max()) if m.any() else 0.0)
 
@@ -65,7 +66,7 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: Path | None,
         name_b = f"blade_{k:05d}.vtu"
         io.write_particles_vtu(vtk_dir / name_p, x=state.x, v=state.v, stress=state.stress,
                                plastic_strain=state.plastic_strain, rho=state.rho,
-                               kind=model.kind)
+                               kind=solver.kind)
         io.write_blade_vtu(vtk_dir / name_b, vertices=setup.blade.world_vertices(state.time),
                            faces=setup.mesh_faces)
         pvd_p.append((state.time, name_p))
@@ -120,7 +121,7 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: Path | None,
         peak_blade_force_N=float(mag.max()) if len(mag) else 0.0,
         mean_blade_torque_Nm=float(torque_axis[contact].mean()) if contact.any() else 0.0,
         particles=model.soil_count, steps=state.step, simulated_s=state.time, wall_s=wall,
-        **paths)
+        lost_particles=solver.lost_count, lost_energy_J=final.lost_energy, **paths)
     if out_dir is not None:
         io.write_json(out_dir / "summary.json", summary.as_dict())
     return summary, series

@@ -4,8 +4,9 @@ Every file is written atomically (:mod:`soilbin.atomic`): a crash never leaves a
 half-written file. Particles go to ``.vtu`` files (vertex cells) with point data
 ``stress`` (Voigt xx, yy, zz, xy, yz, zx) [Pa], ``pressure`` (mean stress, compression
 positive) [Pa], ``plastic_strain`` [-], ``velocity`` [m/s], ``density`` [kg/m^3] and
-``kind`` (0 soil, 1 wall); the blade goes to ``.vtu`` files (triangles). A ``.pvd``
-collection per series lets ParaView play them against the simulated time.
+``kind`` (0 soil, 1 wall, 2 soil lost over a wall); the blade goes to ``.vtu`` files
+(triangles). A ``.pvd`` collection per series lets ParaView play them against the
+simulated time.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ def write_particles_vtu(path: str | Path, *, x: np.ndarray, v: np.ndarray,
     plastic_strain, rho : ndarray of shape (n,)
         Equivalent plastic strain [-] and density [kg/m^3].
     kind : ndarray of shape (n,)
-        0 soil, 1 wall.
+        0 soil, 1 wall, 2 lost (left the bin).
     """
     import meshio
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from soilbin.errors import SimulationError
 from soilbin.numba_setup import numba  # configured: TBB threading layer, cache dir
+from soilbin.sph.model import KIND_LOST
 
 njit = numba.njit
 prange = numba.prange
@@ -80,10 +81,14 @@ def _cell_sort(x, cell_size, periodic_length, lo0, lo1, lo2, n0, n1, n2):
 def _fill_rows(x, kind, radius, periodic_length, n0, n1, n2, cell_start, order, cell_index,
                max_neighbors, nb_index, nb_count):
     """Write each particle's neighbours (r < radius, j != i) into its own row; pairs of
-    two fixed wall particles (kind != 0) are skipped (they never interact)."""
+    two fixed wall particles (kind != 0) are skipped (they never interact), and so is
+    every pair with a lost particle (``KIND_LOST``: its row stays empty)."""
     n = x.shape[0]
     r2max = radius * radius
     for i in prange(n):
+        if kind[i] == KIND_LOST:
+            nb_count[i] = 0
+            continue
         c = cell_index[i]
         c0 = c % n0
         c1 = (c // n0) % n1
@@ -108,7 +113,7 @@ def _fill_rows(x, kind, radius, periodic_length, n0, n1, n2, cell_start, order, 
                     cell = (k2 * n1 + k1) * n0 + k0
                     for s in range(cell_start[cell], cell_start[cell + 1]):
                         j = order[s]
-                        if j == i or (kind[i] != 0 and kind[j] != 0):
+                        if j == i or (kind[i] != 0 and kind[j] != 0) or kind[j] == KIND_LOST:
                             continue
                         dx = x[i, 0] - x[j, 0]
                         if periodic_length > 0.0:
@@ -140,7 +145,8 @@ def neighbor_build(*, x: np.ndarray, radius: float, periodic_length: float = 0.0
     max_neighbors : int
         Initial width of the neighbour table; widened automatically.
     kind : ndarray of shape (n,) or None
-        Particle kinds (0 soil, else fixed wall); wall-wall pairs are left out.
+        Particle kinds (0 soil, 1 fixed wall, 2 lost); wall-wall pairs and lost
+        particles are left out.
 
     Returns
     -------

@@ -8,13 +8,14 @@ Energy bookkeeping (all [J], per metre of thickness in 2D). The work delivered t
 the blade contact, gravity, the wall stresses and the numerical terms equals the change
 of kinetic and elastic energy plus the plastic work::
 
-    W_contact + W_gravity + W_wall + W_visc + W_art + W_damp = dKE + dE_el + W_p
+    W_contact + W_gravity + W_wall + W_visc + W_art + W_damp = dKE + dE_el + W_p + E_lost
 
 and the blade (drive) work is ``W_blade = W_contact + D_contact`` with D_contact the
-energy dissipated in the contact (friction, penalty damping). Written as the study's
-balance: ``W_blade = dKE + dE_el + W_p + W_boundary + D_numerical + D_contact + dPE``
-with ``W_boundary = -W_wall``, ``D_numerical = -(W_visc + W_art + W_damp)`` and
-``dPE = -W_gravity``.
+energy dissipated in the contact (friction, penalty damping); E_lost is the kinetic and
+elastic energy of the particles that left the bin (thrown over a wall). Written as the
+study's balance: ``W_blade = dKE + dE_el + W_p + W_boundary + D_numerical + D_contact +
+dPE + E_lost`` with ``W_boundary = -W_wall``, ``D_numerical = -(W_visc + W_art +
+W_damp)`` and ``dPE = -W_gravity``.
 """
 
 from __future__ import annotations
@@ -41,6 +42,8 @@ class EnergyTotals:
     gravity_work, wall_work, viscous_work, artificial_stress_work, damping_work : float
         Cumulative works of gravity, wall-particle stresses, artificial viscosity,
         artificial stress and background damping on the soil.
+    lost_energy : float
+        Kinetic and elastic energy carried out of the bin by lost particles.
     """
 
     kinetic: float
@@ -53,6 +56,7 @@ class EnergyTotals:
     viscous_work: float
     artificial_stress_work: float
     damping_work: float
+    lost_energy: float = 0.0
 
     def as_dict(self) -> dict:
         """JSON-ready dictionary."""
@@ -74,11 +78,12 @@ class EnergyTotals:
         return self.blade_work - self.contact_work_on_soil
 
     def total_energy(self, *, initial: EnergyTotals) -> float:
-        """``dKE + dE_el + W_p + W_boundary + D_numerical + D_contact + dPE`` since
-        ``initial`` [J]; equals the blade work up to the discretisation error."""
+        """``dKE + dE_el + W_p + W_boundary + D_numerical + D_contact + dPE + E_lost``
+        since ``initial`` [J]; equals the blade work up to the discretisation error."""
         d = self.minus(initial)
         return (d.kinetic + d.elastic + d.plastic_work + d.boundary_work
-                + d.numerical_dissipation + d.contact_dissipation - d.gravity_work)
+                + d.numerical_dissipation + d.contact_dissipation - d.gravity_work
+                + d.lost_energy)
 
     def minus(self, other: EnergyTotals) -> EnergyTotals:
         """Field-wise difference ``self - other``."""
@@ -88,13 +93,13 @@ class EnergyTotals:
     def balance_residual(self, *, initial: EnergyTotals) -> float:
         """Relative energy-balance error since ``initial`` [-].
 
-        ``|(W_contact + W_g + W_wall + W_visc + W_art + W_damp) - (dKE + dE_el + W_p)|``
-        divided by the blade work (or, without a blade, by the gravity work).
+        ``|(W_contact + W_g + W_wall + W_visc + W_art + W_damp) - (dKE + dE_el + W_p +
+        E_lost)|`` divided by the blade work (or, without a blade, by the gravity work).
         """
         d = self.minus(initial)
         work_in = (d.contact_work_on_soil + d.gravity_work + d.wall_work + d.viscous_work
                    + d.artificial_stress_work + d.damping_work)
-        stored = d.kinetic + d.elastic + d.plastic_work
+        stored = d.kinetic + d.elastic + d.plastic_work + d.lost_energy
         scale = abs(d.blade_work) if abs(d.blade_work) > 0 else abs(d.gravity_work)
         return abs(work_in - stored) / max(scale, 1e-300)
 
@@ -109,7 +114,7 @@ def energy_totals(*, solver, state) -> EnergyTotals:
                         gravity_work=led.gravity_work, wall_work=led.wall_work,
                         viscous_work=led.viscous_work,
                         artificial_stress_work=led.artificial_stress_work,
-                        damping_work=led.damping_work)
+                        damping_work=led.damping_work, lost_energy=led.lost_energy)
 
 
 LAYERS = ("top", "middle", "deep")
@@ -194,6 +199,10 @@ class SphCutSummary:
         Simulated and wall-clock time [s].
     timeseries_csv, summary_json, pvd_particles, pvd_blade : str
         Paths of the outputs ("" when not written).
+    lost_particles : int
+        Soil particles that left the bin (thrown over a wall and fallen below the floor).
+    lost_energy_J : float
+        Kinetic and elastic energy they carried out of the bin [J].
     """
 
     blade_work_J: float
@@ -213,6 +222,8 @@ class SphCutSummary:
     summary_json: str = ""
     pvd_particles: str = ""
     pvd_blade: str = ""
+    lost_particles: int = 0
+    lost_energy_J: float = 0.0
 
     def as_dict(self) -> dict:
         """JSON-ready dictionary."""

@@ -27,7 +27,7 @@ import numpy as np
 from soilbin.errors import SimulationError
 from soilbin.sph import kernels_cpu
 from soilbin.sph.kernels import SUPPORT_RADIUS_FACTOR, kernel_value
-from soilbin.sph.model import KIND_SOIL, SphModel
+from soilbin.sph.model import KIND_LOST, KIND_SOIL, SphModel
 from soilbin.sph.neighbors import neighbor_build
 from soilbin.sph.state import SphState
 
@@ -64,7 +64,10 @@ class SolverSPH:
         self._dissipated = np.zeros(n)
         self._dplastic = np.zeros(n)
         self._elastic = np.zeros(n)
-        self._soil = model.kind == KIND_SOIL
+        # the kinds the kernels see: the model's, with KIND_LOST for soil that left the bin
+        self.kind = model.kind.copy()
+        self._soil = self.kind == KIND_SOIL
+        self.lost_count = 0
         self._max_neighbors = 48 if model.dim == 2 else 128
         self._skin = VERLET_SKIN * model.smoothing_length
         self._search_radius = SUPPORT_RADIUS_FACTOR * model.smoothing_length + self._skin
@@ -87,7 +90,7 @@ class SolverSPH:
         """Elastic strain energy of the soil [J]."""
         soil = self.model.soil
         kernels_cpu.elastic_energy_all(state.stress, state.rho, self.model.mass,
-                                       self.model.kind, soil.bulk_modulus,
+                                       self.kind, soil.bulk_modulus,
                                        soil.shear_modulus, self._elastic)
         return float(self._elastic.sum())
 
@@ -143,13 +146,13 @@ class SolverSPH:
         g = model.gravity
         nb_index, nb_count = self._neighbors(state)
         kernels_cpu.wall_stress_extrapolate(
-            state.x, state.rho, state.stress, model.kind, nb_index, nb_count, num.kernel_id,
+            state.x, state.rho, state.stress, self.kind, nb_index, nb_count, num.kernel_id,
             h, model.dim, model.periodic_length, g[0], g[1], g[2], soil.k0_elastic)
         if num.artificial_stress > 0.0:
             kernels_cpu.artificial_stress_all(state.stress, state.rho, num.artificial_stress,
                                               self._art)
         kernels_cpu.force_pass(
-            state.x, state.v, state.rho, model.mass, state.stress, self._art, model.kind,
+            state.x, state.v, state.rho, model.mass, state.stress, self._art, self.kind,
             nb_index, nb_count, num.kernel_id, h, model.dim, model.periodic_length,
             soil.wave_speed, num.viscosity_alpha, num.viscosity_beta,
             num.artificial_stress_exponent, self._w_dx, self._acc, self._acc_visc,
@@ -157,20 +160,20 @@ class SolverSPH:
         blade_velocity = None
         if self.blade is not None:
             blade_velocity = self.blade.contact_forces(
-                x=state.x, v=state.v, mass=model.mass, kind=model.kind, time=state.time,
+                x=state.x, v=state.v, mass=model.mass, kind=self.kind, time=state.time,
                 dt=dt, out=self._acc_contact)
             if model.dim == 2:
                 self._acc_contact[:, 1] = 0.0
             self.blade_force = -self._acc_contact.sum(axis=0)
             self.blade_torque = self.blade.torque(force_on_soil=self._acc_contact,
                                                   time=state.time)
-        kernels_cpu.kick(state.v, self._acc, self._acc_contact, model.mass, model.kind,
+        kernels_cpu.kick(state.v, self._acc, self._acc_contact, model.mass, self.kind,
                          g[0], g[1], g[2], num.damping, dt, model.dim, self._v_new,
                          self._power)
         phi_sin = math.sin(soil.friction_angle)
         dp_alpha, dp_k, dp_alpha_psi = soil.dp_constants()
         kernels_cpu.rate_pass(
-            state.x, self._v_new, state.rho, model.mass, state.stress, model.kind, nb_index,
+            state.x, self._v_new, state.rho, model.mass, state.stress, self.kind, nb_index,
             nb_count, num.kernel_id, h, model.dim, model.periodic_length, dt,
             soil.yield_model, soil.lode_id, soil.bulk_modulus, soil.shear_modulus, phi_sin,
             math.cos(soil.friction_angle), math.sin(soil.dilatancy_angle), soil.cohesion,
@@ -179,7 +182,7 @@ class SolverSPH:
         self._check(state, dt)
         # energy ledger (mid-step velocities)
         pv, pa, pw, pg, pc, pd = kernels_cpu.ledger_powers(
-            model.mass, model.kind, state.v, self._v_new, self._acc_visc, self._acc_art,
+            model.mass, self.kind, state.v, self._v_new, self._acc_visc, self._acc_art,
             self._acc_wall, self._power)
         led = state.ledger
         led.gravity_work += dt * pg
@@ -192,12 +195,36 @@ class SolverSPH:
         if blade_velocity is not None:
             led.blade_work += dt * float(np.sum(self._acc_contact * blade_velocity))
         kernels_cpu.commit(state.x, state.v, state.rho, state.stress, state.plastic_strain,
-                           model.kind, self._v_new, self._rho_new, self._stress_new,
+                           self.kind, self._v_new, self._rho_new, self._stress_new,
                            self._dplastic, dt, model.periodic_length, model.periodic_origin)
         self.last_elastic_energy = float(self._elastic.sum())
         state.time += dt
         state.step += 1
+        self._remove_lost(state)
         return dt
+
+    def _remove_lost(self, state: SphState) -> None:
+        """Freeze the soil particles that fell below ``model.lost_below`` (thrown over a
+        wall, they would fall for ever) as ``KIND_LOST``.
+
+        The kinetic and elastic energy they carry goes to ``ledger.lost_energy``, so the
+        energy balance still closes; their velocity and stress become 0, and the
+        neighbour rows are built again without them.
+        """
+        lost = np.flatnonzero(self._soil & (state.x[:, 2] < self.model.lost_below))
+        if lost.size == 0:
+            return
+        m = self.model.mass[lost]
+        kinetic = 0.5 * float(np.sum(m * np.sum(state.v[lost] ** 2, axis=1)))
+        self.elastic_energy(state)  # per particle, as the energy totals measure it
+        state.ledger.lost_energy += kinetic + float(self._elastic[lost].sum())
+        state.v[lost] = 0.0
+        state.stress[lost] = 0.0
+        self.kind[lost] = KIND_LOST
+        self._soil[lost] = False
+        self.lost_count += int(lost.size)
+        self.last_elastic_energy = self.elastic_energy(state)
+        self._nb = None
 
     def _neighbors(self, state: SphState) -> tuple[np.ndarray, np.ndarray]:
         """Verlet rows within ``2h + skin``, rebuilt once a particle moved skin/2."""
@@ -209,7 +236,7 @@ class SolverSPH:
         nb = neighbor_build(x=state.x, radius=self._search_radius,
                             periodic_length=model.periodic_length,
                             periodic_origin=model.periodic_origin,
-                            max_neighbors=self._max_neighbors, kind=model.kind)
+                            max_neighbors=self._max_neighbors, kind=self.kind)
         self._max_neighbors = nb[0].shape[1]
         self._x_ref = state.x.copy()
         self._nb = nb

@@ -32,6 +32,9 @@ class EnergyLedger:
         Work of the background velocity damping (negative).
     plastic_work : float
         Energy dissipated by plasticity (removed by the return mapping).
+    lost_energy : float
+        Kinetic and elastic energy carried out of the bin by the soil particles that
+        left it (``KIND_LOST``).
     """
 
     blade_work: float = 0.0
@@ -42,6 +45,7 @@ class EnergyLedger:
     artificial_stress_work: float = 0.0
     damping_work: float = 0.0
     plastic_work: float = 0.0
+    lost_energy: float = 0.0
 
 
 @dataclass
