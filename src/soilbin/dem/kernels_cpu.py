@@ -1241,13 +1241,9 @@ def _stage_clumps(buf, lo, hi, clump_position, clump_velocity, clump_quaternion,
     plus the member spheres' forces) [N] and torque about the centre of mass [N m]."""
     chunk = CLUMP_CHUNK
     for j in range(hi - lo, chunk):  # a still, unit body in the columns past the last clump
-        buf[_CQ * chunk + j] = 1.0
-        buf[_CM * chunk + j] = 1.0
-        for r in (_CV, _CV + 1, _CV + 2, _CL, _CL + 1, _CL + 2, _CQ + 1, _CQ + 2, _CQ + 3,
-                  _CF, _CF + 1, _CF + 2, _CT, _CT + 1, _CT + 2):
-            buf[r * chunk + j] = 0.0
-        for r in range(_CI, _CI + 3):
-            buf[r * chunk + j] = 1.0
+        for r in range(_CLUMP_INPUTS):
+            unit = r == _CQ or r == _CM or _CI <= r < _CI + 3
+            buf[r * chunk + j] = 1.0 if unit else 0.0
     for c in range(lo, hi):
         j = c - lo
         m = clump_mass[c]
