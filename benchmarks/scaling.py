@@ -68,7 +68,7 @@ def run_tiled(bed, tiles: int, steps: int, threads: int, warmup: int) -> dict:
     solver.run(state, steps=steps)
     wall = time.perf_counter() - start
     n = model.particle_count
-    memory = memory_bytes(model, state)
+    memory = memory_bytes(model, state, solver)
     return {"particles": n, "threads": solver.threads, "steps": steps, "wall_s": wall,
             "particle_steps_per_s": n * steps / wall, "memory_bytes_per_particle": memory / n,
             "neighbor_builds": state.neighbors.builds - builds,

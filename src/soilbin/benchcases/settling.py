@@ -110,7 +110,7 @@ class SettlingResult:
     neighbor_builds : int
         Verlet list builds during the run.
     memory_bytes_per_particle : float
-        Bytes of model + state arrays per particle.
+        Bytes of the model, state and solver arrays per particle (:func:`memory_bytes`).
     """
 
     particles: int
@@ -130,17 +130,32 @@ class SettlingResult:
         return asdict(self)
 
 
-def _array_bytes(obj) -> int:
-    total = 0
-    for value in vars(obj).values():
+def _owners(obj, depth: int, found: dict) -> None:
+    """Put the buffer owner of every array among ``obj``'s attributes into ``found``
+    (keyed by id), and go ``depth`` levels into attributes that hold more of them."""
+    if isinstance(obj, (list, tuple)):
+        values = obj
+    else:
+        values = vars(obj).values() if hasattr(obj, "__dict__") else ()
+    for value in values:
         if isinstance(value, np.ndarray):
-            total += value.nbytes
-    return total
+            while isinstance(value.base, np.ndarray):  # a view counts as its owner
+                value = value.base
+            found[id(value)] = value
+        elif depth > 0 and (isinstance(value, (list, tuple)) or (
+                hasattr(value, "__dict__") and not callable(value))):
+            _owners(value, depth - 1, found)
 
 
-def memory_bytes(model, state) -> int:
-    """Bytes of the model's, the state's and its neighbour list's arrays."""
-    return _array_bytes(model) + _array_bytes(state) + _array_bytes(state.neighbors)
+def memory_bytes(model, state, solver=None) -> int:
+    """Bytes of the distinct arrays of the model, the state (its neighbour list and mesh
+    contacts included) and, when given, the solver's scratch (its spare neighbour list,
+    the force pass's own sums, late buffers and block arrays). A buffer that several of
+    them view counts once; the kernels' short-lived temporaries are not counted."""
+    found: dict = {}
+    for obj in (model, state) if solver is None else (model, state, solver):
+        _owners(obj, 2, found)
+    return sum(a.nbytes for a in found.values())
 
 
 def warm_up(threads: int | None = None, device: str = "cpu") -> None:
@@ -166,7 +181,7 @@ def run_settling(nx: int, steps: int = 4000, *, threads: int | None = None,
     solver.run(state, steps=steps - 1, progress=progress, description="settling")
     wall = time.perf_counter() - start
     n = model.particle_count
-    memory = memory_bytes(model, state)
+    memory = memory_bytes(model, state, solver)
     return SettlingResult(
         particles=n, steps=steps, threads=getattr(solver, "threads", 0), wall_s=wall,
         particle_steps_per_s=n * (steps - 1) / wall,
