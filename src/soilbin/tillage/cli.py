@@ -34,9 +34,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--estimate", action="store_true",
                    help="print the particle count, steps and cost of the run without "
                    "running it")
-    p.add_argument("--rate", type=float, default=2.0e6, metavar="SPHERE_STEPS_PER_S",
-                   help="throughput assumed by --estimate (default 2e6: this project's "
-                   "2-core CPU measurement)")
+    p.add_argument("--rate", type=float, default=8.0e6, metavar="SPHERE_STEPS_PER_S",
+                   help="throughput assumed by --estimate (default 8e6: the default scene "
+                   "on 2 idle CPU cores, 8.1e6 measured 2026-12-24)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     p.set_defaults(func=_run)
