@@ -1305,23 +1305,9 @@ def _step_clumps(buf, dt_close, dt_kick, dt_drift):
     """
     chunk = CLUMP_CHUNK
     for j in range(chunk):
-        (vx, vy, vz, qw, qx, qy, qz, lx, ly, lz, wx, wy, wz, turn) = _clump_step(
-            buf, j, dt_close, dt_kick, dt_drift, True)
-        o = _CLUMP_INPUTS * chunk + j
-        buf[o] = vx
-        buf[o + chunk] = vy
-        buf[o + 2 * chunk] = vz
-        buf[o + 3 * chunk] = qw
-        buf[o + 4 * chunk] = qx
-        buf[o + 5 * chunk] = qy
-        buf[o + 6 * chunk] = qz
-        buf[o + 7 * chunk] = lx
-        buf[o + 8 * chunk] = ly
-        buf[o + 9 * chunk] = lz
-        buf[o + 10 * chunk] = wx
-        buf[o + 11 * chunk] = wy
-        buf[o + 12 * chunk] = wz
-        buf[o + 13 * chunk] = turn
+        out = _clump_step(buf, j, dt_close, dt_kick, dt_drift, True)
+        for r in range(_CLUMP_OUTPUTS):  # unrolled: constant offsets (still vectorised)
+            buf[(_CLUMP_INPUTS + r) * chunk + j] = out[r]
 
 
 @njit(error_model="numpy", cache=True, inline="always")
