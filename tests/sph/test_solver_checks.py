@@ -74,7 +74,9 @@ def test_soil_that_leaves_the_bin_is_frozen_and_its_energy_booked():
                           friction_angle=math.radians(20))
     model, state = build_soil_box(dim=2, length=0.1, height=0.05, spacing=0.01, soil=soil,
                                   numerics=NumericalParameters(cfl=0.2), wall_x_max=False)
-    assert model.lost_below == pytest.approx(-0.02 - 2 * 0.012)  # 2 wall layers, 2h
+    # 2 wall layers (20 mm) and 2h (24 mm) outside the floor; 2h past its open end
+    np.testing.assert_allclose(model.bin_lo, [-0.044, -np.inf, -0.044])
+    np.testing.assert_allclose(model.bin_hi, [0.124, np.inf, np.inf])
     solver = SolverSPH(model=model)
     solver.start(state)
     e0 = energy_totals(solver=solver, state=state)
@@ -89,13 +91,14 @@ def test_soil_that_leaves_the_bin_is_frozen_and_its_energy_booked():
     lost = lost[np.isin(lost, np.flatnonzero(solver.kind == KIND_LOST))]
     np.testing.assert_array_equal(state.x[lost], frozen)
     assert (state.v[lost] == 0.0).all() and (state.stress[lost] == 0.0).all()
-    assert (frozen[:, 2] < model.lost_below).all()
+    assert (frozen[:, 0] > model.bin_hi[0]).all()  # off the open end
     nb_index, nb_count = solver._neighbors(state)
     assert (nb_count[lost] == 0).all()
     rows = [nb_index[i, :nb_count[i]] for i in range(len(nb_count))]
     assert not np.isin(lost, np.concatenate(rows)).any()
     soil_now = solver.kind == KIND_SOIL
-    assert (state.x[soil_now, 2] >= model.lost_below).all()
+    assert (state.x[soil_now, 0] <= model.bin_hi[0]).all()
+    assert (state.x[soil_now, 2] >= model.bin_lo[2]).all()
 
     e1 = energy_totals(solver=solver, state=state)
     assert e1.lost_energy > 0.1 * (e1.gravity_work - e0.gravity_work)

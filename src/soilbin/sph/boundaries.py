@@ -126,12 +126,17 @@ def build_soil_box(*, dim: int, length: float, height: float, spacing: float,
         stress[:, 0] = ratio * szz
         stress[:, 1] = ratio * szz
         stress[kind != KIND_SOIL] = 0.0
-    # a soil particle a kernel support below the floor's underside has left the bin
-    # for good: no wall particle can reach it, and nothing would stop its fall
+    # a soil particle a kernel support outside the walls' and the floor's outer faces
+    # has left the bin for good: no wall particle reaches it, nothing stops its fall
+    reach = SUPPORT_RADIUS_FACTOR * h
+    bin_lo = np.array([-np.inf if periodic_x else x_lo - reach,
+                       y_lo - reach if dim == 3 else -np.inf, -wall_t - reach])
+    bin_hi = np.array([np.inf if periodic_x else x_hi + reach,
+                       y_hi + reach if dim == 3 else np.inf, np.inf])
     model = SphModel(dim=dim, spacing=spacing, soil=soil, numerics=numerics, mass=mass,
                      kind=kind, gravity=np.array([0.0, 0.0, -gravity]),
                      periodic_length=length if periodic_x else 0.0, periodic_origin=0.0,
-                     lost_below=-wall_t - SUPPORT_RADIUS_FACTOR * h)
+                     bin_lo=bin_lo, bin_hi=bin_hi)
     state = SphState(x=x, v=np.zeros_like(x), rho=rho, stress=stress,
                      plastic_strain=np.zeros(len(x)))
     return model, state

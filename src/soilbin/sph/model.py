@@ -29,8 +29,9 @@ from soilbin.sph.kernels import KERNEL_CUBIC_SPLINE
 KIND_SOIL = 0
 KIND_WALL = 1
 KIND_LOST = 2
-"""A soil particle that left the bin (fell below :attr:`SphModel.lost_below`): the
-solver freezes it and leaves it out of every neighbour row."""
+"""A soil particle that left the bin (outside :attr:`SphModel.bin_lo` ..
+:attr:`SphModel.bin_hi`): the solver freezes it and leaves it out of every neighbour
+row."""
 DP_MATCHES = ("plane_strain", "compression", "extension")
 
 
@@ -216,9 +217,11 @@ class SphModel:
         Period along x [m]; 0 for none.
     periodic_origin : float
         Lower x bound of the periodic cell [m].
-    lost_below : float
-        Height z [m] under which a soil particle has left the bin (thrown over a wall, it
-        would fall for ever): the solver makes it :data:`KIND_LOST`. ``-inf``: never.
+    bin_lo, bin_hi : ndarray of shape (3,)
+        Corners of the box [m] that soil stays in while it can still land in the bin: a
+        soil particle outside it (thrown over a wall or off an open end, it would fall
+        for ever) has left the bin, and the solver makes it :data:`KIND_LOST`. Default:
+        no bound.
     """
 
     dim: int
@@ -230,7 +233,8 @@ class SphModel:
     gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
     periodic_length: float = 0.0
     periodic_origin: float = 0.0
-    lost_below: float = -math.inf
+    bin_lo: np.ndarray = field(default_factory=lambda: np.full(3, -np.inf))
+    bin_hi: np.ndarray = field(default_factory=lambda: np.full(3, np.inf))
 
     @property
     def smoothing_length(self) -> float:

@@ -204,14 +204,15 @@ class SolverSPH:
         return dt
 
     def _remove_lost(self, state: SphState) -> None:
-        """Freeze the soil particles that fell below ``model.lost_below`` (thrown over a
+        """Freeze the soil particles outside ``model.bin_lo`` .. ``bin_hi`` (thrown over a
         wall, they would fall for ever) as ``KIND_LOST``.
 
         The kinetic and elastic energy they carry goes to ``ledger.lost_energy``, so the
         energy balance still closes; their velocity and stress become 0, and the
         neighbour rows are built again without them.
         """
-        lost = np.flatnonzero(self._soil & (state.x[:, 2] < self.model.lost_below))
+        outside = np.any((state.x < self.model.bin_lo) | (state.x > self.model.bin_hi), axis=1)
+        lost = np.flatnonzero(self._soil & outside)
         if lost.size == 0:
             return
         m = self.model.mass[lost]
