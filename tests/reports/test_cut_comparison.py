@@ -117,6 +117,7 @@ def write_sph_folder(folder):
         series.plastic_work.append(12.0 * t)
         series.blade_work.append(30.0 * t)
         series.total_energy.append(30.0 * t)
+        series.lost_energy.append(0.0)
         for layer, peak in SPH_PEAKS.items():
             series.tracked_speed[layer].append(float(hat(t, 1.5 * peak)))
             series.layer_mean_speed[layer].append(float(hat(t, peak)))

@@ -53,6 +53,7 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: Path | None,
         series.plastic_work.append(tot.plastic_work)
         series.blade_work.append(tot.blade_work)
         series.total_energy.append(tot.total_energy(initial=initial))
+        series.lost_energy.append(tot.lost_energy)
         speed = np.sqrt(np.sum(state.v ** 2, axis=1))
         for k in LAYERS:
             series.tracked_speed[k].append(float(speed[setup.tracked[k]]))

@@ -134,6 +134,8 @@ class CutTimeSeries:
         Torque of the soil on the blade about its centre of rotation [N m].
     kinetic_energy, elastic_energy, plastic_work, blade_work, total_energy : list of float
         [J]; total_energy as in :meth:`EnergyTotals.total_energy`.
+    lost_energy : list of float
+        Energy carried out of the bin by lost particles so far [J].
     tracked_speed : dict of str -> list of float
         Speed of the tracked particle of each layer (top, middle, deep) [m/s].
     layer_mean_speed, layer_max_speed : dict of str -> list of float
@@ -148,6 +150,7 @@ class CutTimeSeries:
     plastic_work: list = field(default_factory=list)
     blade_work: list = field(default_factory=list)
     total_energy: list = field(default_factory=list)
+    lost_energy: list = field(default_factory=list)
     tracked_speed: dict = field(default_factory=lambda: {k: [] for k in LAYERS})
     layer_mean_speed: dict = field(default_factory=lambda: {k: [] for k in LAYERS})
     layer_max_speed: dict = field(default_factory=lambda: {k: [] for k in LAYERS})
@@ -165,7 +168,8 @@ class CutTimeSeries:
                 "elastic_energy_J": np.array(self.elastic_energy),
                 "plastic_work_J": np.array(self.plastic_work),
                 "blade_work_J": np.array(self.blade_work),
-                "total_energy_J": np.array(self.total_energy)}
+                "total_energy_J": np.array(self.total_energy),
+                "lost_energy_J": np.array(self.lost_energy)}
         for k in LAYERS:
             cols[f"tracked_speed_{k}_m_per_s"] = np.array(self.tracked_speed[k])
             cols[f"layer_mean_speed_{k}_m_per_s"] = np.array(self.layer_mean_speed[k])
