@@ -229,3 +229,27 @@ def test_broad_phase_equals_brute_force_and_lists_each_triangle_once():
         got = ids[start[i]:start[i + 1]]
         assert len(got) == len(set(got.tolist())), "a triangle listed twice"
         assert sorted(got.tolist()) == brute.tolist()
+
+
+def test_cutoff_rejects_only_triangles_beyond_it():
+    """``triangle_closest_feature`` with a cutoff skips the edge tests only where the
+    exact distance is above the cutoff, and otherwise returns the exact result."""
+    from soilbin.dem.meshes import triangle_closest_feature
+
+    rng = np.random.default_rng(4)
+    m = mesh_from_arrays(vertices=rng.normal(size=(120, 3)),
+                         triangles=np.arange(120).reshape(40, 3))
+    skipped = 0
+    for p in rng.normal(scale=1.5, size=(3000, 3)):
+        tri = int(rng.integers(len(m.triangles)))
+        exact = triangle_closest_feature(*p, m.vertices, m.triangles, m.triangle_edges,
+                                         m.edge_vertices, tri)
+        cutoff2 = float(rng.uniform(0.0, 2.0)) ** 2
+        cut = triangle_closest_feature(*p, m.vertices, m.triangles, m.triangle_edges,
+                                       m.edge_vertices, tri, cutoff2)
+        if cut[0] == -1:
+            skipped += 1
+            assert exact[5] > cutoff2 and cut[5] <= exact[5] * (1 + 1e-12)
+        else:
+            assert cut == exact
+    assert skipped > 300

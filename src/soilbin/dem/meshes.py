@@ -373,7 +373,7 @@ def _segment_feature(px, py, pz, vertices, lo, hi):
 
 @njit(error_model="numpy", cache=True)
 def triangle_closest_feature(px, py, pz, vertices, triangles, triangle_edges,
-                             edge_vertices, tri):
+                             edge_vertices, tri, cutoff2=np.inf):
     """Closest point of triangle ``tri`` to the point p, and the feature it lies on.
 
     Parameters
@@ -386,6 +386,11 @@ def triangle_closest_feature(px, py, pz, vertices, triangles, triangle_edges,
         As in :class:`TriangleMesh`.
     tri : int
         Triangle index.
+    cutoff2 : float
+        A squared distance [m^2] beyond which the caller needs no feature: a point whose
+        projection lies outside the triangle and whose distance is provably above it
+        returns ``kind = -1``, ``feature = -1`` and that lower bound as ``dist2``,
+        without the three edge tests.
 
     Returns
     -------
@@ -413,6 +418,21 @@ def triangle_closest_feature(px, py, pz, vertices, triangles, triangle_edges,
         cy = ay + b1 * e1y + b2 * e2y
         cz = az + b1 * e1z + b2 * e2z
         return 0, tri, cx, cy, cz, (px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2
+    if cutoff2 < np.inf:
+        # outside: the distance is at least that to the plane and, in the plane, to the
+        # line of each edge whose opposite barycentric coordinate is negative (|b_k| times
+        # the height over that edge, height^2 = den / |edge|^2); the margin covers round-off
+        plane2 = wx * wx + wy * wy + wz * wz - (b1 * d20 + b2 * d21)
+        line2 = 0.0
+        if b0 < 0.0:
+            line2 = max(line2, b0 * b0 * den / (d00 + d11 - 2.0 * d01))
+        if b1 < 0.0:
+            line2 = max(line2, b1 * b1 * den / d11)
+        if b2 < 0.0:
+            line2 = max(line2, b2 * b2 * den / d00)
+        bound2 = max(plane2, 0.0) + line2
+        if bound2 > cutoff2 * (1.0 + 1e-6):
+            return -1, -1, px, py, pz, bound2
     best_kind, best_feature = 1, -1
     bx = by = bz = 0.0
     best = np.inf
@@ -457,7 +477,7 @@ def sphere_triangle_contact(px, py, pz, radius, tri, vertices, triangles, triang
         overlap ``radius - distance`` [m]; the feature kind and id.
     """
     kind, feature, cx, cy, cz, d2 = triangle_closest_feature(
-        px, py, pz, vertices, triangles, triangle_edges, edge_vertices, tri)
+        px, py, pz, vertices, triangles, triangle_edges, edge_vertices, tri, radius * radius)
     if d2 >= radius * radius:
         return False, cx, cy, cz, 0.0, 0.0, 0.0, 0.0, kind, feature
     if kind != 0:
