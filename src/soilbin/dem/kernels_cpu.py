@@ -731,6 +731,7 @@ def _compile_force_pass(normal_model, rolling_model, width):
 
     return compute_forces
 
+
 MAX_NEAR_WALLS = 63
 
 FORCE_WORK_PARTICLE = 0.8
@@ -1380,10 +1381,13 @@ def clump_kick_drift(clump_position, clump_velocity, clump_quaternion, clump_mom
     """
     count = clump_position.shape[0]
     chunk = CLUMP_CHUNK
-    for k in prange((count + chunk - 1) // chunk):
+    chunks = (count + chunk - 1) // chunk
+    # one buffer row per chunk, allocated once per call rather than once per chunk
+    buffers = np.empty((chunks, (_CLUMP_INPUTS + _CLUMP_OUTPUTS) * chunk))
+    for k in prange(chunks):
         lo = k * chunk
         hi = min(count, lo + chunk)
-        buf = np.empty((_CLUMP_INPUTS + _CLUMP_OUTPUTS) * chunk)
+        buf = buffers[k]
         _stage_clumps(buf, lo, hi, clump_position, clump_velocity, clump_quaternion,
                       clump_momentum, clump_mass, clump_inertia, sphere_start,
                       sphere_index, position, force, torque, gravity)

@@ -224,7 +224,8 @@ class SolverSPH:
         self.kind[lost] = KIND_LOST
         self._soil[lost] = False
         self.lost_count += int(lost.size)
-        self.last_elastic_energy = self.elastic_energy(state)
+        self._elastic[lost] = 0.0  # what elastic_energy gives for them now
+        self.last_elastic_energy = float(self._elastic.sum())
         self._nb = None
 
     def _neighbors(self, state: SphState) -> tuple[np.ndarray, np.ndarray]:
