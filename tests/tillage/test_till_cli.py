@@ -55,6 +55,14 @@ def test_till_estimate_full_scale():
         record["spheres"] * (record["settle_steps"] + record["run_steps"]))
 
 
+def test_till_estimate_refuses_a_rate_that_is_not_positive():
+    for rate in ("0", "-1", "nan"):
+        proc = _till(FIELD_SCENE, "--estimate", "--rate", rate)
+        assert proc.returncode == 2, proc.stderr
+        assert "--rate" in proc.stderr and "sphere-steps/s" in proc.stderr
+        assert "Traceback" not in proc.stderr
+
+
 def test_till_bad_scene_names_the_field(tmp_path):
     scene = tmp_path / "bad.toml"
     scene.write_text("[kinematics]\nrotation_rpm = -5.0\n")

@@ -33,7 +33,17 @@ def estimate_run(scene, *, rate: float) -> dict:
         JSON-ready: ``particles``, ``spheres``, ``time_step_s``, ``settle_steps``,
         ``run_steps``, ``sphere_steps``, ``estimated_wall_s`` (at ``rate``),
         ``estimated_wall_h``, ``rate_sphere_steps_per_s``, ``blades``, ``simulated_s``.
+
+    Raises
+    ------
+    InputError
+        ``rate`` not a positive, finite number.
     """
+    from soilbin.errors import InputError
+
+    if not (math.isfinite(rate) and rate > 0):
+        raise InputError(f"--rate = {rate} sphere-steps/s: the assumed throughput must be a "
+                         "positive, finite number (default 8e6)")
     from soilbin.dem.timestep import critical_time_step
     from soilbin.tillage.scene import plan_run
     from soilbin.tillage.soil_bin import (
