@@ -6,18 +6,27 @@ reported. :class:`MeshContactSet` keeps, for one scene, each mesh's candidate tr
 sphere (a Verlet-style list with the neighbour skin), the contact history of every
 sphere-mesh contact, and the force and torque the particles put on each mesh.
 
-The candidates of a mesh are gathered again when the particle Verlet list is rebuilt or
-when some point of the mesh has moved more than half the skin since they were gathered
-(a rigid motion moves the points of a box no more than its corners, so the corners bound
-it). For sphere i a gather reaches its radius plus the skin plus its own displacement D_i
-since the last rebuild (0 at a rebuild): until the next gather it stays within skin/2 of
-where the list was built, so it moves at most skin/2 + D_i (it may turn back past that
-point), and the mesh less than skin/2. Without D_i, a contact could be missed for a few
-steps after a gather between rebuilds, or after a lab-test stage switch, which keeps the
-Verlet list but starts the mesh contacts afresh (a sphere thrown up and falling back onto
-a rising plate overlapped it by 3 % of its radius unseen; tested). Then no contact can be
-missed. (Until 2026-12-24 every sphere reached as far as the largest D_i of all: the same
-contacts, but the default tiller run took 17-21 % longer.)
+The candidates of a mesh are gathered again when some point of the mesh has moved more
+than M = MESH_SLACK skins since they were gathered (a rigid motion moves the points of a
+box no more than its corners, so the corners bound it), or when a rebuilt particle Verlet
+list could take a sphere out of their reach. For sphere i a gather reaches its radius
+plus skin/2 + M plus its slack S_i = D_i + REBUILD_SLACK skins, where D_i is its
+displacement since the last Verlet build (0 at a build).
+
+* Until the next Verlet build the sphere stays within skin/2 of where that list was
+  built, so within skin/2 + D_i of where the candidates were gathered (it may turn back
+  past that point), and the mesh moves less than M: no contact can be missed.
+* At a Verlet build the candidates are kept if every sphere i lies within S_i of where
+  they were gathered: until the next build it then stays within skin/2 + S_i of it,
+  which the reach covers. So most builds need no gather (the sphere whose motion set
+  the build off is more than skin/2 from the last build point, hence REBUILD_SLACK > 1/2).
+
+Without D_i, a contact could be missed for a few steps after a gather between builds, or
+after a lab-test stage switch, which keeps the Verlet list but starts the mesh contacts
+afresh (a sphere thrown up and falling back onto a rising plate overlapped it by 3 % of
+its radius unseen; tested). Until 2026-12-24 every Verlet build gathered every moving mesh
+again, with M = skin/2 and no slack beyond D_i: the default tiller run gathered 2.7 times
+as often, its mesh work visited every sphere, and its run loop took about 16 % longer.
 """
 
 from __future__ import annotations
@@ -27,6 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+import soilbin.numba_setup  # noqa: F401  (threading layer and cache before numba)
 from soilbin.dem.kernel_args import KernelView, kernel_array
 from soilbin.dem.kernels_cpu import REDUCTION_CHUNKS
 from soilbin.dem.kinematics import (
@@ -38,11 +48,22 @@ from soilbin.dem.kinematics import (
 )
 from soilbin.dem.meshes import MeshGrid, TriangleMesh, mesh_grid_build, mesh_grid_candidates
 
+from numba import njit  # noqa: E402  isort: skip
+
 _IDENTITY = kernel_array(IDENTITY_ROTATION)
 """The writeable owner of the shared identity rotation, as the poses hold it [-]."""
 
 MESH_CONTACT_SLOTS = 6
 """Contacts one sphere can have with one mesh at a time (a corner of a box gives 3)."""
+
+REBUILD_SLACK = 1.0
+"""How far beyond its displacement since the Verlet build a sphere may lie from where
+the candidates were gathered, at a later Verlet build that keeps them, in skins [-]
+(module docstring). Larger: fewer gathers, more candidates."""
+
+MESH_SLACK = 1.0
+"""How far a mesh may move between gathers, in skins [-]. Larger: fewer gathers, more
+candidates."""
 
 
 
@@ -99,6 +120,10 @@ class _MeshContacts:
     cand_start: np.ndarray
     cand_ids: np.ndarray
     corners_at_build: np.ndarray
+    gather_position: np.ndarray  # sphere centres at the last gather [m], shape (n, 3)
+    slack: np.ndarray  # how far each may move from there at a Verlet build [m], shape (n,)
+    active: np.ndarray  # the spheres with candidates, ascending
+    active_start: np.ndarray  # where each reduction chunk's spheres begin in ``active``
     key: np.ndarray
     normal: np.ndarray
     history: np.ndarray
@@ -131,6 +156,9 @@ class MeshContactSet:
         self.history_width = history_width
         self.gather_due = True
         """Gather every mesh's candidates at the next :meth:`update_candidates`."""
+        self.list_rebuilt = False
+        """The Verlet list was rebuilt: the next :meth:`update_candidates` checks each
+        mesh's slack (the solver sets it)."""
         self._poses: tuple[float, list] = (float("nan"), [])
         n = particle_count
         self._state = []
@@ -139,6 +167,9 @@ class MeshContactSet:
             self._state.append(_MeshContacts(
                 cand_start=np.zeros(n + 1, np.int64), cand_ids=np.zeros(0, np.int64),
                 corners_at_build=np.full((8, 3), np.inf),
+                gather_position=np.zeros((n, 3)), slack=np.zeros(n),
+                active=np.zeros(0, np.int64),
+                active_start=np.zeros(REDUCTION_CHUNKS + 1, np.int64),
                 key=np.full(shape, -1, np.int64), normal=np.zeros(shape + (3,)),
                 history=np.zeros(shape + (history_width,)),
                 spare_key=np.full(shape, -1, np.int64), spare_normal=np.zeros(shape + (3,)),
@@ -173,33 +204,38 @@ class MeshContactSet:
                           position_at_build=None) -> None:
         """Gather candidate triangles again where needed (see module docstring).
 
-        Every mesh is gathered when :attr:`gather_due` is set (a new set, a rebuilt
-        Verlet list, candidates made stale elsewhere), and a mesh that moved more than
-        half the skin since its last gather. A sphere's reach is its radius plus the
-        skin plus its own displacement since ``position_at_build`` [m] (the Verlet
-        list's build positions; 0 right after a rebuild; None: taken as 0).
+        Every mesh is gathered when :attr:`gather_due` is set (a new set, a new Verlet
+        list, candidates made stale elsewhere), a mesh that moved more than MESH_SLACK
+        skins since its last gather, and, after a Verlet rebuild (:attr:`list_rebuilt`), a mesh
+        from whose gather some sphere moved beyond its slack. ``position_at_build`` [m]:
+        the Verlet list's build positions (None: taken as ``position``, as right after a
+        build).
         """
         force = self.gather_due
-        self.gather_due = False
-        reached = None  # radius + displacement since the build, computed when needed
+        rebuilt = self.list_rebuilt
+        self.gather_due = self.list_rebuilt = False
+        built = position if position_at_build is None else position_at_build
+        snapshot = None  # (centres, slack, reach) of a gather now, shared by its meshes
         for body, st, pose in zip(self.meshes, self._state, self.poses_at(time), strict=True):
-            if (not force and isinstance(body.kinematics, KinematicsFixed)
-                    and math.isfinite(st.corners_at_build[0, 0])):
+            stale = force or not math.isfinite(st.corners_at_build[0, 0])
+            if not stale and rebuilt:
+                stale = not _all_within(built, st.gather_position, st.slack)
+            if not stale and isinstance(body.kinematics, KinematicsFixed):
                 continue  # gathered at this same pose: the corners have not moved
             rot, trans = pose[0], pose[1]
             corners = (st.corners + trans if rot is _IDENTITY
                        else st.corners @ rot.T + trans)
-            if force or not _largest_distance(corners, st.corners_at_build) < 0.5 * skin:
-                radii = radius
-                if position_at_build is not None:
-                    if reached is None:
-                        d = position - position_at_build
-                        reached = radius + np.sqrt(np.add.reduce(d * d, axis=1))
-                    radii = reached
+            if stale or not _largest_distance(corners, st.corners_at_build) < MESH_SLACK * skin:
+                if snapshot is None:
+                    slack = np.empty(len(position))
+                    _displacement_plus(position, built, REBUILD_SLACK * skin, slack)
+                    snapshot = (position.copy(), slack, radius + slack)
+                st.gather_position, st.slack = snapshot[0], snapshot[1]
                 st.cand_start, st.cand_ids = mesh_grid_candidates(
-                    body.grid, centres=position, radii=radii, skin=skin, rotation=rot,
-                    translation=trans)
+                    body.grid, centres=position, radii=snapshot[2],
+                    skin=(0.5 + MESH_SLACK) * skin, rotation=rot, translation=trans)
                 st.corners_at_build = corners
+                _set_active(st, clear_all=force)
 
     def compute(self, model, state, dt: float, time: float) -> None:
         """Add every mesh's contact forces to ``state.force``/``state.torque``.
@@ -215,15 +251,20 @@ class MeshContactSet:
         for body, st, pose in zip(self.meshes, self._state, self.poses_at(time), strict=True):
             rot, trans, v0, omega, axis_point, torque_point = pose
             m = st.mesh
-            mesh_forces(state.position, state.velocity, state.angular_velocity, model.radius,
-                        model.mass, model.inertia, model.material, model.pair_table,
-                        m.vertices, m.triangles, m.triangle_normals, m.triangle_edges,
-                        m.edge_vertices, m.edge_triangle_start, m.edge_triangle_ids,
-                        m.vertex_triangle_start, m.vertex_triangle_ids, rot, trans, v0, omega,
-                        axis_point, body.material, torque_point, st.cand_start, st.cand_ids,
-                        st.key, st.normal, st.history, st.spare_key, st.spare_normal,
-                        st.spare_history, model.no_pull, dt, state.force, state.torque, st.load,
-                        st.total)
+            if len(st.active) == 0:  # no sphere near it: the kernel would only zero these
+                st.load[:] = 0.0
+                st.total[:] = 0.0
+            else:
+                mesh_forces(state.position, state.velocity, state.angular_velocity,
+                            model.radius, model.mass, model.inertia, model.material,
+                            model.pair_table, m.vertices, m.triangles, m.triangle_normals,
+                            m.triangle_edges, m.edge_vertices, m.edge_triangle_start,
+                            m.edge_triangle_ids, m.vertex_triangle_start, m.vertex_triangle_ids,
+                            rot, trans, v0, omega, axis_point, body.material, torque_point,
+                            st.active, st.active_start, st.cand_start, st.cand_ids, st.key,
+                            st.normal, st.history, st.spare_key, st.spare_normal,
+                            st.spare_history, model.no_pull, dt, state.force, state.torque,
+                            st.load, st.total)
             st.key, st.spare_key = st.spare_key, st.key
             st.normal, st.spare_normal = st.spare_normal, st.normal
             st.history, st.spare_history = st.spare_history, st.history
@@ -254,7 +295,10 @@ class MeshContactSet:
             out[f"mesh{k}_cand_start"] = st.cand_start
             out[f"mesh{k}_cand_ids"] = st.cand_ids
             out[f"mesh{k}_corners"] = st.corners_at_build
+            out[f"mesh{k}_gather_position"] = st.gather_position
+            out[f"mesh{k}_slack"] = st.slack
         out["gather_due"] = np.array(self.gather_due)
+        out["list_rebuilt"] = np.array(self.list_rebuilt)
         return out
 
     def restore(self, arrays: dict[str, np.ndarray]) -> None:
@@ -266,8 +310,54 @@ class MeshContactSet:
             st.cand_start = arrays[f"mesh{k}_cand_start"].copy()
             st.cand_ids = arrays[f"mesh{k}_cand_ids"].copy()
             st.corners_at_build = arrays[f"mesh{k}_corners"].copy()
-        # a gather due when saved is still due (checkpoints before 2026-12-24 lack it)
-        self.gather_due = bool(arrays.get("gather_due", False))
+            st.active = np.zeros(0, np.int64)
+            _set_active(st, clear_all=False)  # the saved keys are clear where inactive
+            if f"mesh{k}_slack" in arrays:
+                st.gather_position = arrays[f"mesh{k}_gather_position"].copy()
+                st.slack = arrays[f"mesh{k}_slack"].copy()
+        # a gather due when saved is still due; checkpoints before 2026-12-24 lack the
+        # slack, so they gather again
+        self.gather_due = "mesh0_slack" not in arrays or bool(arrays["gather_due"])
+        self.list_rebuilt = bool(arrays.get("list_rebuilt", False))
+
+
+def _set_active(st: _MeshContacts, *, clear_all: bool) -> None:
+    """Derive the spheres with candidates and their chunk bounds from ``st.cand_start``,
+    and clear the contact keys of the spheres without candidates: of all of them
+    (``clear_all``: keys from elsewhere), else of those that had candidates before (the
+    mesh kernel writes only the rows of active spheres, so the others stay clear)."""
+    n = len(st.cand_start) - 1
+    active = np.flatnonzero(st.cand_start[1:] != st.cand_start[:-1])
+    dropped = (np.flatnonzero(st.cand_start[1:] == st.cand_start[:-1]) if clear_all
+               else np.setdiff1d(st.active, active, assume_unique=True))
+    st.key[dropped] = -1
+    st.spare_key[dropped] = -1
+    chunks = len(st.active_start) - 1
+    size = (n + chunks - 1) // chunks  # the kernel's chunks of sphere indices
+    st.active = active
+    st.active_start = np.searchsorted(active, np.arange(chunks + 1) * size)
+
+
+@njit(error_model="numpy", cache=True)
+def _all_within(position, origin, slack):
+    """Whether every |position_i - origin_i| <= slack_i [m] (stops at the first not)."""
+    for i in range(position.shape[0]):
+        dx = position[i, 0] - origin[i, 0]
+        dy = position[i, 1] - origin[i, 1]
+        dz = position[i, 2] - origin[i, 2]
+        if dx * dx + dy * dy + dz * dz > slack[i] * slack[i]:
+            return False
+    return True
+
+
+@njit(error_model="numpy", cache=True)
+def _displacement_plus(position, origin, extra, out):
+    """out_i = |position_i - origin_i| + extra [m]."""
+    for i in range(position.shape[0]):
+        dx = position[i, 0] - origin[i, 0]
+        dy = position[i, 1] - origin[i, 1]
+        dz = position[i, 2] - origin[i, 2]
+        out[i] = math.sqrt(dx * dx + dy * dy + dz * dz) + extra
 
 
 def _largest_distance(a: np.ndarray, b: np.ndarray) -> float:

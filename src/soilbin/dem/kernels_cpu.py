@@ -1039,8 +1039,9 @@ def _compile_mesh_force_pass(normal_model, rolling_model, width):
                     vertices, triangles, triangle_normals, triangle_edges, edge_vertices,
                     edge_start, edge_ids, vertex_start, vertex_ids, rotation, translation,
                     mesh_velocity, mesh_omega, mesh_axis_point, mesh_material, torque_point,
-                    cand_start, cand_ids, old_key, old_normal, old_history, new_key,
-                    new_normal, new_history, no_pull, dt, force, torque, load, total):
+                    active, active_start, cand_start, cand_ids, old_key, old_normal,
+                    old_history, new_key, new_normal, new_history, no_pull, dt, force, torque,
+                    load, total):
         """Contacts of every sphere with one moving triangle mesh; adds to force and torque.
 
         Each sphere maps its centre into the mesh body frame, finds its contacts among its
@@ -1052,16 +1053,16 @@ def _compile_mesh_force_pass(normal_model, rolling_model, width):
         a flat mesh of many triangles keeps its tangential spring. ``load[c]`` receives, for
         chunk c of the spheres, the force [N] and the torque about ``torque_point`` [N m] they
         put on the mesh, and ``total`` (shape (6,)) their sum over the chunks in chunk order
-        (the same bits for any number of threads, and as ``load.sum(axis=0)``). Spheres
-        without candidates cost a comparison, and a candidate whose plane
-        (``triangle_normals``, body frame) lies farther than the radius a dot product: its
-        closest point is no nearer than its plane, so the narrow phase would find nothing (the
-        margin of 1e-6 r covers the round-off of both distances).
+        (the same bits for any number of threads, and as ``load.sum(axis=0)``). Only the
+        spheres with candidates are visited: ``active`` lists them in ascending order, chunk
+        c's (indices from c ceil(n / chunks) on) at ``active[active_start[c]:active_start[c
+        + 1]]``; the other spheres' rows stay as they are (clear). A candidate whose plane
+        (``triangle_normals``, body frame) lies farther than the radius costs a dot product:
+        its closest point is no nearer than its plane, so the narrow phase would find nothing
+        (the margin of 1e-6 r covers the round-off of both distances).
         """
-        n = position.shape[0]
         slots = new_key.shape[1]
         chunks = load.shape[0]
-        size = (n + chunks - 1) // chunks
         for chunk in prange(chunks):
             lfx = 0.0
             lfy = 0.0
@@ -1069,12 +1070,11 @@ def _compile_mesh_force_pass(normal_model, rolling_model, width):
             ltx = 0.0
             lty = 0.0
             ltz = 0.0
-            for i in range(chunk * size, min(n, (chunk + 1) * size)):
+            for a in range(active_start[chunk], active_start[chunk + 1]):
+                i = active[a]
                 if new_key[i, 0] >= 0:  # slots fill from 0: slot 0 empty means all are
                     for m in range(slots):
                         new_key[i, m] = -1
-                if cand_start[i + 1] == cand_start[i]:
-                    continue
                 # centre in the body frame: X = R^T (x - d)
                 dx = position[i, 0] - translation[0]
                 dy = position[i, 1] - translation[1]

@@ -153,7 +153,7 @@ class SolverDEM:
                                   body=self._kernel_model.body)
         self._spare = old
         if state.meshes is not None:
-            state.meshes.gather_due = True  # mesh candidates follow the Verlet list
+            state.meshes.list_rebuilt = True  # each mesh checks its candidates' slack
 
     def _forces(self, state: DemState, time: float) -> None:
         """Forces at the current positions, the meshes posed at ``time`` [s]."""
