@@ -4,13 +4,20 @@ Spheres fly about at up to 2 m/s in a fixed open box (a mesh) with a turning pad
 second mesh). At every step each sphere's candidate list must hold every triangle whose
 bounding box its own box (as wide as its diameter) overlaps at the current pose: the
 triangles it could touch. The lists are gathered with slack (``soilbin.dem.geometry``), so
-most Verlet builds keep them; the test checks that some builds did, and that the spheres
-without candidates keep no contact key in either history buffer.
+Verlet builds keep those of the paddle, near few spheres; the test checks that some
+builds did, and that the spheres without candidates keep no contact key in either
+history buffer.
 """
 
 import numpy as np
 
-from soilbin.dem.geometry import MESH_SLACK, REBUILD_SLACK, MeshBody, MeshContactSet
+from soilbin.dem.geometry import (
+    MESH_SLACK,
+    REBUILD_SLACK,
+    WIDE_REACH_FRACTION,
+    MeshBody,
+    MeshContactSet,
+)
 from soilbin.dem.kinematics import KinematicsRotation, KinematicsTranslation
 from soilbin.dem.meshes import mesh_box, mesh_from_arrays, mesh_grid_candidates, mesh_plate
 from soilbin.dem.model import DemModelBuilder
@@ -84,24 +91,32 @@ def test_candidates_cover_every_touchable_triangle_across_verlet_builds():
     assert touched > 100  # the spheres do hit the box and the paddle
 
 
-# -- the reach argument, driven by hand: one sphere over a plate rising at 1 m/s ---------
+# -- the reach argument, driven by hand: a sphere over a plate rising at 1 m/s ------------
 SKIN = 0.0025  # [m]
+FAR = 19  # spheres far from the plate: it is near 1 of 20 and gathers wide
+assert 1 / (1 + FAR) < WIDE_REACH_FRACTION
 
 
-def _plate_below_one_sphere():
-    """A contact set of one 0.1 m plate at z = t (t in s, z in m) and one sphere."""
+def _plate_below_one_sphere(far=FAR):
+    """A contact set of one 0.1 m plate at z = t (t in s, z in m), the test sphere and
+    ``far`` spheres 1 m above it."""
     plate = MeshBody.create(mesh_plate(size_x=0.1, size_y=0.1, cell_count_x=4,
                                        cell_count_y=4), material=0,
                             kinematics=KinematicsTranslation(velocity=(0.0, 0.0, 1.0)),
                             torque_point=None, reach=0.01)
-    return MeshContactSet([plate], particle_count=1, history_width=3)
+    return MeshContactSet([plate], particle_count=1 + far, history_width=3)
 
 
 def _update(meshes, z, *, built, time=0.0):
-    """Update the candidates with the sphere at height z [m], its Verlet list built at
-    height ``built`` [m]; return whether the plate is a candidate, and the list object."""
-    meshes.update_candidates(np.array([[0.0, 0.0, z]]), np.array([R]), SKIN, time,
-                             position_at_build=np.array([[0.0, 0.0, built]]))
+    """Update the candidates with the test sphere at height z [m], its Verlet list built
+    at height ``built`` [m] (the far spheres at rest); return whether the plate is its
+    candidate, and the list object."""
+    n = meshes.states()[0].cand_start.shape[0] - 1
+    position = np.zeros((n, 3))
+    position[1:, 2] = 1.0
+    at_build = position.copy()
+    position[0, 2], at_build[0, 2] = z, built
+    meshes.update_candidates(position, np.full(n, R), SKIN, time, position_at_build=at_build)
     st = meshes.states()[0]
     return bool(st.cand_start[1] > 0), st.cand_ids
 
@@ -153,6 +168,26 @@ def test_a_verlet_build_keeps_the_candidates_within_the_slack_and_gathers_beyond
         # skin/2 further down and the plate up by just under its limit: still listed
         hit3, ids3 = _update(meshes, rebuilt_at - 0.5 * SKIN, built=rebuilt_at, time=rise)
         assert ids3 is ids2 and hit3
+
+
+def test_a_mesh_near_most_spheres_reaches_only_skin_plus_displacement():
+    """With the plate near its only sphere, gathers after the first reach narrow: the
+    radius, the skin and the displacement D; the plate may move skin/2 between gathers,
+    and every Verlet build gathers again."""
+    d = SKIN / 3.0
+    meshes = _plate_below_one_sphere(far=0)
+    assert _update(meshes, R, built=R)[0]  # the first gather: nothing known, wide
+    for factor, listed in ((1 - 1e-9, True), (1 + 1e-9, False)):
+        meshes.gather_due = True
+        z = (R + SKIN + d) * factor
+        assert _update(meshes, z, built=z - d)[0] == listed
+    for _ in range(2):  # after a gather without candidates, one wide again
+        meshes.gather_due = True
+        hit, ids = _update(meshes, R, built=R)
+    assert hit and _update(meshes, R, built=R, time=0.49 * SKIN)[1] is ids
+    assert _update(meshes, R, built=R, time=0.51 * SKIN)[1] is not ids
+    meshes.list_rebuilt = True
+    assert _update(meshes, R + 1e-9, built=R + 1e-9, time=0.51 * SKIN)[1] is not ids
 
 
 def test_a_sphere_that_leaves_every_candidate_keeps_no_contact_key():

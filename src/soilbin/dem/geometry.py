@@ -7,26 +7,32 @@ sphere (a Verlet-style list with the neighbour skin), the contact history of eve
 sphere-mesh contact, and the force and torque the particles put on each mesh.
 
 The candidates of a mesh are gathered again when some point of the mesh has moved more
-than M = MESH_SLACK skins since they were gathered (a rigid motion moves the points of a
-box no more than its corners, so the corners bound it), or when a rebuilt particle Verlet
-list could take a sphere out of their reach. For sphere i a gather reaches its radius
-plus skin/2 + M plus its slack S_i = D_i + REBUILD_SLACK skins, where D_i is its
-displacement since the last Verlet build (0 at a build).
+than its slack M since they were gathered (a rigid motion moves the points of a box no
+more than its corners, so the corners bound it), or when a rebuilt particle Verlet list
+could take a sphere out of their reach. For sphere i a gather reaches its radius plus
+skin/2 + M plus its slack S_i = D_i + E, where D_i is its displacement since the last
+Verlet build (0 at a build).
 
 * Until the next Verlet build the sphere stays within skin/2 of where that list was
   built, so within skin/2 + D_i of where the candidates were gathered (it may turn back
   past that point), and the mesh moves less than M: no contact can be missed.
 * At a Verlet build the candidates are kept if every sphere i lies within S_i of where
   they were gathered: until the next build it then stays within skin/2 + S_i of it,
-  which the reach covers. So most builds need no gather (the sphere whose motion set
-  the build off is more than skin/2 from the last build point, hence REBUILD_SLACK > 1/2).
+  which the reach covers.
 
-Without D_i, a contact could be missed for a few steps after a gather between builds, or
-after a lab-test stage switch, which keeps the Verlet list but starts the mesh contacts
-afresh (a sphere thrown up and falling back onto a rising plate overlapped it by 3 % of
-its radius unseen; tested). Until 2026-12-24 every Verlet build gathered every moving mesh
-again, with M = skin/2 and no slack beyond D_i: the default tiller run gathered 2.7 times
-as often, its mesh work visited every sphere, and its run loop took about 16 % longer.
+A gather scans every sphere, and the contact pass visits every candidate, so the slack is
+chosen per gather. A mesh near few of the spheres (candidates for under
+:data:`WIDE_REACH_FRACTION` of them at its last gather: a tiller blade in a soil bin)
+reaches wide, E = REBUILD_SLACK and M = MESH_SLACK skins, and most Verlet builds keep its
+candidates (the sphere whose motion set the build off lies more than skin/2 from the last
+build point, hence E > skin/2). Any other mesh (a lab test's cylinder or plate, near most
+spheres) reaches E = 0 and M = skin/2, and is gathered again at every build. Without D_i,
+a contact could be missed for a few steps after a gather between builds, or after a
+lab-test stage switch, which keeps the Verlet list but starts the mesh contacts afresh (a
+sphere thrown up and falling back onto a rising plate overlapped it by 3 % of its radius
+unseen; tested). Until 2026-12-24 every mesh reached narrow, and its mesh pass visited
+every sphere: the default tiller run gathered 2.7 times as often, and its run loop took
+about 16 % longer.
 """
 
 from __future__ import annotations
@@ -56,15 +62,17 @@ _IDENTITY = kernel_array(IDENTITY_ROTATION)
 MESH_CONTACT_SLOTS = 6
 """Contacts one sphere can have with one mesh at a time (a corner of a box gives 3)."""
 
+WIDE_REACH_FRACTION = 0.1
+"""A mesh whose last gather gave candidates to fewer than this fraction of the spheres
+gathers with the wide slack below (module docstring) [-]."""
+
 REBUILD_SLACK = 1.0
-"""How far beyond its displacement since the Verlet build a sphere may lie from where
-the candidates were gathered, at a later Verlet build that keeps them, in skins [-]
-(module docstring). Larger: fewer gathers, more candidates."""
+"""Wide reach: how far beyond its displacement since the Verlet build a sphere may lie
+from where the candidates were gathered, at a later Verlet build that keeps them, in
+skins [-]. Larger: fewer gathers, more candidates."""
 
 MESH_SLACK = 1.0
-"""How far a mesh may move between gathers, in skins [-]. Larger: fewer gathers, more
-candidates."""
-
+"""Wide reach: how far a mesh may move between gathers, in skins [-]."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,6 +130,7 @@ class _MeshContacts:
     corners_at_build: np.ndarray
     gather_position: np.ndarray  # sphere centres at the last gather [m], shape (n, 3)
     slack: np.ndarray  # how far each may move from there at a Verlet build [m], shape (n,)
+    mesh_slack: float  # how far the mesh may move before the next gather [m]
     active: np.ndarray  # the spheres with candidates, ascending
     active_start: np.ndarray  # where each reduction chunk's spheres begin in ``active``
     key: np.ndarray
@@ -167,7 +176,7 @@ class MeshContactSet:
             self._state.append(_MeshContacts(
                 cand_start=np.zeros(n + 1, np.int64), cand_ids=np.zeros(0, np.int64),
                 corners_at_build=np.full((8, 3), np.inf),
-                gather_position=np.zeros((n, 3)), slack=np.zeros(n),
+                gather_position=np.zeros((n, 3)), slack=np.zeros(n), mesh_slack=0.0,
                 active=np.zeros(0, np.int64),
                 active_start=np.zeros(REDUCTION_CHUNKS + 1, np.int64),
                 key=np.full(shape, -1, np.int64), normal=np.zeros(shape + (3,)),
@@ -205,8 +214,8 @@ class MeshContactSet:
         """Gather candidate triangles again where needed (see module docstring).
 
         Every mesh is gathered when :attr:`gather_due` is set (a new set, a new Verlet
-        list, candidates made stale elsewhere), a mesh that moved more than MESH_SLACK
-        skins since its last gather, and, after a Verlet rebuild (:attr:`list_rebuilt`), a mesh
+        list, candidates made stale elsewhere), a mesh that moved more than its slack
+        since its last gather, and, after a Verlet rebuild (:attr:`list_rebuilt`), a mesh
         from whose gather some sphere moved beyond its slack. ``position_at_build`` [m]:
         the Verlet list's build positions (None: taken as ``position``, as right after a
         build).
@@ -215,7 +224,7 @@ class MeshContactSet:
         rebuilt = self.list_rebuilt
         self.gather_due = self.list_rebuilt = False
         built = position if position_at_build is None else position_at_build
-        snapshot = None  # (centres, slack, reach) of a gather now, shared by its meshes
+        snapshot = None  # (centres, displacements) of a gather now, shared by its meshes
         for body, st, pose in zip(self.meshes, self._state, self.poses_at(time), strict=True):
             stale = force or not math.isfinite(st.corners_at_build[0, 0])
             if not stale and rebuilt:
@@ -225,15 +234,18 @@ class MeshContactSet:
             rot, trans = pose[0], pose[1]
             corners = (st.corners + trans if rot is _IDENTITY
                        else st.corners @ rot.T + trans)
-            if stale or not _largest_distance(corners, st.corners_at_build) < MESH_SLACK * skin:
+            if stale or not _largest_distance(corners, st.corners_at_build) < st.mesh_slack:
                 if snapshot is None:
-                    slack = np.empty(len(position))
-                    _displacement_plus(position, built, REBUILD_SLACK * skin, slack)
-                    snapshot = (position.copy(), slack, radius + slack)
-                st.gather_position, st.slack = snapshot[0], snapshot[1]
+                    displacement = np.empty(len(position))
+                    _displacement(position, built, displacement)
+                    snapshot = (position.copy(), displacement)
+                wide = len(st.active) < WIDE_REACH_FRACTION * len(position)
+                st.gather_position = snapshot[0]
+                st.slack = snapshot[1] + (REBUILD_SLACK * skin if wide else 0.0)
+                st.mesh_slack = (MESH_SLACK if wide else 0.5) * skin
                 st.cand_start, st.cand_ids = mesh_grid_candidates(
-                    body.grid, centres=position, radii=snapshot[2],
-                    skin=(0.5 + MESH_SLACK) * skin, rotation=rot, translation=trans)
+                    body.grid, centres=position, radii=radius + st.slack,
+                    skin=0.5 * skin + st.mesh_slack, rotation=rot, translation=trans)
                 st.corners_at_build = corners
                 _set_active(st, clear_all=force)
 
@@ -297,6 +309,7 @@ class MeshContactSet:
             out[f"mesh{k}_corners"] = st.corners_at_build
             out[f"mesh{k}_gather_position"] = st.gather_position
             out[f"mesh{k}_slack"] = st.slack
+            out[f"mesh{k}_mesh_slack"] = np.array(st.mesh_slack)
         out["gather_due"] = np.array(self.gather_due)
         out["list_rebuilt"] = np.array(self.list_rebuilt)
         return out
@@ -315,6 +328,7 @@ class MeshContactSet:
             if f"mesh{k}_slack" in arrays:
                 st.gather_position = arrays[f"mesh{k}_gather_position"].copy()
                 st.slack = arrays[f"mesh{k}_slack"].copy()
+                st.mesh_slack = float(arrays[f"mesh{k}_mesh_slack"])
         # a gather due when saved is still due; checkpoints before 2026-12-24 lack the
         # slack, so they gather again
         self.gather_due = "mesh0_slack" not in arrays or bool(arrays["gather_due"])
@@ -351,13 +365,13 @@ def _all_within(position, origin, slack):
 
 
 @njit(error_model="numpy", cache=True)
-def _displacement_plus(position, origin, extra, out):
-    """out_i = |position_i - origin_i| + extra [m]."""
+def _displacement(position, origin, out):
+    """out_i = |position_i - origin_i| [m]."""
     for i in range(position.shape[0]):
         dx = position[i, 0] - origin[i, 0]
         dy = position[i, 1] - origin[i, 1]
         dz = position[i, 2] - origin[i, 2]
-        out[i] = math.sqrt(dx * dx + dy * dy + dz * dz) + extra
+        out[i] = math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
 def _largest_distance(a: np.ndarray, b: np.ndarray) -> float:

@@ -348,10 +348,12 @@ def mesh_cylinder(*, radius: float, height: float, segment_count: int = 48,
 
 
 # ---------------------------------------------------------------------------------------
-# Narrow phase (scalar @njit; arrays are read-only inputs, nothing is allocated)
+# Narrow phase (scalar @njit; arrays are read-only inputs, nothing is allocated). Inlined
+# into the kernels at the Numba IR level: as plain calls, the slip test's mesh pass took
+# twice as long
 # ---------------------------------------------------------------------------------------
 
-@njit(error_model="numpy", cache=True)
+@njit(error_model="numpy", cache=True, inline="always")
 def _segment_feature(px, py, pz, vertices, lo, hi):
     """Closest point on the segment (lo, hi) with a canonical vertex/edge classification.
 
@@ -371,7 +373,7 @@ def _segment_feature(px, py, pz, vertices, lo, hi):
     return kind, vert, cx, cy, cz, (px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2
 
 
-@njit(error_model="numpy", cache=True)
+@njit(error_model="numpy", cache=True, inline="always")
 def triangle_closest_feature(px, py, pz, vertices, triangles, triangle_edges,
                              edge_vertices, tri, cutoff2=np.inf):
     """Closest point of triangle ``tri`` to the point p, and the feature it lies on.
@@ -448,7 +450,7 @@ def triangle_closest_feature(px, py, pz, vertices, triangles, triangle_edges,
     return best_kind, best_feature, bx, by, bz, best
 
 
-@njit(error_model="numpy", cache=True)
+@njit(error_model="numpy", cache=True, inline="always")
 def sphere_triangle_contact(px, py, pz, radius, tri, vertices, triangles, triangle_edges,
                             edge_vertices, edge_triangle_start, edge_triangle_ids,
                             vertex_triangle_start, vertex_triangle_ids):
