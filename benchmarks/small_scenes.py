@@ -75,8 +75,8 @@ def state_digest(state) -> str:
               state.clump_quaternion, state.clump_momentum, state.wall_history,
               state.neighbors.history,  # packed: the owned pairs' rows end to end
               used_rows(state.neighbors.index, state.neighbors.count)]
-    if state.meshes is not None:
-        arrays += list(state.meshes.arrays().values())
+    if state.meshes is not None:  # the mesh contacts, not the candidate lists' bookkeeping
+        arrays += [a for st in state.meshes.states() for a in (st.key, st.normal, st.history)]
         arrays += [np.concatenate(pair) for pair in state.meshes.loads()]
     for a in arrays:
         h.update(np.ascontiguousarray(a).tobytes())
