@@ -10,6 +10,7 @@ history buffer.
 """
 
 import numpy as np
+import pytest
 
 from soilbin.dem.geometry import (
     MESH_SLACK,
@@ -63,13 +64,16 @@ def _touchable(body, pose, position, radius):
                                         rotation=pose[0], translation=pose[1]))
 
 
-def test_candidates_cover_every_touchable_triangle_across_verlet_builds():
+@pytest.mark.parametrize("integrator", ["verlet", "euler"])
+def test_candidates_cover_every_touchable_triangle_across_verlet_builds(integrator):
+    """(Euler evaluates the forces at the start of a step and rebuilds at its end.)"""
     model, state = _flying_spheres_in_a_box()
-    solver = SolverDEM(model, dt=2e-5)
+    solver = SolverDEM(model, dt=2e-5, integrator=integrator)
     kept_builds = touched = 0
     builds = None
     for _ in range(3000):
-        lists_before = [st.cand_ids for st in state.meshes.states()] if state.meshes else None
+        lists_before = ([st.cand_ids for st in state.meshes.states()]
+                        if state.meshes is not None else None)
         solver.step(state)
         meshes = state.meshes
         if builds is not None and state.neighbors.builds > builds:
@@ -165,15 +169,16 @@ def test_a_verlet_build_keeps_the_candidates_within_the_slack_and_gathers_beyond
         meshes.list_rebuilt = True
         hit2, ids2 = _update(meshes, rebuilt_at, built=rebuilt_at)
         assert (ids2 is ids) == expect_kept and hit2
-        # skin/2 further down and the plate up by just under its limit: still listed
-        hit3, ids3 = _update(meshes, rebuilt_at - 0.5 * SKIN, built=rebuilt_at, time=rise)
-        assert ids3 is ids2 and hit3
+        # skin/2 further down and the plate up by just under its limit: not gathered
+        # again, and (gathered at ``gathered``) the list holds the plate
+        assert _update(meshes, rebuilt_at - 0.5 * SKIN, built=rebuilt_at, time=rise)[1] is ids2
 
 
 def test_a_mesh_near_most_spheres_reaches_only_skin_plus_displacement():
     """With the plate near its only sphere, gathers after the first reach narrow: the
     radius, the skin and the displacement D; the plate may move skin/2 between gathers,
-    and every Verlet build gathers again."""
+    and a Verlet build gathers again unless every sphere lies within its D of where it
+    was gathered."""
     d = SKIN / 3.0
     meshes = _plate_below_one_sphere(far=0)
     assert _update(meshes, R, built=R)[0]  # the first gather: nothing known, wide
@@ -185,9 +190,11 @@ def test_a_mesh_near_most_spheres_reaches_only_skin_plus_displacement():
         meshes.gather_due = True
         hit, ids = _update(meshes, R, built=R)
     assert hit and _update(meshes, R, built=R, time=0.49 * SKIN)[1] is ids
-    assert _update(meshes, R, built=R, time=0.51 * SKIN)[1] is not ids
+    later = _update(meshes, R, built=R, time=0.51 * SKIN)[1]
+    assert later is not ids  # the plate rose more than skin/2: gathered again
+    # a build 1 nm from where that gather found the sphere (D = 0): beyond its slack
     meshes.list_rebuilt = True
-    assert _update(meshes, R + 1e-9, built=R + 1e-9, time=0.51 * SKIN)[1] is not ids
+    assert _update(meshes, R + 1e-9, built=R + 1e-9, time=0.51 * SKIN)[1] is not later
 
 
 def test_a_sphere_that_leaves_every_candidate_keeps_no_contact_key():

@@ -20,19 +20,21 @@ Verlet build (0 at a build).
   they were gathered: until the next build it then stays within skin/2 + S_i of it,
   which the reach covers.
 
-A gather scans every sphere, and the contact pass visits every candidate, so the slack is
-chosen per gather. A mesh near few of the spheres (candidates for under
+A gather scans every sphere, while the contact pass visits only the spheres with
+candidates, and all their candidates: a wider reach saves gathers but adds candidates. So
+the slack is chosen at each gather. A mesh near few of the spheres (candidates for under
 :data:`WIDE_REACH_FRACTION` of them at its last gather: a tiller blade in a soil bin)
 reaches wide, E = REBUILD_SLACK and M = MESH_SLACK skins, and most Verlet builds keep its
-candidates (the sphere whose motion set the build off lies more than skin/2 from the last
-build point, hence E > skin/2). Any other mesh (a lab test's cylinder or plate, near most
-spheres) reaches E = 0 and M = skin/2, and is gathered again at every build. Without D_i,
+candidates (E must exceed skin/2 for that: the sphere whose motion set the build off lies
+more than skin/2 from the last build point). Any other mesh (a lab test's cylinder or
+plate, near most spheres) reaches E = 0 and M = skin/2, and is gathered again at almost
+every build. Without D_i,
 a contact could be missed for a few steps after a gather between builds, or after a
 lab-test stage switch, which keeps the Verlet list but starts the mesh contacts afresh (a
 sphere thrown up and falling back onto a rising plate overlapped it by 3 % of its radius
-unseen; tested). Until 2026-12-24 every mesh reached narrow, and its mesh pass visited
-every sphere: the default tiller run gathered 2.7 times as often, and its run loop took
-about 16 % longer.
+unseen; tested). Until 2026-12-24 every mesh reached narrow and was gathered at every
+build, and its mesh pass visited every sphere: 1500 steps of the default tiller cut
+gathered 1366 times against 507, in 6.6-7.0 s against 5.4-5.5 s.
 """
 
 from __future__ import annotations

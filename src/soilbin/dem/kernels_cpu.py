@@ -1056,7 +1056,7 @@ def _compile_mesh_force_pass(normal_model, rolling_model, width):
         (the same bits for any number of threads, and as ``load.sum(axis=0)``). Only the
         spheres with candidates are visited: ``active`` lists them in ascending order, chunk
         c's (indices from c ceil(n / chunks) on) at ``active[active_start[c]:active_start[c
-        + 1]]``; the other spheres' rows stay as they are (clear). A candidate whose plane
+        + 1]]``; the other spheres' keys stay as they are (clear). A candidate whose plane
         (``triangle_normals``, body frame) lies farther than the radius costs a dot product:
         its closest point is no nearer than its plane, so the narrow phase would find nothing
         (the margin of 1e-6 r covers the round-off of both distances).
