@@ -354,14 +354,20 @@ def _set_active(st: _MeshContacts, *, clear_all: bool) -> None:
     st.active_start = np.searchsorted(active, np.arange(chunks + 1) * size)
 
 
+@njit(error_model="numpy", cache=True, inline="always")
+def _distance2(position, origin, i):
+    """|position_i - origin_i|^2 [m^2]."""
+    dx = position[i, 0] - origin[i, 0]
+    dy = position[i, 1] - origin[i, 1]
+    dz = position[i, 2] - origin[i, 2]
+    return dx * dx + dy * dy + dz * dz
+
+
 @njit(error_model="numpy", cache=True)
 def _all_within(position, origin, slack):
     """Whether every |position_i - origin_i| <= slack_i [m] (stops at the first not)."""
     for i in range(position.shape[0]):
-        dx = position[i, 0] - origin[i, 0]
-        dy = position[i, 1] - origin[i, 1]
-        dz = position[i, 2] - origin[i, 2]
-        if dx * dx + dy * dy + dz * dz > slack[i] * slack[i]:
+        if _distance2(position, origin, i) > slack[i] * slack[i]:
             return False
     return True
 
@@ -370,10 +376,7 @@ def _all_within(position, origin, slack):
 def _displacement(position, origin, out):
     """out_i = |position_i - origin_i| [m]."""
     for i in range(position.shape[0]):
-        dx = position[i, 0] - origin[i, 0]
-        dy = position[i, 1] - origin[i, 1]
-        dz = position[i, 2] - origin[i, 2]
-        out[i] = math.sqrt(dx * dx + dy * dy + dz * dz)
+        out[i] = math.sqrt(_distance2(position, origin, i))
 
 
 def _largest_distance(a: np.ndarray, b: np.ndarray) -> float:
