@@ -28,11 +28,12 @@ reaches wide, E = REBUILD_SLACK and M = MESH_SLACK skins, and most Verlet builds
 candidates (E must exceed skin/2 for that: the sphere whose motion set the build off lies
 more than skin/2 from the last build point). Any other mesh (a lab test's cylinder or
 plate, near most spheres) reaches E = 0 and M = skin/2, and is gathered again at almost
-every build. Without D_i,
-a contact could be missed for a few steps after a gather between builds, or after a
-lab-test stage switch, which keeps the Verlet list but starts the mesh contacts afresh (a
-sphere thrown up and falling back onto a rising plate overlapped it by 3 % of its radius
-unseen; tested). Until 2026-12-24 every mesh reached narrow and was gathered at every
+every build.
+
+Without D_i, a contact could be missed for a few steps after a gather between builds, or
+after a lab-test stage switch, which keeps the Verlet list but starts the mesh contacts
+afresh (a sphere thrown up and falling back onto a rising plate overlapped it by 3 % of
+its radius unseen; tested). Until 2026-12-24 every mesh reached narrow and was gathered at every
 build, and its mesh pass visited every sphere: 1500 steps of the default tiller cut
 gathered 1366 times against 507, in 6.6-7.0 s against 5.4-5.5 s.
 """
