@@ -74,25 +74,61 @@ def _model_in_annotation(annotation: Any) -> type[BaseModel] | None:
 
 def describe_validation_error(error: ValidationError, model: type[BaseModel],
                               source: str = "") -> str:
-    """Turn a pydantic ``ValidationError`` into lines that name field, value, unit, rule."""
-    lines = []
+    """Turn a pydantic ``ValidationError`` into lines that name field, value, unit, rule.
+
+    A rule of a whole model (a ``model_validator``) gives its own message alone, prefixed
+    by the model's field name when it is nested: its input is the whole table, and its
+    message already names the fields and values it compares. The errors of a nested model
+    that wraps them itself (:func:`input_error`) are reported under the outer field's name.
+    """
     prefix = f"{source}: " if source else ""
+    return "\n".join(prefix + line for line in _error_lines(error, model, ()))
+
+
+def _error_lines(error: ValidationError, model: type[BaseModel], outer: tuple) -> list[str]:
+    """The lines of :func:`describe_validation_error`, locations under ``outer``."""
+    lines = []
     for item in error.errors():
-        loc = tuple(item.get("loc", ()))
+        loc = outer + tuple(item.get("loc", ()))
         name = ".".join(str(p) for p in loc) or "(top level)"
         unit = _field_unit(model, loc)
         value = item.get("input")
         kind = item.get("type", "")
+        cause = (item.get("ctx") or {}).get("error")
+        inner = getattr(cause, "validation_error", None)
+        if kind == "value_error" and isinstance(inner, ValidationError):
+            # A nested model whose __init__ wrapped its own errors: unwrap them, so the
+            # message is not one description inside another.
+            lines.extend(_error_lines(inner, model, loc))
+            continue
         if kind == "extra_forbidden":
-            lines.append(f"{prefix}unknown key '{name}' (a misspelling?)")
+            lines.append(f"unknown key '{name}' (a misspelling?)")
             continue
         if kind == "missing":
-            lines.append(f"{prefix}missing required field '{name}'"
+            lines.append(f"missing required field '{name}'"
                          + (f" [{unit}]" if unit and unit != "-" else ""))
             continue
+        if kind == "value_error" and isinstance(value, dict):
+            # A model-level rule: the input is the whole table, too long to repeat.
+            message = str(cause) if cause is not None else str(item.get("msg"))
+            lines.append(f"{name}: {message}" if loc else message)
+            continue
         unit_text = f" {unit}" if unit and unit != "-" else ""
-        lines.append(f"{prefix}field '{name}' = {value!r}{unit_text}: {item.get('msg')}")
-    return "\n".join(lines)
+        lines.append(f"field '{name}' = {value!r}{unit_text}: {item.get('msg')}")
+    return lines
+
+
+def input_error(error: ValidationError, model: type[BaseModel], source: str = "") -> InputError:
+    """An :class:`InputError` describing ``error`` that keeps it (``validation_error``).
+
+    For a model whose ``__init__`` turns its ``ValidationError`` into an ``InputError``
+    (so that constructing it directly gives a clear message): when that model is a
+    field of another, the outer description reports the inner errors under the field's
+    name instead of nesting the inner message in its own.
+    """
+    exc = InputError(describe_validation_error(error, model, source))
+    exc.validation_error = error
+    return exc
 
 
 def validate(model: type[M], data: dict, source: str = "") -> M:

@@ -133,7 +133,8 @@ def test_bin_too_short_is_refused(tiny_scene):
 
 
 @pytest.mark.parametrize(("data", "words"), [
-    # TillerKinematics wraps its own message: "kinematics ... rotation_rpm = -120 r/min"
+    # TillerKinematics wraps its own errors; the scene reports them under its name:
+    # "field 'kinematics.rotation_rpm' = -120 r/min"
     ({"kinematics": {"rotation_rpm": -120}}, ["kinematics", "rotation_rpm", "-120", "r/min"]),
     ({"kinematics": {"depth_mm": 250.0}}, ["depth_mm", "soil_height_mm"]),
     ({"roller": {"layout": "half"}}, ["roller", "layout", "half"]),

@@ -6,8 +6,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from pydantic import ValidationError, model_validator
 
-from soilbin.config import ConfigModel, field, validate
+from soilbin.config import ConfigModel, field, input_error, validate
 from soilbin.errors import InputError
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -59,3 +60,62 @@ def test_config_error_names_unit_of_bad_field():
 def test_config_refuses_unknown_key():
     with pytest.raises(InputError, match="unknown key 'densty'"):
         validate(_Example, {"densty": 1.0})
+
+
+class _Pair(ConfigModel):
+    low_mm: float = field(1.0, unit="mm", gt=0.0)
+    high_mm: float = field(2.0, unit="mm", gt=0.0)
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if not self.low_mm < self.high_mm:
+            raise ValueError(f"low_mm = {self.low_mm} mm must be less than high_mm = "
+                             f"{self.high_mm} mm")
+        return self
+
+
+class _Wrapped(_Pair):
+    """Wraps its own errors when constructed directly (as TillerKinematics does)."""
+
+    def __init__(self, **data):
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            raise input_error(exc, type(self), "wrapped") from None
+
+
+class _Outer(ConfigModel):
+    pair: _Pair = field(_Pair())
+    wrapped: _Wrapped = field(_Wrapped())
+    note: str = field("a long description that must not be repeated in the message")
+
+    @model_validator(mode="after")
+    def _fits(self):
+        if self.pair.high_mm > self.wrapped.high_mm:
+            raise ValueError(f"pair.high_mm = {self.pair.high_mm} mm must not exceed "
+                             f"wrapped.high_mm = {self.wrapped.high_mm} mm")
+        return self
+
+
+def test_config_model_rule_gives_its_message_without_the_whole_table():
+    with pytest.raises(InputError) as info:
+        validate(_Outer, {"pair": {"high_mm": 3.0}}, source="scene.toml")
+    assert str(info.value) == ("scene.toml: pair.high_mm = 3.0 mm must not exceed "
+                               "wrapped.high_mm = 2.0 mm")
+    with pytest.raises(InputError) as info:
+        validate(_Outer, {"pair": {"low_mm": 5.0}})
+    assert str(info.value) == "pair: low_mm = 5.0 mm must be less than high_mm = 2.0 mm"
+
+
+def test_config_nested_wrapped_errors_are_not_a_message_inside_a_message():
+    with pytest.raises(InputError) as info:
+        validate(_Outer, {"wrapped": {"low_mm": 5.0}}, source="scene.toml")
+    assert str(info.value) == ("scene.toml: wrapped: low_mm = 5.0 mm must be less than "
+                               "high_mm = 2.0 mm")
+    with pytest.raises(InputError) as info:
+        validate(_Outer, {"wrapped": {"low_mm": -1}})
+    assert str(info.value) == ("field 'wrapped.low_mm' = -1 mm: Input should be greater "
+                               "than 0")
+    # Constructed directly, the wrapped model still names itself.
+    with pytest.raises(InputError, match=r"^wrapped: low_mm = 5.0 mm must be less"):
+        _Wrapped(low_mm=5.0)

@@ -45,7 +45,7 @@ from typing import Literal
 import numpy as np
 from pydantic import ValidationError, model_validator
 
-from soilbin.config import ConfigModel, describe_validation_error, field
+from soilbin.config import ConfigModel, field, input_error
 from soilbin.errors import InputError
 from soilbin.units import km_per_h_to_m_per_s, m_per_h_to_m_per_s, mm_to_m, rpm_to_rad_per_s
 
@@ -93,8 +93,7 @@ class TillerKinematics(ConfigModel):
         try:
             super().__init__(**data)
         except ValidationError as exc:
-            raise InputError(describe_validation_error(exc, type(self),
-                                                       "tiller kinematics")) from None
+            raise input_error(exc, type(self), "tiller kinematics") from None
 
     @model_validator(mode="after")
     def _speeds_agree(self):

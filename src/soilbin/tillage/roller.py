@@ -66,7 +66,7 @@ from typing import Literal
 import numpy as np
 from pydantic import ValidationError, model_validator
 
-from soilbin.config import ConfigModel, describe_validation_error, field
+from soilbin.config import ConfigModel, field, input_error
 from soilbin.errors import InputError
 from soilbin.units import deg_to_rad, mm_to_m
 
@@ -110,7 +110,7 @@ class RollerConfig(ConfigModel):
         try:
             super().__init__(**data)
         except ValidationError as exc:
-            raise InputError(describe_validation_error(exc, type(self), "roller")) from None
+            raise input_error(exc, type(self), "roller") from None
 
     @model_validator(mode="after")
     def _consistent(self):
