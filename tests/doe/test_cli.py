@@ -154,3 +154,25 @@ def test_optimize_joint_goals_from_one_table(tmp_path, capsys):
     assert best["coded"]["X1"] == pytest.approx(0.5, abs=1e-3)
     assert best["predicted"]["Y1"] == pytest.approx(34.98, abs=1e-3)
     assert best["desirability"] == pytest.approx(1.0, abs=1e-3)
+
+
+@pytest.mark.parametrize(("options", "words"), [
+    # --low above --high: the Goal rule, as a clear message naming the options
+    (["--low", "40", "--high", "30"],
+     ["--response Y1 --low 40 --high 30", "low = 40.0 must be less than high = 30.0"]),
+    (["--target", "35", "--low", "40"], ["--target 35", "low = 40.0 must be below the target"]),
+    # one response, two goals
+    (["--target", "35", "--goal", "Y1:maximize"],
+     ["--goal 'Y1:maximize'", "response 'Y1' already has a goal (--response Y1 --target 35)"]),
+    # a well-formed in_range goal whose limits are out of order: said precisely
+    (["--target", "35", "--goal", "Y2:in_range:5:3"],
+     ["--goal 'Y2:in_range:5:3'", "low = 5.0 must be less than high = 3.0"]),
+    (["--target", "35", "--goal", "Y2:in_range:5"], ["expected NAME:target:VALUE"]),
+])
+def test_optimize_bad_goals_exit_2_with_a_clear_message(factors_file, capsys, options, words):
+    assert main(["doe", "optimize", TABLE3, "--response", "Y1", "--factors",
+                 str(factors_file), *options]) == 2
+    err = capsys.readouterr().err
+    for word in words:
+        assert word in err, (word, err)
+    assert "Traceback" not in err and "ValidationError" not in err

@@ -103,6 +103,13 @@ def test_fixed_factor_and_errors():
         validate(Goal, {"response": "Y", "kind": "target"})
 
 
+def test_two_goals_for_one_response_are_refused():
+    s = _surface(lambda a, b: a + b, order="linear")
+    with pytest.raises(InputError, match=r"response\(s\) 'Y' given more than one goal"):
+        optimize([s], [Goal(response="Y", kind="target", target=0.5),
+                       Goal(response="Y", kind="maximize")])
+
+
 def test_target_set_of_a_linear_model_is_the_iso_line():
     s = _surface(lambda a, b: a + b, order="linear")
     ts = target_set(s, target=0.5, samples=300, seed=0)

@@ -330,7 +330,17 @@ def _fit_notes(fit) -> list[str]:
     return notes
 
 
-def _goals(args, response_names: set[str]):
+def _goals(args):
+    """The goals of ``--response`` (--target/--minimize/--maximize/--low/--high) and
+    ``--goal``, validated before any model is fitted.
+
+    Raises
+    ------
+    InputError
+        No goal or two for ``--response``, a malformed ``--goal``, limits out of order
+        (naming the option and the values), or two goals for one response.
+    """
+    from soilbin.config import validate
     from soilbin.doe.optimization import Goal
     from soilbin.errors import InputError
 
@@ -348,25 +358,43 @@ def _goals(args, response_names: set[str]):
     else:
         raise InputError("optimize needs a goal for --response: --target VALUE, --minimize, "
                          "--maximize, or --low and --high (in range)")
-    goals = [Goal(response=args.response, kind=kind, target=args.target, low=args.low,
-                  high=args.high)]
+    # The options as given, to name them in a message.
+    options = [f"--response {args.response}"]
+    options += [f"--{kind}"] if kind in ("minimize", "maximize") else []
+    options += [f"--{n} {v:g}" for n, v in (("target", args.target), ("low", args.low),
+                                             ("high", args.high)) if v is not None]
+    label = " ".join(options)
+    data = {"response": args.response, "kind": kind, "target": args.target,
+            "low": args.low, "high": args.high}
+    specs = [(label, data)]
     for spec in args.goal:
         parts = spec.split(":")
         try:
             name, kind = parts[0], parts[1]
             values = [float(v) for v in parts[2:]]
-            if kind == "target":
-                goals.append(Goal(response=name, kind="target", target=values[0]))
+            if kind == "target" and len(values) == 1:
+                data = {"response": name, "kind": "target", "target": values[0]}
             elif kind in ("maximize", "minimize") and not values:
-                goals.append(Goal(response=name, kind=kind))
-            elif kind == "in_range":
-                goals.append(Goal(response=name, kind="in_range", low=values[0],
-                                  high=values[1]))
+                data = {"response": name, "kind": kind}
+            elif kind == "in_range" and len(values) == 2:
+                data = {"response": name, "kind": "in_range", "low": values[0],
+                        "high": values[1]}
             else:
                 raise ValueError(kind)
         except (IndexError, ValueError):
             raise InputError(f"--goal {spec!r}: expected NAME:target:VALUE, NAME:maximize, "
                              "NAME:minimize or NAME:in_range:LOW:HIGH") from None
+        specs.append((f"--goal {spec!r}", data))
+    goals, given = [], {}
+    for label, data in specs:
+        # validate, not Goal(...): its rules (low < high, low < target < high) become an
+        # InputError naming the option, not a pydantic traceback.
+        goal = validate(Goal, data, source=label)
+        if goal.response in given:
+            raise InputError(f"{label}: response {goal.response!r} already has a goal "
+                             f"({given[goal.response]}); give one goal per response")
+        given[goal.response] = label
+        goals.append(goal)
     return goals
 
 
@@ -378,8 +406,8 @@ def _optimize(args: argparse.Namespace) -> int:
     from soilbin.doe.results import read_results_csv
     from soilbin.doe.target_sets import target_set
 
+    goals = _goals(args)
     main = _read(args)
-    goals = _goals(args, set())
     surfaces = [main.surface]
     if any(g.response != args.response for g in goals):
         columns, factors = _factor_option(args.factors)

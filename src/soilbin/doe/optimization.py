@@ -284,7 +284,8 @@ def optimize(surfaces: Sequence[ResponseSurface], goals: Sequence[Goal], *,
     Raises
     ------
     InputError
-        No goal, a goal for an unknown response, or surfaces with different factors.
+        No goal, a goal for an unknown response, two goals for one response, or surfaces
+        with different factors.
     """
     from scipy.optimize import minimize
     from scipy.stats import qmc
@@ -305,6 +306,12 @@ def optimize(surfaces: Sequence[ResponseSurface], goals: Sequence[Goal], *,
         if g.response not in by_name:
             raise InputError(f"goal for {g.response!r}: no fitted response of that name "
                              f"(responses: {', '.join(by_name)})")
+    # Two goals of one response would both enter D: a hidden weighting, or a contradiction.
+    given = [g.response for g in goals]
+    twice = sorted({name for name in given if given.count(name) > 1})
+    if twice:
+        raise InputError(f"response(s) {', '.join(map(repr, twice))} given more than one goal; "
+                         "give one goal per response")
     if int(starts) < 1 or int(max_solutions) < 1:
         raise InputError(f"starts = {starts}, max_solutions = {max_solutions}: need >= 1")
     names = first.factor_names
