@@ -141,6 +141,24 @@ def test_changed_campaign_is_refused_unless_new(write_campaign, campaign_text, t
     store.close()
 
 
+@pytest.mark.parametrize("content", ["junk", "sqlite"])
+def test_a_file_that_is_not_a_store_is_refused_and_left_alone(tmp_path, content):
+    path = tmp_path / "campaign.sqlite"
+    if content == "junk":
+        path.write_text("junk\n")
+    else:  # someone else's SQLite database under the store's name
+        con = sqlite3.connect(path)
+        con.execute("CREATE TABLE photos (name TEXT)")
+        con.commit()
+        con.close()
+    before = path.read_bytes()
+    for kwargs in ({}, {"fingerprint": "abc"}, {"fingerprint": "abc", "new": True}):
+        with pytest.raises(InputError, match=r"campaign.sqlite: not a soilbin campaign store "
+                           r"\((file is not a database|.*other tables: photos)\).*--out"):
+            CampaignStore.open(tmp_path, **kwargs)
+    assert path.read_bytes() == before and sorted(os.listdir(tmp_path)) == ["campaign.sqlite"]
+
+
 def test_local_workers_run_one_numba_thread_each():
     # a campaign runs one worker per core: a second Numba thread per worker only contends
     from soilbin.calibration.executor import local_pool

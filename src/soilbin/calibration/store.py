@@ -247,11 +247,42 @@ class CampaignStore:
 
 
 def _connect(path: Path) -> sqlite3.Connection:
+    """Open the store at ``path`` (created with its tables if absent).
+
+    Raises
+    ------
+    InputError
+        ``path`` is not a soilbin campaign store: not an SQLite file, a damaged one, or
+        a database of something else. The file is left as it is.
+    """
     db = sqlite3.connect(path, timeout=60.0)
-    db.execute("PRAGMA journal_mode=WAL")
-    db.execute("PRAGMA synchronous=NORMAL")
-    db.executescript(_SCHEMA)
+    try:
+        # Read before writing anything, so that a file that is not a store stays untouched.
+        tables = {row[0] for row in db.execute(
+            "SELECT name FROM sqlite_master WHERE type = 'table'")}
+        tables.discard("sqlite_sequence")
+        if tables and not {"meta", "runs"} <= tables:
+            raise InputError(_not_a_store(path, "an SQLite database with other tables: "
+                                          + ", ".join(sorted(tables))))
+        db.execute("PRAGMA journal_mode=WAL")
+        db.execute("PRAGMA synchronous=NORMAL")
+        db.executescript(_SCHEMA)
+    except sqlite3.OperationalError:  # locked, unreadable: not a question of the content
+        db.close()
+        raise
+    except sqlite3.DatabaseError as exc:  # "file is not a database", "malformed"
+        db.close()
+        raise InputError(_not_a_store(path, str(exc))) from None
+    except InputError:
+        db.close()
+        raise
     return db
+
+
+def _not_a_store(path: Path, reason: str) -> str:
+    return (f"{path}: not a soilbin campaign store ({reason}); use another campaign folder "
+            "(calibrate --out DIR), or move or remove this file if it is not needed "
+            "(soilbin leaves it as it is)")
 
 
 def _meta(db: sqlite3.Connection, key: str) -> str | None:
