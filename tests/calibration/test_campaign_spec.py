@@ -141,7 +141,7 @@ def test_default_campaign_heaps_scale_their_set_up(scale, count):
     assert lab.cylinder.inner_diameter_mm == pytest.approx(180.0 * factor, abs=1e-3)
     assert lab.plate_diameter_mm == pytest.approx(500.0 * factor, abs=1e-3)
     # only the tiny pipeline test lowers the flat-layer floor of the heap measurement
-    assert lab.min_heap_diameters == (2.0 if scale == "tiny" else 3.0)
+    assert lab.resolved_min_heap_diameters == (2.0 if scale == "tiny" else 3.0)
 
 
 def test_fingerprint_ignores_targets_but_not_levels(write_campaign, campaign_text):

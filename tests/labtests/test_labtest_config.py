@@ -64,6 +64,19 @@ def test_defaults_physical():
     assert ReposeTestConfig(particle_count=123).resolved_particle_count == 123
 
 
+def test_heap_floor_follows_the_scale():
+    # the tiny scale's 300-particle heap falls ~2.6-2.8 diameters: under the calibration
+    # floor of 3, so tiny lowers it to 2; an explicit floor or count keeps its own
+    assert ReposeTestConfig().resolved_min_heap_diameters == 3.0
+    assert ReposeTestConfig(scale="tiny").resolved_min_heap_diameters == 2.0
+    assert ReposeTestConfig(scale="tiny",
+                            particle_count=300).resolved_min_heap_diameters == 3.0
+    assert ReposeTestConfig(scale="tiny",
+                            min_heap_diameters=2.5).resolved_min_heap_diameters == 2.5
+    with pytest.raises(ValidationError, match="min_heap_diameters"):
+        ReposeTestConfig(min_heap_diameters=1.0)
+
+
 def _write(tmp_path: Path, text: str) -> Path:
     path = tmp_path / "bad.toml"
     path.write_text(text, encoding="utf-8")

@@ -55,8 +55,36 @@ def test_repose_small_lifting_cylinder(tmp_path):
     assert 15.0 < record["angle_deg"] < 50.0
     assert record["heap_height_mm"] > 30.0
     assert (tmp_path / "heap_profile.csv").exists()
+    assert (tmp_path / "heap.vtu").exists()
     for key in ("angle_deg", "angle_image_deg", "spread_deg", "settled", "message"):
         assert key in record
+
+
+def test_refused_heap_is_written_for_paraview(tmp_path, monkeypatch):
+    """A heap the measurement refuses (here a flat layer) still leaves ``heap.vtu``, and
+    the error names it, so the user can look at what settled."""
+    import meshio
+    import numpy as np
+
+    import soilbin.labtests.repose as repose_module
+    from soilbin.errors import SimulationError
+    from soilbin.labtests.config import ReposeTestConfig
+    from soilbin.labtests.scene import SettleOutcome
+
+    r = 0.006
+    grid = np.arange(-0.06, 0.0601, 2 * r)
+    x, y = np.meshgrid(grid, grid)
+    centres = np.column_stack([x.ravel(), y.ravel(), np.full(x.size, r)])  # one layer
+    flat = repose_module._Heap(centres=centres, radii=np.full(len(centres), r),
+                               particle_count=len(centres),
+                               outcome=SettleOutcome(True, 1.0, 1.0, ""), simulated_time=1.0,
+                               message="")
+    monkeypatch.setattr(repose_module, "_lifting_cylinder", lambda config, **kwargs: flat)
+    with pytest.raises(SimulationError, match="cannot be measured.*heap.vtu"):
+        repose_module.run_repose_test(ReposeTestConfig(), out_dir=tmp_path / "out")
+    grid_read = meshio.read(tmp_path / "out" / "heap.vtu")
+    assert np.allclose(grid_read.points, centres)
+    assert np.allclose(grid_read.point_data["radius"], r)
 
 
 def test_cli_slip_json(tmp_path, capsys):

@@ -20,15 +20,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "fraction slid over the plate angle")):
         p = tests.add_parser(name, help=text, description=text)
         p.add_argument("config", metavar="CONFIG.toml", help="test configuration (TOML)")
+        scales = ("tiny: a pipeline check in seconds (300 particles; the repose heap floor "
+                  "lowered to 2 diameters, and only the lifting cylinder forms a heap), "
+                  if name == "repose" else "tiny: a pipeline check in seconds (30 "
+                  "particles), ")
         p.add_argument("--scale", choices=("tiny", "default", "full"), default=None,
-                       help="size preset (overrides the file's scale): tiny (CI, well under "
-                       "a minute of simulated work), default (minutes on 2 cores), full")
+                       help="size preset (overrides the file's scale): " + scales
+                       + "default (minutes on 2 cores), full")
         p.add_argument("--device", choices=("cpu", "cuda"), default=None,
                        help="DEM device (overrides the file's device): cpu, or cuda for an "
                        "NVIDIA GPU")
         p.add_argument("--json", action="store_true", help="print the result as JSON")
         p.add_argument("--out", default=None, metavar="DIR",
-                       help="write the profile/curve (CSV) and a picture (PNG) here")
+                       help="write the results here (default: nothing written): "
+                       + ("the settled heap (heap.vtu, for ParaView), its profile (CSV) and "
+                          "side view (PNG)" if name == "repose" else
+                          "the slid-fraction curve (CSV) and its plot (PNG)"))
         p.set_defaults(func=_run, labtest=name)
     parser.set_defaults(func=lambda args: (parser.print_help(), 0)[1])
 

@@ -73,6 +73,11 @@ SCALE_PARTICLE_COUNTS = {"tiny": 300, "default": 3000, "full": 12000}
 """Particle count of each scale when ``particle_count`` is not given [-]: ``tiny`` for CI
 (seconds), ``default`` a few minutes on 2 cores, ``full`` a full-size heap."""
 
+TINY_HEAP_FLOOR_DIAMETERS = 2.0
+"""The heap floor (``min_heap_diameters``) of the tiny scale's 300 particles [-]: their
+heaps stood 3.5-4.0 diameters high and their surfaces fell 2.6-2.8 diameters (2026-12-17),
+under the calibration floor of 3 (``MIN_HEAP_HEIGHT_DIAMETERS``)."""
+
 MM = 1e-3
 
 
@@ -305,16 +310,25 @@ class ReposeTestConfig(_LabTestBase):
                                  description="fraction of the heap height left out at the apex")
     image_pixels_per_m: float = field(2000.0, unit="px/m", gt=0.0, le=100000.0,
                                       description="resolution of the rendered side view")
-    min_heap_diameters: float = field(
-        MIN_HEAP_HEIGHT_DIAMETERS, unit="-", ge=MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED,
+    min_heap_diameters: float | None = field(
+        None, unit="-", ge=MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED,
         description="a heap lower than this many particle diameters (or whose surface falls "
-        "less) is refused as a flat layer; 3 for calibration, lower only for pipeline tests "
-        "with a few hundred particles")
+        f"less) is refused as a flat layer; when omitted {MIN_HEAP_HEIGHT_DIAMETERS:g}, or "
+        f"{TINY_HEAP_FLOOR_DIAMETERS:g} at scale tiny (a pipeline check of a few hundred "
+        "particles, not a heap to calibrate with)")
 
     @property
     def plate_diameter(self) -> float:
         """[m]"""
         return self.plate_diameter_mm * MM
+
+    @property
+    def resolved_min_heap_diameters(self) -> float:
+        """``min_heap_diameters``, or the floor of ``scale`` [-]."""
+        if self.min_heap_diameters is not None:
+            return self.min_heap_diameters
+        tiny = self.scale == "tiny" and self.particle_count is None
+        return TINY_HEAP_FLOOR_DIAMETERS if tiny else MIN_HEAP_HEIGHT_DIAMETERS
 
     @model_validator(mode="after")
     def _check(self) -> ReposeTestConfig:

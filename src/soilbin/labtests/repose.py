@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from soilbin.atomic import write_atomic
 from soilbin.errors import InputError, SimulationError
 from soilbin.labtests.config import ReposeTestConfig
 from soilbin.labtests.results import ReposeResult
@@ -214,8 +215,9 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
     config : ReposeTestConfig
         Set-up, particles, contacts, measurement and settle criteria.
     out_dir : str or Path, optional
-        Folder for ``heap_profile.csv`` (every profile point) and ``heap_side_view.png``
-        (the rendered side view with the fitted flank lines).
+        Folder for ``heap.vtu`` (the settled heap's spheres, for ParaView; written also
+        when the heap is refused), ``heap_profile.csv`` (every profile point) and
+        ``heap_side_view.png`` (the rendered side view with the fitted flank lines).
     progress : bool
         Show progress bars.
     time_step : float, optional
@@ -248,15 +250,24 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
         plate_radius = 0.5 * config.plate_diameter
     on_plate = np.hypot(heap.centres[:, 0], heap.centres[:, 1]) <= plate_radius
     centres, radii = heap.centres[on_plate], heap.radii[on_plate]
+    # the settled heap first, so that a heap refused below can still be looked at
+    heap_file = (write_heap_vtu(centres=heap.centres, radii=heap.radii, out_dir=out_dir)
+                 if out_dir is not None else None)
     try:
         profile = measure_heap_profile(centres=centres, radii=radii, axis=(0.0, 0.0), z0=0.0,
                                        sector_count=config.sector_count,
                                        toe_fraction=config.toe_fraction,
                                        apex_fraction=config.apex_fraction,
-                                       min_height_diameters=config.min_heap_diameters)
+                                       min_height_diameters=config.resolved_min_heap_diameters)
     except InputError as exc:
+        hint = ""
+        if config.setup == "funnel" and config.scale == "tiny":
+            hint = (" The funnel is not scaled: its heap of the tiny scale's "
+                    f"{heap.particle_count} particles lies flat; use scale default, or the "
+                    "lifting cylinder.")
+        where = f" The settled heap: {heap_file}." if heap_file is not None else ""
         raise SimulationError(f"repose test ({config.setup}): the heap cannot be measured: "
-                              f"{exc}. {heap.message}".strip()) from exc
+                              f"{exc}.{hint}{where} {heap.message}".strip()) from exc
     image = measure_rendered_heap(centres=centres, radii=radii, z0=0.0,
                                   pixels_per_m=config.image_pixels_per_m)
     result = ReposeResult.from_measurements(
@@ -267,6 +278,18 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
     if out_dir is not None:
         write_repose_outputs(profile=profile, image=image, out_dir=out_dir)
     return result
+
+
+def write_heap_vtu(*, centres: np.ndarray, radii: np.ndarray, out_dir: str | Path) -> Path:
+    """Write the settled heap's spheres (centres [m], radii [m]) as ``heap.vtu`` for
+    ParaView (Point Gaussian at ``radius``), atomically; return its path."""
+    from soilbin.dem.vtk_output import vtk_write_particles
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    n = len(centres)
+    return vtk_write_particles(out / "heap.vtu", positions=centres, radii=radii,
+                               velocities=np.zeros((n, 3)), template_ids=np.zeros(n, int))
 
 
 def write_repose_outputs(*, profile, image, out_dir: str | Path) -> tuple[Path, Path | None]:
@@ -286,8 +309,9 @@ def write_repose_outputs(*, profile, image, out_dir: str | Path) -> tuple[Path, 
     points = profile.profile_points
     table = np.column_stack([points[:, 0], points[:, 1] * 1e3, points[:, 2] * 1e3,
                              profile.fit_mask.astype(int)])
-    np.savetxt(csv_path, table, delimiter=",", comments="",
-               header="sector,radius_mm,height_mm,fitted", fmt=["%d", "%.4f", "%.4f", "%d"])
+    write_atomic(csv_path, lambda p: np.savetxt(
+        p, table, delimiter=",", comments="", header="sector,radius_mm,height_mm,fitted",
+        fmt=["%d", "%.4f", "%.4f", "%d"]))
     png_path = out / "heap_side_view.png"
     try:
         write_overlay(png_path, image.image_result)

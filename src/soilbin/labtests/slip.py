@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from soilbin.atomic import write_atomic
 from soilbin.errors import SimulationError
 from soilbin.labtests.config import SCALE_PARTICLE_COUNTS, SlipTestConfig
 from soilbin.labtests.results import SlipResult
@@ -172,7 +173,8 @@ def run_slip_test(config: SlipTestConfig, *, out_dir: str | Path | None = None,
         from tqdm import tqdm
 
         bar = tqdm(total=round(math.degrees(config.max_angle), 2), desc="slip: tilting",
-                   unit="deg", mininterval=0.5)
+                   unit="deg", mininterval=0.5, bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} "
+                   "deg [{elapsed}<{remaining}]")
     try:
         while True:
             solver2.run(state2, steps=frame_steps)
@@ -263,8 +265,10 @@ def write_slip_outputs(result: SlipResult, *, out_dir: str | Path) -> tuple[Path
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / "slip_fraction_curve.csv"
     degrees = np.degrees(np.asarray(result.plate_angles))
-    np.savetxt(csv_path, np.column_stack([degrees, result.fractions]), delimiter=",",
-               header="plate_angle_deg,fraction_slid", comments="", fmt="%.6g")
+    table = np.column_stack([degrees, result.fractions])
+    write_atomic(csv_path, lambda p: np.savetxt(p, table, delimiter=",", comments="",
+                                                header="plate_angle_deg,fraction_slid",
+                                                fmt="%.6g"))
     fig, ax = plt.subplots(figsize=(5, 3.5), dpi=120)
     ax.plot(degrees, result.fractions, "-", color="tab:blue")
     ax.axhline(result.slide_fraction, color="grey", lw=0.8, ls="--")
@@ -277,6 +281,6 @@ def write_slip_outputs(result: SlipResult, *, out_dir: str | Path) -> tuple[Path
     ax.set_ylim(0, 1.02)
     fig.tight_layout()
     png_path = out / "slip_fraction_curve.png"
-    fig.savefig(png_path)
+    write_atomic(png_path, lambda p: fig.savefig(p, format="png"))
     plt.close(fig)
     return csv_path, png_path
