@@ -103,6 +103,9 @@ def test_cli_all_measured_gives_status_zero_and_a_table(photo_dir, capsys):
     assert status == 0
     out = capsys.readouterr().out
     assert "heap0" in out and "95 % CI" in out and "Student t" in out
+    # piped (as here), the rows stay whole: rich alone would cut them to 80 columns
+    assert "status ┃" in out
+    assert max(len(line) for line in out.splitlines()) <= 120
 
 
 def test_cli_options_file_and_flags(photo_dir, tmp_path, capsys):

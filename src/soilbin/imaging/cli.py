@@ -111,8 +111,13 @@ def _csv_text(records: list[dict]) -> str:
     return buffer.getvalue()
 
 
+LOG_WIDTH = 120
+"""Line width of the report when standard output is not a terminal [characters]."""
+
+
 def print_report(records: list[dict], summary) -> None:
     """Print the per-photo table, the reasons and warnings, and the batch statistics."""
+    import sys
     from pathlib import Path
 
     from rich.console import Console
@@ -123,7 +128,7 @@ def print_report(records: list[dict], summary) -> None:
     for col in ("#", "photo", "left°", "right°", "mean°", "R² L", "R² R", "points",
                 "status"):
         table.add_column(col, justify="left" if col in ("photo", "status") else "right",
-                         overflow="fold", min_width=14 if col == "photo" else None)
+                         overflow="fold", min_width=10 if col == "photo" else None)
     notes = []
     for i, r in enumerate(records, start=1):
         colour = {"ok": "green", "excluded": "yellow"}.get(r["status"], "red")
@@ -135,13 +140,15 @@ def print_report(records: list[dict], summary) -> None:
         if r["status"] != "ok":
             notes.append(f"#{i} [{colour}]{r['status']}[/{colour}]: {escape(r['reason'])}")
         notes += [f"#{i} [yellow]warning[/yellow]: {escape(w)}" for w in r.get("warnings") or []]
-    console = Console()
+    # a pipe or a log file gets whole rows; rich would fit them to 80 columns
+    console = Console(width=None if sys.stdout.isatty() else LOG_WIDTH)
     console.print(table)
     for note in notes:
         console.print(note)
     left_out = summary.excluded + summary.errors
     head = (f"batch: {summary.count} of {len(records)} photos measured"
-            + (f" ({summary.excluded} excluded, {summary.errors} unreadable, not in the "
+            + (f" ({summary.excluded} excluded, {summary.errors} failed (unreadable, or "
+               "the options do not fit the photo), not in the "
                "statistics)" if left_out else ""))
     if summary.count == 0:
         console.print(head + "; no angle of repose")
