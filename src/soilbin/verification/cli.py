@@ -12,7 +12,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "if any check fails.")
     p.add_argument("--json", action="store_true", help="print a JSON list of results")
     p.add_argument("--only", metavar="PREFIX", default=None,
-                   help="run only the checks whose name starts with PREFIX")
+                   help="run only the checks whose name starts with PREFIX ('-' and '_' "
+                   "alike; e.g. hscm, chung-ooi, mesh, clump, image, doe, sph)")
     p.set_defaults(func=_run)
 
 
@@ -23,14 +24,41 @@ def _run(args: argparse.Namespace) -> int:
 
     checks = all_checks()
     if args.only:
-        checks = [c for c in checks if getattr(c, "check_name", c.__name__).startswith(args.only)
-                  or c.__name__.startswith(args.only.replace("-", "_"))]
+        checks = select_checks(checks, args.only)
     results = run_checks(checks)
     if args.json:
         print(json.dumps([r.as_dict() for r in results], indent=2))
     else:
         print_table(results)
     return 0 if all(r.passed for r in results) else 1
+
+
+def _names(check) -> list[str]:
+    """The names ``--only`` matches: the advertised ``check_name`` and the function name,
+    without leading underscores, '_' written '-'."""
+    names = [getattr(check, "check_name", None), check.__name__.lstrip("_")]
+    return [n.replace("_", "-") for n in names if n]
+
+
+def select_checks(checks: list, prefix: str) -> list:
+    """The checks with a name (:func:`_names`) starting with ``prefix``.
+
+    Raises
+    ------
+    InputError
+        No check matches (a run of zero checks would pass and hide the typo); the
+        message lists the prefixes the check names start with.
+    """
+    from soilbin.errors import InputError
+
+    wanted = prefix.replace("_", "-")
+    chosen = [c for c in checks if any(n.startswith(wanted) for n in _names(c))]
+    if not chosen:
+        starts = dict.fromkeys(_names(c)[0].split("-")[0] for c in checks)
+        raise InputError(f"--only {prefix!r}: no check name starts with it; the "
+                         f"{len(checks)} checks' names start with: {', '.join(starts)} "
+                         "(the full names are in the 'check' column of soilbin verify)")
+    return chosen
 
 
 def print_table(results) -> None:
