@@ -380,10 +380,18 @@ def _displacement(position, origin, out):
         out[i] = math.sqrt(_distance2(position, origin, i))
 
 
-def _largest_distance(a: np.ndarray, b: np.ndarray) -> float:
-    """max_k |a_k - b_k| over the rows of two (m, 3) arrays [m] (as ``np.linalg.norm``)."""
-    d = a - b
-    return math.sqrt(float(np.max(np.add.reduce(d * d, axis=1))))
+@njit(error_model="numpy", cache=True)
+def _largest_distance(a, b):
+    """max_k |a_k - b_k| over the rows of two (m, 3) arrays [m], the squares summed in
+    row order as NumPy's ``add.reduce`` (compiled: a moving mesh checks it every step,
+    and five NumPy calls took ~5 us)."""
+    largest = 0.0
+    for k in range(a.shape[0]):
+        dx = a[k, 0] - b[k, 0]
+        dy = a[k, 1] - b[k, 1]
+        dz = a[k, 2] - b[k, 2]
+        largest = max(largest, dx * dx + dy * dy + dz * dz)
+    return math.sqrt(largest)
 
 
 class MeshLoadRecorder:
