@@ -114,7 +114,9 @@ def _error_lines(error: ValidationError, model: type[BaseModel], outer: tuple) -
             lines.append(f"{name}: {message}" if loc else message)
             continue
         unit_text = f" {unit}" if unit and unit != "-" else ""
-        lines.append(f"field '{name}' = {value!r}{unit_text}: {item.get('msg')}")
+        # A field rule's own message, without pydantic's "Value error, " in front.
+        message = str(cause) if kind == "value_error" and cause is not None else item.get("msg")
+        lines.append(f"field '{name}' = {value!r}{unit_text}: {message}")
     return lines
 
 

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from pydantic import ValidationError, model_validator
+from pydantic import ValidationError, field_validator, model_validator
 
 from soilbin.config import ConfigModel, field, input_error, validate
 from soilbin.errors import InputError
@@ -119,3 +119,20 @@ def test_config_nested_wrapped_errors_are_not_a_message_inside_a_message():
     # Constructed directly, the wrapped model still names itself.
     with pytest.raises(InputError, match=r"^wrapped: low_mm = 5.0 mm must be less"):
         _Wrapped(low_mm=5.0)
+
+
+class _Step(ConfigModel):
+    fraction: float = field(0.4)
+
+    @field_validator("fraction")
+    @classmethod
+    def _range(cls, value):
+        if not 0.0 < value <= 0.5:
+            raise ValueError("must be above 0 and at most 0.5")
+        return value
+
+
+def test_config_field_rule_message_without_pydantic_prefix():
+    with pytest.raises(InputError) as info:
+        validate(_Step, {"fraction": 1.0})
+    assert str(info.value) == "field 'fraction' = 1.0: must be above 0 and at most 0.5"
