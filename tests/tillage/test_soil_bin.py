@@ -1,6 +1,7 @@
 """The soil bin: bulk density, target density, strike-off, saved and reused, invalidated."""
 
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,9 @@ from soilbin.tillage.soil_bin import (
     resolve_calibrated,
     soil_bin_key,
 )
+
+ROOT = Path(__file__).resolve().parents[2]
+FIELD_SCENE = ROOT / "examples" / "tillage" / "field_1100mh_120rpm.toml"
 
 
 def test_bulk_density_is_mass_over_volume_of_the_sample_box(tiny_bin):
@@ -150,12 +154,43 @@ def test_calibrated_file_replaces_the_pairs(tmp_path):
     ({"target_bulk_density": 20.0}, ["target_bulk_density", "kg/m^3"]),
     ({"lenght_mm": 100.0}, ["unknown key 'lenght_mm'"]),
     ({"soil_height_mm": 10.0}, ["soil_height_mm", "particle sizes"]),
+    ({"soil_height_mm": 400.0},
+     ["soil_height_mm = 400.0 mm: must not exceed the trough's height_mm = 250.0 mm"]),
+    # the solver names a step above half the critical one as a blow-up's likely cause
+    ({"time_step_fraction": 1.0},
+     ["time_step_fraction' = 1.0", "must be above 0 and at most 0.5"]),
+    ({"time_step_fraction": 0.0}, ["time_step_fraction' = 0.0", "above 0 and at most 0.5"]),
 ])
 def test_bad_bin_input_names_the_field(data, words):
     with pytest.raises(InputError) as info:
         validate(SoilBinConfig, data, source="scene.toml")
     for word in words:
         assert word in str(info.value), (word, str(info.value))
+
+
+def test_field_scene_with_soil_above_the_trough_is_refused():
+    import tomllib
+
+    from soilbin.tillage.scene import TillageScene
+
+    data = tomllib.loads(FIELD_SCENE.read_text())
+    assert validate(TillageScene, data).bin.soil_height_mm <= data["bin"]["height_mm"]
+    data["bin"]["soil_height_mm"] = 400.0  # in the 250 mm trough
+    with pytest.raises(InputError) as info:
+        validate(TillageScene, data, source="field.toml")
+    assert str(info.value) == ("field.toml: bin: soil_height_mm = 400.0 mm: must not exceed "
+                               "the trough's height_mm = 250.0 mm")
+    data["bin"]["soil_height_mm"] = data["bin"]["height_mm"]  # level with the rim: allowed
+    validate(TillageScene, data)
+
+
+def test_example_scenes_still_validate():
+    from soilbin.tillage.scene import load_scene
+
+    for path in (FIELD_SCENE, ROOT / "examples" / "comparison" / "single_blade_dem.toml"):
+        scene, _ = load_scene(path)
+        assert scene.bin.soil_height_mm <= scene.bin.height_mm
+        assert 0.0 < scene.bin.time_step_fraction <= 0.5
 
 
 @pytest.mark.parametrize(("overlap", "accepted"), [(0.0514, True), (0.08, True), (0.3, False)])

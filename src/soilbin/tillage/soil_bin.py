@@ -46,7 +46,7 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from pydantic import model_validator
+from pydantic import field_validator, model_validator
 
 from soilbin.config import ConfigModel, field
 from soilbin.errors import InputError
@@ -74,6 +74,13 @@ FILL_SOLID_FRACTION = 0.25
 addition of these clumps jams at ~0.3); sizes the fill box."""
 
 MM = 1.0e-3
+
+MAX_TIME_STEP_FRACTION = 0.5
+"""Largest ``time_step_fraction`` accepted (time step / critical step) [-].
+
+The critical step is a hard stability limit for the HSCM (:mod:`soilbin.dem.timestep`),
+and the DEM solver names a step above half of it as the likely cause of a blow-up
+(:class:`soilbin.dem.solver.SolverDEM`); the default and the lab tests use 0.4."""
 
 SETTLED_OVERLAP_TOLERANCE = 0.2
 """Largest sphere-sphere (and sphere-wall) overlap, as a fraction of the smaller radius,
@@ -110,7 +117,7 @@ class SoilBinConfig(ConfigModel):
                             description="inner width of the trough, across travel (y)")
     height_mm: float = field(250.0, unit="mm", gt=0, le=5000,
                              description="depth of the trough (the walls are planes and hold "
-                             "any heave; informative)")
+                             "any heave; the soil surface may not lie above it)")
     soil_height_mm: float = field(200.0, unit="mm", gt=0, le=5000,
                                   description="height of the struck-off soil surface")
     particle_scale: float = field(
@@ -144,14 +151,28 @@ class SoilBinConfig(ConfigModel):
     settle_damping_ratio: float = field(
         0.2, unit="-", ge=0.0, le=1.0,
         description="HSCM viscous damping ratio during settling only")
-    time_step_fraction: float = field(0.4, unit="-", gt=0.0, le=1.0,
-                                      description="time step / critical step")
+    time_step_fraction: float = field(
+        0.4, unit="-", description="time step / critical step, above 0 and at most "
+        "MAX_TIME_STEP_FRACTION (0.5)")
     seed: int = field(0, unit="-", ge=0, description="random seed of the fill")
+
+    @field_validator("time_step_fraction")
+    @classmethod
+    def _stable_fraction(cls, value: float) -> float:
+        # A custom rule rather than gt/le: the message states the whole range and why.
+        if not 0.0 < value <= MAX_TIME_STEP_FRACTION:
+            raise ValueError(f"must be above 0 and at most {MAX_TIME_STEP_FRACTION} (the "
+                             "time step as a fraction of the critical step; above half of it "
+                             "a DEM run is liable to blow up; default 0.4)")
+        return value
 
     @model_validator(mode="after")
     def _check(self) -> SoilBinConfig:
         if self.soil.name == self.tool_material.name:
             raise ValueError(f"soil and tool_material share the name '{self.soil.name}'")
+        if self.soil_height_mm > self.height_mm:
+            raise ValueError(f"soil_height_mm = {self.soil_height_mm} mm: must not exceed "
+                             f"the trough's height_mm = {self.height_mm} mm")
         size = 2.0 * 0.009 * self.particle_scale * 1e3
         for name in ("length_mm", "width_mm", "soil_height_mm"):
             if getattr(self, name) < 2.5 * size:
