@@ -63,6 +63,33 @@ def test_till_estimate_refuses_a_rate_that_is_not_positive():
         assert "Traceback" not in proc.stderr
 
 
+def test_till_estimate_text_is_rounded_and_json_exact(capsys):
+    from soilbin.cli import main
+
+    assert main(["till", str(FIELD_SCENE), "--estimate"]) == 0
+    rows = dict(line.split(None, 1) for line in capsys.readouterr().out.splitlines())
+    assert main(["till", str(FIELD_SCENE), "--estimate", "--json"]) == 0
+    exact = json.loads(capsys.readouterr().out)
+    assert set(rows) == set(exact)
+    for key in ("estimated_wall_h", "estimated_wall_s", "time_step_s", "sphere_steps"):
+        assert rows[key] == f"{exact[key]:.4g}", key  # 4 significant digits for people
+        assert float(rows[key]) == pytest.approx(exact[key], rel=1e-3)
+    assert len(repr(exact["estimated_wall_h"])) > 8  # the JSON keeps every digit
+    assert rows["particles"] == str(exact["particles"]) and rows["bin_mm"] == "[950, 200, 160]"
+
+
+def test_till_estimate_device_cuda_without_a_gpu_says_so(capsys):
+    from soilbin.cli import main
+    from soilbin.dem.solver_cuda import cuda_available
+
+    if cuda_available():
+        pytest.skip("a CUDA GPU is present")
+    assert main(["till", str(FIELD_SCENE), "--estimate", "--device", "cuda"]) == 2
+    out, err = capsys.readouterr()
+    assert "no CUDA GPU found" in err and "--device cpu" in err
+    assert out == "" and "Traceback" not in err
+
+
 def test_till_device_cuda_without_a_gpu_is_a_clear_error(tmp_path):
     from soilbin.dem.solver_cuda import cuda_available
 

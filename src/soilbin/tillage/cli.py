@@ -57,6 +57,16 @@ def _cache_dir(args: argparse.Namespace):
     return Path(env) / "soil_bins" if env else Path.home() / ".cache" / "soilbin" / "soil_bins"
 
 
+def _readable(value) -> str:
+    """A value of the ``--estimate`` record for the text output: floats to 4 significant
+    digits (an estimate has no more), lists item by item."""
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_readable(v) for v in value) + "]"
+    return str(value)
+
+
 def _run(args: argparse.Namespace) -> int:
     import json
     import sys
@@ -70,16 +80,22 @@ def _run(args: argparse.Namespace) -> int:
     if args.device is not None:
         scene = scene.model_copy(update={"run": scene.run.model_copy(
             update={"device": args.device})})
+    if scene.run.device == "cuda":
+        # Before anything else, and for --estimate too: the estimate of a run that
+        # cannot start here would pass for one that can.
+        from soilbin.dem.solver_cuda import require_cuda
+
+        require_cuda()
     if args.estimate:
         from soilbin.tillage.estimate import estimate_run
 
         record = estimate_run(scene, rate=args.rate)
         record["scale"] = args.scale
         if args.json:
-            print(json.dumps(record, indent=2, sort_keys=True))
+            print(json.dumps(record, indent=2, sort_keys=True))  # exact values
         else:
             for key in sorted(record):
-                print(f"{key:32s} {record[key]}")
+                print(f"{key:32s} {_readable(record[key])}")
         return 0
     if scene.run.threads is not None:
         from soilbin.numba_setup import set_thread_count
