@@ -9,7 +9,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "demo", help="verification table and a small settling bed (writes VTU/PVD)",
         description="Runs the DEM contact-law checks (soilbin verify --only DEM laws), then "
         "settles a bed of r = 5 mm spheres in a box and writes it for ParaView "
-        "(OUT/particles.pvd). Prints a summary.")
+        "(OUT/particles.pvd, and the box's walls OUT/walls.vtu). Prints a summary.")
     p.add_argument("--out", default="soilbin-demo", help="output folder (default soilbin-demo)")
     p.add_argument("--particles", type=int, default=2016,
                    help="particle count, rounded to NX*NX*14 (default 2016)")
@@ -64,6 +64,7 @@ def _demo(args: argparse.Namespace) -> int:
         "coordination": state.coordination_number(model),
         "kinetic_energy_J": state.kinetic_energy(model),
         "paraview_file": str(snapshot.particles.collection.path),
+        "walls_file": str(snapshot.walls) if snapshot.walls is not None else None,
     })
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -73,6 +74,7 @@ def _demo(args: argparse.Namespace) -> int:
               f"threads); centre of mass at {summary['zcm_m'] * 1000:.2f} mm, "
               f"{summary['coordination']:.2f} contacts per particle, kinetic energy "
               f"{summary['kinetic_energy_J']:.3g} J")
-        print(f"open in ParaView: {summary['paraview_file']}")
+        walls = f" (walls: {summary['walls_file']})" if summary["walls_file"] else ""
+        print(f"open in ParaView: {summary['paraview_file']}{walls}")
     failed = summary.get("verification", {}).get("failed", 0)
     return 1 if failed else 0

@@ -101,6 +101,76 @@ def vtk_write_mesh(path: str | Path, *, mesh: TriangleMesh, rotation: np.ndarray
     return write_atomic(path, lambda p: meshio.write(p, grid, file_format="vtu"))
 
 
+def _clip_polygon(points: list[np.ndarray], point: np.ndarray, normal: np.ndarray,
+                  ) -> list[np.ndarray]:
+    """The part of a convex polygon (its corners in order) on the side
+    ``(x - point) . normal >= 0`` (Sutherland-Hodgman, one half-space)."""
+    out = []
+    for k, a in enumerate(points):
+        b = points[(k + 1) % len(points)]
+        da, db = float((a - point) @ normal), float((b - point) @ normal)
+        if da >= 0.0:
+            out.append(a)
+        if (da >= 0.0) != (db >= 0.0):
+            out.append(a + (b - a) * (da / (da - db)))
+    return out
+
+
+def plane_wall_faces(wall_point: np.ndarray, wall_normal: np.ndarray, lo: np.ndarray,
+                     hi: np.ndarray) -> list[np.ndarray]:
+    """The face of each plane wall: the plane inside the box ``lo``..``hi`` [m] and on
+    the inner side of every other wall, as its corners in order (shape (c, 3) [m]; c = 0
+    for a wall with no face there).
+
+    Each plane is first cut to the box: a large square in the plane, clipped by the six
+    box faces, then by the other walls' half-spaces (``(x - p_k) . n_k >= 0``).
+    """
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    size = 2.0 * float(np.linalg.norm(hi - lo))
+    box = [(lo, np.eye(3)[d]) for d in range(3)] + [(hi, -np.eye(3)[d]) for d in range(3)]
+    faces = []
+    for k in range(len(wall_point)):
+        n = np.asarray(wall_normal[k], float)
+        # the point of the plane nearest the box centre, and two directions in the plane
+        centre = 0.5 * (lo + hi)
+        origin = centre - float((centre - wall_point[k]) @ n) * n
+        u = np.cross(n, np.eye(3)[int(np.argmin(np.abs(n)))])
+        u /= np.linalg.norm(u)
+        v = np.cross(n, u)
+        polygon = [origin + size * (su * u + sv * v)
+                   for su, sv in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+        others = [(wall_point[j], wall_normal[j]) for j in range(len(wall_point)) if j != k]
+        for point, normal in box + others:
+            if polygon:
+                polygon = _clip_polygon(polygon, np.asarray(point, float),
+                                        np.asarray(normal, float))
+        faces.append(np.array(polygon).reshape(-1, 3))
+    return faces
+
+
+def vtk_write_walls(path: str | Path, *, wall_point: np.ndarray, wall_normal: np.ndarray,
+                    lo: np.ndarray, hi: np.ndarray) -> Path:
+    """Write the plane walls' faces (:func:`plane_wall_faces`) as a ``.vtu`` of
+    triangles (each face fanned from its first corner), with the cell data
+    ``wall_index`` and ``wall_normal``. Positions [m]."""
+    import meshio
+
+    points, triangles, index, normals = [], [], [], []
+    for k, face in enumerate(plane_wall_faces(wall_point, wall_normal, lo, hi)):
+        first = sum(len(f) for f in points)
+        points.append(face)
+        for c in range(1, len(face) - 1):
+            triangles.append((first, first + c, first + c + 1))
+            index.append(k)
+            normals.append(wall_normal[k])
+    grid = meshio.Mesh(
+        points=np.concatenate(points) if points else np.zeros((0, 3)),
+        cells=[("triangle", np.array(triangles, np.int64).reshape(-1, 3))],
+        cell_data={"wall_index": [np.array(index, np.int32)],
+                   "wall_normal": [np.array(normals, float).reshape(-1, 3)]})
+    return write_atomic(path, lambda p: meshio.write(p, grid, file_format="vtu"))
+
+
 class PvdCollection:
     """A ParaView ``.pvd`` time series, rewritten atomically after each added step.
 
@@ -193,8 +263,9 @@ class StateVtkWriter:
     Use it as the solver's callback (``solver.run(state, steps=..., callback=writer,
     callback_every=N)``) and call it once before the run for the initial frame. Files:
     ``particles.pvd`` (spheres with radius, velocity, angular velocity, force and the
-    template id: -1 for a free sphere, else the clump's template index) and one
-    ``<mesh name>.pvd`` per mesh at its pose.
+    template id: -1 for a free sphere, else the clump's template index), one
+    ``<mesh name>.pvd`` per mesh at its pose, and ``walls.vtu`` (the plane walls' faces
+    within the domain, written once: planes do not move) when the scene has plane walls.
 
     Parameters
     ----------
@@ -219,6 +290,12 @@ class StateVtkWriter:
             counts = np.diff(model.clump_sphere_start)
             template[model.clump_sphere_index] = np.repeat(model.clump_template, counts)
         self.template = template
+        self.walls = None
+        if model.wall_count:
+            self.walls = vtk_write_walls(Path(directory) / "walls.vtu",
+                                         wall_point=model.wall_point,
+                                         wall_normal=model.wall_normal, lo=model.domain_lo,
+                                         hi=model.domain_hi)
 
     def __call__(self, state) -> None:
         """Write the current frame of ``state``."""
