@@ -4,7 +4,8 @@ Each room of the package that has commands provides ``soilbin.<room>.cli`` with 
 function ``register(subparsers)`` that adds its sub-commands. Those modules import
 only ``argparse`` at the top, so ``soilbin --help`` stays fast; the work is imported
 when a command runs. Errors a user can cause (:class:`~soilbin.errors.SoilbinError`)
-are printed without a traceback and give exit status 2.
+are printed without a traceback and give exit status 2; output cut off by a closed pipe
+ends quietly with status 141 (128 + SIGPIPE, as a shell reports it).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
+import os
 import sys
 
 from soilbin import __version__
@@ -67,6 +69,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"soilbin {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader went away (``soilbin ... | head``): stop quietly, as Unix tools do;
+        # stdout goes to devnull so that the interpreter's final flush cannot fail again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     return int(status or 0)
 
 

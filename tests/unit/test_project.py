@@ -1,5 +1,6 @@
 """The project contract: README commands, CI script, fast import, clear config errors."""
 
+import os
 import re
 import subprocess
 import sys
@@ -136,3 +137,24 @@ def test_config_field_rule_message_without_pydantic_prefix():
     with pytest.raises(InputError) as info:
         validate(_Step, {"fraction": 1.0})
     assert str(info.value) == "field 'fraction' = 1.0: must be above 0 and at most 0.5"
+
+
+def test_output_cut_off_by_a_closed_pipe_ends_quietly():
+    # ``soilbin ... | head``: the reader closes the pipe while the command still prints;
+    # the command stops with 141 (128 + SIGPIPE) and no BrokenPipeError traceback
+    code = ("import sys\n"
+            "from soilbin import cli\n"
+            "def spew(args):\n"
+            "    for k in range(200000):\n"
+            "        print('row', k)\n"
+            "    return 0\n"
+            "cli.build_parser = (lambda build: lambda: _with(build()))(cli.build_parser)\n"
+            "def _with(parser):\n"
+            "    parser.set_defaults(func=spew, command='spew')\n"
+            "    return parser\n"
+            "sys.exit(cli.main([]))\n")
+    run = subprocess.run(f"{sys.executable} -c \"$CODE\" | head -n 1", shell=True, text=True,
+                         capture_output=True, env={**os.environ, "CODE": code},
+                         timeout=60)
+    assert run.stdout == "row 0\n"
+    assert "Traceback" not in run.stderr and "BrokenPipe" not in run.stderr, run.stderr

@@ -44,7 +44,7 @@ from pydantic import model_validator
 
 from soilbin.config import ConfigModel, field, load_toml, validate
 from soilbin.errors import InputError
-from soilbin.labtests.config import ParticleMix
+from soilbin.labtests.config import TINY_HEAP_FLOOR_DIAMETERS, ParticleMix
 from soilbin.materials import Material
 
 ParameterName = Literal["restitution", "rolling_friction", "static_friction"]
@@ -373,10 +373,6 @@ TINY_CENTER_POINTS = 3
 3 min 09 s on 2 cores (2026-12-17), above its 3 min; 3 still leave 2 degrees of freedom of
 pure error for the lack-of-fit test."""
 
-TINY_HEAP_FLOOR_DIAMETERS = 2.0
-"""The tiny scale's heap floor (``min_heap_diameters``) [-]: 300-particle heaps stood 3.5
-(flattest design corner) to 4.0 diameters (steepest) high, and the surface of the centre
-point's fell 2.6 diameters (2026-12-17)."""
 
 
 def default_repose_settings(scale: Scale) -> dict:

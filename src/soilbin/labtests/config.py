@@ -74,9 +74,10 @@ SCALE_PARTICLE_COUNTS = {"tiny": 300, "default": 3000, "full": 12000}
 (seconds), ``default`` a few minutes on 2 cores, ``full`` a full-size heap."""
 
 TINY_HEAP_FLOOR_DIAMETERS = 2.0
-"""The heap floor (``min_heap_diameters``) of the tiny scale's 300 particles [-]: their
-heaps stood 3.5-4.0 diameters high and their surfaces fell 2.6-2.8 diameters (2026-12-17),
-under the calibration floor of 3 (``MIN_HEAP_HEIGHT_DIAMETERS``)."""
+"""The heap floor (``min_heap_diameters``) of the tiny scale's 300 particles [-], here and
+in the tiny calibration campaign: their heaps stood 3.5 (flattest design corner) to 4.0
+diameters (steepest) high and their surfaces fell 2.6-2.8 diameters (2026-12-17), under
+the calibration floor of 3 (``MIN_HEAP_HEIGHT_DIAMETERS``)."""
 
 MM = 1e-3
 
