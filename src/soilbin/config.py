@@ -9,6 +9,7 @@ names the field, the value, the unit and what is allowed.
 
 from __future__ import annotations
 
+import difflib
 import tomllib
 from pathlib import Path
 from typing import Any, TypeVar
@@ -61,6 +62,30 @@ def _field_unit(model: type[BaseModel], loc: tuple) -> str | None:
     return unit
 
 
+def _keys_at(model: type[BaseModel], loc: tuple) -> list[str]:
+    """The field names of the table that holds the key at ``loc`` (empty if unknown).
+
+    List indices and dictionary keys along ``loc`` are stepped over: they select an item of
+    a field, not another table.
+    """
+    current: Any = model
+    for part in loc[:-1]:
+        if current is None or not hasattr(current, "model_fields"):
+            return []
+        info = current.model_fields.get(part) if isinstance(part, str) else None
+        if info is not None:
+            current = _model_in_annotation(info.annotation)
+    return list(current.model_fields) if hasattr(current, "model_fields") else []
+
+
+def _did_you_mean(model: type[BaseModel], loc: tuple) -> str:
+    """``" did you mean 'X'?"`` for the valid key closest to the unknown one at ``loc``."""
+    if not loc or not isinstance(loc[-1], str):
+        return ""
+    close = difflib.get_close_matches(loc[-1], _keys_at(model, loc), n=1)
+    return f" did you mean '{close[0]}'?" if close else ""
+
+
 def _model_in_annotation(annotation: Any) -> type[BaseModel] | None:
     """Return the pydantic model class inside a (possibly generic) annotation."""
     if isinstance(annotation, type) and issubclass(annotation, BaseModel):
@@ -87,7 +112,8 @@ def describe_validation_error(error: ValidationError, model: type[BaseModel],
 
 def _error_lines(error: ValidationError, model: type[BaseModel], outer: tuple) -> list[str]:
     """The lines of :func:`describe_validation_error`, locations under ``outer``."""
-    lines = []
+    # Unknown keys first: a misspelt key is usually why a required field is missing.
+    unknown, lines = [], []
     for item in error.errors():
         loc = outer + tuple(item.get("loc", ()))
         name = ".".join(str(p) for p in loc) or "(top level)"
@@ -102,7 +128,8 @@ def _error_lines(error: ValidationError, model: type[BaseModel], outer: tuple) -
             lines.extend(_error_lines(inner, model, loc))
             continue
         if kind == "extra_forbidden":
-            lines.append(f"unknown key '{name}' (a misspelling?)")
+            unknown.append(f"unknown key '{name}' (a misspelling?"
+                           f"{_did_you_mean(model, loc)})")
             continue
         if kind == "missing":
             lines.append(f"missing required field '{name}'"
@@ -117,7 +144,7 @@ def _error_lines(error: ValidationError, model: type[BaseModel], outer: tuple) -
         # A field rule's own message, without pydantic's "Value error, " in front.
         message = str(cause) if kind == "value_error" and cause is not None else item.get("msg")
         lines.append(f"field '{name}' = {value!r}{unit_text}: {message}")
-    return lines
+    return unknown + lines
 
 
 def input_error(error: ValidationError, model: type[BaseModel], source: str = "") -> InputError:

@@ -63,6 +63,36 @@ def test_config_refuses_unknown_key():
         validate(_Example, {"densty": 1.0})
 
 
+def test_config_unknown_key_suggests_the_closest_valid_key_at_its_level():
+    with pytest.raises(InputError) as info:
+        validate(_Example, {"densty": 1.0})
+    assert str(info.value) == "unknown key 'densty' (a misspelling? did you mean 'density'?)"
+    # Nested: the keys of the inner table, not the outer one's; no close key, no guess.
+    with pytest.raises(InputError) as info:
+        validate(_Outer, {"pair": {"hgh_mm": 3.0, "colour": 1}})
+    assert str(info.value).splitlines() == [
+        "unknown key 'pair.hgh_mm' (a misspelling? did you mean 'high_mm'?)",
+        "unknown key 'pair.colour' (a misspelling?)"]
+
+
+class _Row(ConfigModel):
+    low: float = field(..., unit="mm")
+    high: float = field(..., unit="mm")
+
+
+class _Rows(ConfigModel):
+    row: list[_Row] = field(...)
+
+
+def test_config_misspelt_required_key_is_reported_before_the_missing_field():
+    # The misspelling is the cause, the missing field its consequence: cause first.
+    with pytest.raises(InputError) as info:
+        validate(_Rows, {"row": [{"low": 1.0, "high": 2.0}, {"low": 1.0, "hgh": 2.0}]})
+    assert str(info.value).splitlines() == [
+        "unknown key 'row.1.hgh' (a misspelling? did you mean 'high'?)",
+        "missing required field 'row.1.high' [mm]"]
+
+
 class _Pair(ConfigModel):
     low_mm: float = field(1.0, unit="mm", gt=0.0)
     high_mm: float = field(2.0, unit="mm", gt=0.0)
