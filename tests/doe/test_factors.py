@@ -5,6 +5,7 @@ import warnings
 import numpy as np
 import pytest
 
+from soilbin.config import validate
 from soilbin.doe.factors import Factor, LevelSpacingWarning, load_factors, to_actual, to_coded
 from soilbin.errors import InputError
 
@@ -66,6 +67,28 @@ def test_factors_file_errors_name_the_file_and_field(tmp_path, body, message):
     with pytest.raises(InputError, match=message) as info:
         load_factors(path)
     assert str(path) in str(info.value)
+
+
+@pytest.mark.parametrize("unit, low, high", [
+    ("-", "0.35", "0.2"),  # no unit: "0.35 - must" would read as a dash
+    ("", "0.35", "0.2"),
+    ("mm", "0.35 mm", "0.2 mm"),
+])
+def test_reversed_levels_message_shows_a_unit_only_when_there_is_one(unit, low, high):
+    with pytest.raises(InputError) as info:
+        validate(Factor, {"name": "restitution", "unit": unit, "low": 0.35, "high": 0.2})
+    assert str(info.value) == (f"factor 'restitution': low = {low} must be less than "
+                               f"high = {high}")
+
+
+def test_misspelt_high_is_named_with_the_key_it_should_be(tmp_path):
+    path = tmp_path / "factors.toml"
+    path.write_text('[[factor]]\nname = "static_friction"\nlow = 0.3\nhgh = 0.7\n')
+    with pytest.raises(InputError) as info:
+        load_factors(path)
+    first = str(info.value).splitlines()[0]
+    assert first == (f"{path}: unknown key 'factor.0.hgh' (a misspelling? did you mean "
+                     "'high'?)")
 
 
 def test_factors_file_reads_in_order_and_refuses_duplicates(tmp_path):

@@ -89,7 +89,9 @@ class Factor(ConfigModel):
         ``_``, ``.`` and ``-``; it must not contain ``*``, ``^`` or ``,`` (those build model
         term names such as ``A*B`` and ``A^2``).
     unit : str
-        Unit of the actual values (SI, or ``"-"`` for a dimensionless coefficient).
+        Unit of the actual values (SI, or ``"-"`` for a dimensionless coefficient). Free
+        text, not checked: it only labels tables, plot axes and messages; the values are
+        used as given.
     low, high : float
         Actual values at coded −1 and +1, in ``unit``; ``low < high``.
     centre : float or None
@@ -99,7 +101,7 @@ class Factor(ConfigModel):
     """
 
     name: str = field(..., description="factor name, also its column name in tables")
-    unit: str = field("-", description="unit of the actual values")
+    unit: str = field("-", description="unit of the actual values (a label, not checked)")
     low: float = field(..., unit="factor unit", description="actual value at coded -1")
     high: float = field(..., unit="factor unit", description="actual value at coded +1")
     centre: float | None = field(None, unit="factor unit",
@@ -117,13 +119,18 @@ class Factor(ConfigModel):
             if value is not None and not math.isfinite(value):
                 raise ValueError(f"factor {self.name!r}: {label} = {value!r} is not finite")
         if not self.low < self.high:
-            raise ValueError(f"factor {self.name!r}: low = {self.low} {self.unit} must be "
-                             f"less than high = {self.high} {self.unit}")
+            raise ValueError(f"factor {self.name!r}: low = {self._quantity(self.low)} must be "
+                             f"less than high = {self._quantity(self.high)}")
         if self.centre is not None and not self.low < self.centre < self.high:
-            raise ValueError(f"factor {self.name!r}: centre = {self.centre} {self.unit} must "
-                             f"lie strictly between low = {self.low} and high = {self.high}")
+            raise ValueError(f"factor {self.name!r}: centre = {self._quantity(self.centre)} "
+                             f"must lie strictly between low = {self.low} and high = "
+                             f"{self._quantity(self.high)}")
         self._warn_spacing()
         return self
+
+    def _quantity(self, value: float) -> str:
+        """``value`` with its unit for a message; none for ``"-"``, which reads as a dash."""
+        return f"{value}" if self.unit in ("", "-") else f"{value} {self.unit}"
 
     def _warn_spacing(self) -> None:
         """Warn, at construction, when the levels are not equally spaced."""
