@@ -1,6 +1,7 @@
 """``soilbin doe design | analyze | optimize``: thin layer over the API, JSON contract."""
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -128,6 +129,80 @@ def test_optimize_text_in_actual_units_flags_boundary(factors_file, capsys):
     out = capsys.readouterr().out
     # Maximising the angle pushes static friction X3 to its +1 bound.
     assert "X3 at high" in out and "extrapolation" in out
+
+
+LONG_NAMES = {"X1": "restitution", "X2": "static_friction", "X3": "rolling_friction"}
+
+
+@pytest.fixture()
+def long_names_table(tmp_path):
+    """Table 3 (coded) with the factors named as in a calibration: long names."""
+    path = tmp_path / "long.csv"
+    pd.read_csv(TABLE3, comment="#").rename(columns=LONG_NAMES).to_csv(path, index=False)
+    return str(path)
+
+
+def _block(out: str, after: str) -> list[str]:
+    """The lines of ``out`` from the first one starting with ``after`` to a blank line."""
+    lines = out.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(after))
+    block = []
+    for line in lines[start:]:
+        if not line.strip():
+            break
+        block.append(line)
+    return [line for line in block if set(line) != {"-"}]  # without the rule
+
+
+def _cells(line: str) -> list[tuple[str, int, int]]:
+    """(text, start, end) of the cells of a table line: runs split by two or more spaces."""
+    return [(m.group(), m.start(), m.end()) for m in re.finditer(r"\S+(?: \S+)*", line)]
+
+
+def _assert_columns_line_up(lines: list[str], *, first_left: bool = True,
+                            left: tuple[str, ...] = ()) -> None:
+    """Every right-aligned cell ends where its header does; cells that do not (a
+    left-aligned text column, such as the ANOVA flags or "boundary") all start at one
+    place; a left-aligned first column starts at 0."""
+    header = _cells(lines[0])
+    right = {end for i, (text, _, end) in enumerate(header)
+             if text not in left and (i or not first_left)}
+    loose = {start for text, start, _ in header if text in left}
+    for row in lines[1:]:
+        cells = _cells(row)
+        if first_left:
+            assert cells[0][1] == 0, row
+            cells = cells[1:]
+        loose |= {start for _, start, end in cells if end not in right}
+        assert len(loose) <= 1, f"misaligned row {row!r} under {lines[0]!r}"
+
+
+def test_analyze_text_tables_fit_long_term_names(long_names_table, capsys):
+    assert main(["doe", "analyze", long_names_table, "--response", "Y1"]) == 0
+    out = capsys.readouterr().out
+    anova = _block(out, "Source")
+    assert [c[0] for c in _cells(anova[0])] == ["Source", "Sum of Squares", "df",
+                                                "Mean Square", "F-value", "p-value"]
+    assert any(line.startswith("static_friction*rolling_friction  ") for line in anova)
+    _assert_columns_line_up(anova)
+    coefficients = _block(out, "Term")
+    assert len(coefficients) == 11  # header, intercept, 3 + 3 + 3 terms
+    _assert_columns_line_up(coefficients)
+
+
+def test_optimize_text_tables_fit_long_factor_names(long_names_table, capsys):
+    assert main(["doe", "optimize", long_names_table, "--response", "Y1", "--target", "35",
+                 "--starts", "6", "--solutions", "3", "--target-set", "3"]) == 0
+    out = capsys.readouterr().out
+    solutions = _block(out, "#")
+    # Each name its own column, not "restitutionstatic_frictionrolling_friction".
+    assert [c[0] for c in _cells(solutions[0])] == ["#", *LONG_NAMES.values(), "Y1",
+                                                    "desirab.", "boundary"]
+    _assert_columns_line_up(solutions, first_left=False, left=("boundary",))
+    hits = _block(out, "restitution  ")
+    assert [c[0] for c in _cells(hits[0])] == [*LONG_NAMES.values(), "predicted"]
+    assert len(hits) == 4
+    _assert_columns_line_up(hits, first_left=False)
 
 
 def test_bad_table_exit_status_2_without_traceback(tmp_path, capsys):

@@ -173,6 +173,29 @@ def _fmt_p(value) -> str:
     return "< 0.0001" if value < 1e-4 else f"{value:.4f}"
 
 
+def _table(header: list[str], rows: list[list[str]], *, left: tuple[int, ...] = (0,),
+           rule: bool = False) -> list[str]:
+    """Lay out a text table: each column as wide as its longest entry [characters].
+
+    Columns are two spaces apart; those in ``left`` are left-aligned, the others
+    right-aligned (numbers). ``rule`` adds a line of dashes under the header.
+    """
+    # Widths from the entries, not fixed: factor names and terms such as
+    # ``static_friction*rolling_friction`` would otherwise run together or shift.
+    widths = [max(len(str(cell)) for cell in column) for column in zip(header, *rows,
+                                                                        strict=True)]
+
+    def line(cells) -> str:
+        return "  ".join(f"{cell:<{w}}" if j in left else f"{cell:>{w}}"
+                         for j, (cell, w) in enumerate(zip(cells, widths, strict=True))
+                         ).rstrip()
+
+    lines = [line(header)]
+    if rule:
+        lines.append("-" * len(lines[0]))
+    return lines + [line(r) for r in rows]
+
+
 def _read(args):
     from soilbin.doe.analysis import analyze
     from soilbin.doe.results import read_results_csv
@@ -277,19 +300,18 @@ def _print_analysis(result) -> None:
     print(f"Response {s.response_name}: {s.model} model, {s.run_count} runs, factors "
           f"{', '.join(s.factor_names)} ({'coded' if result.table.coded_input else 'actual'} "
           "input)\n")
-    header = f"{'Source':<14}{'Sum of Squares':>16}{'df':>5}{'Mean Square':>14}" \
-             f"{'F-value':>11}{'p-value':>11}"
     print("ANOVA (partial sums of squares, type III)")
-    print(header)
-    print("-" * len(header))
+    rows = []
     for r in a.rows:
         flag = ""
         if r.p is not None and r.source not in ("Lack of Fit",):
-            flag = "  significant" if r.p < 0.05 else ""
+            flag = "significant" if r.p < 0.05 else ""
         elif r.source == "Lack of Fit" and r.p is not None:
-            flag = "  not significant" if r.p >= 0.05 else "  significant"
-        print(f"{r.source:<14}{_fmt(r.ss):>16}{r.df:>5}{_fmt(r.ms):>14}{_fmt(r.f, 4):>11}"
-              f"{_fmt_p(r.p):>11}{flag}")
+            flag = "not significant" if r.p >= 0.05 else "significant"
+        rows.append([r.source, _fmt(r.ss), str(r.df), _fmt(r.ms), _fmt(r.f, 4), _fmt_p(r.p),
+                     flag])
+    print("\n".join(_table(["Source", "Sum of Squares", "df", "Mean Square", "F-value",
+                            "p-value", ""], rows, left=(0, 6), rule=True)))
     f = a.fit
     print()
     print(f"Std. Dev.  {_fmt(f.std_dev, 4):>10}    R²              {_fmt(f.r2, 4)}")
@@ -299,12 +321,11 @@ def _print_analysis(result) -> None:
     for note in _fit_notes(f):
         print(f"Note: {note}")
     print("\nCoefficients in coded units")
-    print(f"{'Term':<14}{'Estimate':>12}{'Std. Error':>12}{'t':>9}{'p-value':>10}"
-          f"{'95% CI low':>12}{'95% CI high':>12}{'VIF':>7}")
-    for c in s.coefficients():
-        print(f"{c.term:<14}{_fmt(c.estimate):>12}{_fmt(c.std_error, 4):>12}"
-              f"{_fmt(c.t, 4):>9}{_fmt_p(c.p):>10}{_fmt(c.ci_low, 4):>12}"
-              f"{_fmt(c.ci_high, 4):>12}{_fmt(c.vif if c.vif == c.vif else None, 3):>7}")
+    rows = [[c.term, _fmt(c.estimate), _fmt(c.std_error, 4), _fmt(c.t, 4), _fmt_p(c.p),
+             _fmt(c.ci_low, 4), _fmt(c.ci_high, 4),
+             _fmt(c.vif if c.vif == c.vif else None, 3)] for c in s.coefficients()]
+    print("\n".join(_table(["Term", "Estimate", "Std. Error", "t", "p-value", "95% CI low",
+                            "95% CI high", "VIF"], rows)))
     print("\nEquation in coded units:\n  " + s.equation_coded())
     from soilbin.errors import InputError
 
@@ -458,16 +479,15 @@ def _print_solutions(result, main) -> None:
     print(f"{len(result.solutions)} distinct solutions from {result.starts} starts, "
           f"factors in {units}:\n")
     responses = list(result.solutions[0].predicted)
-    header = f"{'#':>3} " + "".join(f"{n:>12}" for n in names) + \
-        "".join(f"{r:>12}" for r in responses) + f"{'desirab.':>10}  boundary"
-    print(header)
-    print("-" * len(header))
+    rows = []
     for i, s in enumerate(result.solutions, start=1):
         values = s.actual if actual else s.coded
         edge = ", ".join(f"{n} at {s.boundary_side[n]}" for n in s.on_boundary) or "interior"
-        print(f"{i:>3} " + "".join(f"{values[n]:>12.5g}" for n in names)
-              + "".join(f"{s.predicted[r]:>12.5g}" for r in responses)
-              + f"{s.desirability:>10.4f}  {edge}")
+        rows.append([str(i), *(f"{values[n]:.5g}" for n in names),
+                     *(f"{s.predicted[r]:.5g}" for r in responses), f"{s.desirability:.4f}",
+                     edge])
+    header = ["#", *names, *responses, "desirab.", "boundary"]
+    print("\n".join(_table(header, rows, left=(len(header) - 1,), rule=True)))
     if result.best.desirability == 0.0:
         print("\nNo setting in the design region meets every goal (desirability 0); the "
               "settings listed come closest.")
@@ -490,7 +510,7 @@ def _print_target_set(tset, count: int) -> None:
     for n, (lo, hi) in tset.ranges().items():
         print(f"  {n}: {lo:.5g} .. {hi:.5g}")
     print(f"\n{min(count, tset.size)} well-spread settings that all hit the target:")
-    print("".join(f"{n:>12}" for n in names) + f"{'predicted':>12}")
     values = tset.actual if actual else tset.coded
-    for i in tset.spread_indices(count):
-        print("".join(f"{v:>12.5g}" for v in values[i]) + f"{tset.predicted[i]:>12.6g}")
+    rows = [[*(f"{v:.5g}" for v in values[i]), f"{tset.predicted[i]:.6g}"]
+            for i in tset.spread_indices(count)]
+    print("\n".join(_table([*names, "predicted"], rows, left=())))
