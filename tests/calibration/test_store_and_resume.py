@@ -139,6 +139,14 @@ def test_changed_campaign_is_refused_unless_new(write_campaign, campaign_text, t
     assert store.meta("fingerprint") and store.counts() == {"done": 17}
     assert store._db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     store.close()
+    # the folder's campaign.toml (read by `soilbin report`) is the campaign as last run
+    saved = load_campaign(out / "campaign.toml")
+    assert saved.test[0].target.value_deg == 33.5
+    renamed = load_campaign(write_campaign(campaign_text().replace("high = 0.7", "high = 0.8")
+                                           .replace("standin-test", "renamed"), "d.toml"))
+    run_campaign(renamed, out_dir=out, workers=1, progress=False, report=False,
+                 stop_after_design=True)
+    assert load_campaign(out / "campaign.toml").name == "renamed"
 
 
 @pytest.mark.parametrize("content", ["junk", "sqlite"])

@@ -111,9 +111,13 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
                                campaign_text=campaign_toml_text(campaign),
                                fingerprint_data=fingerprint_data(campaign), new=new)
     try:
-        if not (out_dir / "campaign.toml").exists():
+        # the campaign as run now: a resumed campaign may carry a new name or target (they
+        # leave the runs valid), and the report and `soilbin report` read this file
+        text = campaign_toml_text(campaign)
+        saved = out_dir / "campaign.toml"
+        if not saved.exists() or saved.read_text(encoding="utf-8") != text:
             from soilbin.atomic import write_text_atomic
-            write_text_atomic(out_dir / "campaign.toml", campaign_toml_text(campaign))
+            write_text_atomic(saved, text)
         targets = {t.key: resolve_target(t, base_dir=Path(base_dir)) for t in campaign.test}
         store.set_meta("targets", json.dumps(targets))
         for t in campaign.test:
