@@ -116,3 +116,19 @@ def test_till_help_is_listed():
     proc = subprocess.run([sys.executable, "-m", "soilbin.cli", "--help"],
                           capture_output=True, text=True)
     assert "till" in proc.stdout
+
+
+def test_a_preset_that_does_not_fit_the_scene_is_refused_by_name():
+    # the tiny preset sets 100 mm of soil but keeps the scene's trough: a trough of 90 mm
+    # (valid as written, with 80 mm of soil) cannot hold it, and the rule checked at
+    # load time must also hold after scaling
+    from soilbin.errors import InputError
+    from soilbin.tillage.scene import load_scene, scaled_scene
+
+    scene, _ = load_scene(FIELD_SCENE)
+    shallow = scene.model_copy(update={
+        "bin": scene.bin.model_copy(update={"height_mm": 90.0, "soil_height_mm": 80.0}),
+        "kinematics": scene.kinematics.model_copy(update={"depth_mm": 50.0})})
+    assert scaled_scene(shallow, scale="default") is shallow
+    with pytest.raises(InputError, match=r"scale tiny.*soil_height_mm = 100.*height_mm = 90"):
+        scaled_scene(shallow, scale="tiny")

@@ -39,7 +39,7 @@ from typing import Literal
 import numpy as np
 from pydantic import model_validator
 
-from soilbin.config import ConfigModel, field
+from soilbin.config import ConfigModel, field, validate
 from soilbin.errors import InputError
 from soilbin.tillage.kinematics import TillerKinematics
 from soilbin.tillage.roller import RollerConfig
@@ -181,8 +181,11 @@ def scaled_scene(scene: TillageScene, *, scale: str) -> TillageScene:
         roller = scene.roller.model_copy(update={"layout": "full"})
         kin, run = scene.kinematics, scene.run
         placement = scene.placement.model_copy(update={"axis_start_x_mm": None})
-    return scene.model_copy(update={"bin": bin_, "roller": roller, "kinematics": kin,
-                                    "placement": placement, "run": run})
+    scaled = scene.model_copy(update={"bin": bin_, "roller": roller, "kinematics": kin,
+                                      "placement": placement, "run": run})
+    # model_copy skips the validators: check the scaled scene's rules again (a depth or a
+    # soil height of the user's scene may not fit the preset's bin)
+    return validate(TillageScene, scaled.model_dump(), source=f"the scene at scale {scale}")
 
 
 # -- the built run -----------------------------------------------------------------------
