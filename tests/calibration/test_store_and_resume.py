@@ -184,3 +184,21 @@ def test_dask_worker_processes_run_one_numba_thread_each():
 
     with local_cluster(1, processes=True) as cluster, Client(cluster) as client:
         assert client.submit(set_thread_count, None).result(timeout=120) == 1
+
+
+def test_a_store_locked_by_another_process_is_a_clear_error(tmp_path, monkeypatch):
+    import soilbin.calibration.store as store_module
+
+    store = CampaignStore.open(tmp_path, fingerprint="abc")
+    store.close()
+    other = sqlite3.connect(tmp_path / "campaign.sqlite", isolation_level=None)
+    other.execute("PRAGMA locking_mode=EXCLUSIVE")
+    other.execute("BEGIN EXCLUSIVE")  # another process in the middle of a write
+    monkeypatch.setattr(store_module, "LOCK_WAIT_S", 0.05)
+    try:
+        with pytest.raises(InputError, match=r"campaign.sqlite: cannot use the campaign store "
+                           r"\(database is locked\): another soilbin process"):
+            CampaignStore.open(tmp_path, fingerprint="abc")
+    finally:
+        other.close()
+    CampaignStore.open(tmp_path, fingerprint="abc").close()  # free again

@@ -246,6 +246,10 @@ class CampaignStore:
         return {s: n for s, n in cur.fetchall()}
 
 
+LOCK_WAIT_S = 60.0
+"""How long opening the store waits for another process's write to finish [s]."""
+
+
 def _connect(path: Path) -> sqlite3.Connection:
     """Open the store at ``path`` (created with its tables if absent).
 
@@ -253,9 +257,10 @@ def _connect(path: Path) -> sqlite3.Connection:
     ------
     InputError
         ``path`` is not a soilbin campaign store: not an SQLite file, a damaged one, or
-        a database of something else. The file is left as it is.
+        a database of something else (the file is left as it is); or it stayed locked by
+        another process for :data:`LOCK_WAIT_S`.
     """
-    db = sqlite3.connect(path, timeout=60.0)
+    db = sqlite3.connect(path, timeout=LOCK_WAIT_S)
     try:
         # Read before writing anything, so that a file that is not a store stays untouched.
         tables = {row[0] for row in db.execute(
@@ -267,9 +272,11 @@ def _connect(path: Path) -> sqlite3.Connection:
         db.execute("PRAGMA journal_mode=WAL")
         db.execute("PRAGMA synchronous=NORMAL")
         db.executescript(_SCHEMA)
-    except sqlite3.OperationalError:  # locked, unreadable: not a question of the content
+    except sqlite3.OperationalError as exc:  # locked, unreadable: not the content's fault
         db.close()
-        raise
+        raise InputError(f"{path}: cannot use the campaign store ({exc}): another soilbin "
+                         "process may be running this campaign folder (wait for it, or use "
+                         "another --out), or the folder is not writable") from None
     except sqlite3.DatabaseError as exc:  # "file is not a database", "malformed"
         db.close()
         raise InputError(_not_a_store(path, str(exc))) from None
