@@ -1,5 +1,6 @@
 """``soilbin doe design | analyze | optimize``: thin layer over the API, JSON contract."""
 
+import io
 import json
 import re
 import subprocess
@@ -10,6 +11,7 @@ import pandas as pd
 import pytest
 
 from soilbin.cli import main
+from soilbin.doe.orthogonal_arrays import TAGUCHI_ARRAYS
 
 DATA = Path(__file__).parent / "data"
 TABLE3 = str(DATA / "reference_study_table3.csv")
@@ -251,3 +253,104 @@ def test_optimize_bad_goals_exit_2_with_a_clear_message(factors_file, capsys, op
     for word in words:
         assert word in err, (word, err)
     assert "Traceback" not in err and "ValidationError" not in err
+
+
+def _help_of(command: str, option: str, capsys, monkeypatch) -> str:
+    """The help text of ``option`` in ``soilbin doe COMMAND --help``, on one line."""
+    monkeypatch.setenv("COLUMNS", "100")  # argparse wraps to the terminal width
+    with pytest.raises(SystemExit):
+        main(["doe", command, "--help"])
+    lines = capsys.readouterr().out.split("options:")[1].splitlines()
+    start = next(i for i, line in enumerate(lines) if line.strip().split(" ")[0] == option)
+    end = next((j for j in range(start + 1, len(lines)) if lines[j].startswith("  -")),
+               len(lines))
+    return " ".join(" ".join(lines[start:end]).split())
+
+
+@pytest.mark.parametrize(("command", "option", "words"), [
+    ("analyze", "--model", ["linear, 2fi", "quadratic", "(default quadratic)"]),
+    ("optimize", "--model", ["(default quadratic)"]),
+    ("analyze", "--alpha-out", ["with --reduce", "(default 0.1)"]),
+    ("optimize", "--solutions", ["(default 10)"]),
+    ("optimize", "--starts", ["(default 40)"]),
+    ("optimize", "--seed", ["(default 0)"]),
+    ("optimize", "--target-set", ["default 12"]),
+    ("design", "--seed", ["(default 1)"]),
+    ("design", "--face", ["(default faced)"]),
+    ("design", "--levels", ["(default 2)"]),
+    # exactly the arrays taguchi() accepts, from the same table
+    ("design", "--array", [f"one of {', '.join(TAGUCHI_ARRAYS)} (default L9)"]),
+])
+def test_help_describes_options_and_states_defaults(capsys, monkeypatch, command, option,
+                                                    words):
+    text = _help_of(command, option, capsys, monkeypatch)
+    for word in words:
+        assert word in text, (word, text)
+
+
+def test_defaults_in_the_help_are_the_ones_used():
+    import inspect
+
+    from soilbin.doe import cli
+    from soilbin.doe.analysis import analyze
+
+    assert inspect.signature(analyze).parameters["alpha_out"].default == cli.ALPHA_OUT
+
+
+def test_design_accepts_every_array_the_help_lists(factors_file, capsys):
+    # L81, the one the help used to leave out, in lower case as typed
+    assert main(["doe", "design", "--type", "taguchi", "--factors", str(factors_file),
+                 "--array", "l81", "--standard-order"]) == 0
+    assert len(capsys.readouterr().out.splitlines()) == 1 + 81
+    with pytest.raises(SystemExit):
+        main(["doe", "design", "--type", "taguchi", "--factors", str(factors_file),
+              "--array", "L5"])
+    assert "invalid choice: 'L5'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("options", "words"), [
+    (["--type", "box-behnken", "--array", "L9", "--levels", "3", "--face", "rotatable",
+      "--samples", "7"],
+     ["--type box-behnken does not use --face (central-composite only), --levels "
+      "(full-factorial only), --array (taguchi only), --samples (latin-hypercube only)"]),
+    (["--type", "plackett-burman", "--center", "2"],
+     ["--type plackett-burman does not use --center (box-behnken, central-composite, "
+      "full-factorial, fractional-factorial only); leave it out"]),
+    (["--type", "latin-hypercube", "--samples", "5", "--array", "L4"],
+     ["does not use --array (taguchi only)"]),
+    (["--type", "fractional-factorial", "--generators", "a b ab", "--resolution", "3"],
+     ["give --generators or --resolution, not both"]),
+    (["--type", "taguchi", "--standard-order", "--seed", "3"],
+     ["--seed sets the random run order, which --standard-order turns off"]),
+])
+def test_design_refuses_options_its_type_does_not_use(factors_file, tmp_path, capsys,
+                                                      options, words):
+    out = tmp_path / "design.csv"
+    assert main(["doe", "design", "--factors", str(factors_file), *options,
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    for word in words:
+        assert word in err, (word, err)
+    assert not out.exists()
+
+
+def test_design_type_options_keep_their_defaults(factors_file, capsys):
+    # Not given: a faced central composite (axial points at coded ±1), 6 centre points.
+    assert main(["doe", "design", "--type", "central-composite", "--factors",
+                 str(factors_file), "--coded", "--standard-order"]) == 0
+    frame = pd.read_csv(io.StringIO(capsys.readouterr().out))
+    assert len(frame) == 8 + 6 + 6 and frame[["X1", "X2", "X3"]].abs().max().max() == 1.0
+    # A Latin hypercube still takes --seed with --standard-order: it seeds the points.
+    assert main(["doe", "design", "--type", "latin-hypercube", "--factors",
+                 str(factors_file), "--samples", "4", "--seed", "3",
+                 "--standard-order"]) == 0
+
+
+@pytest.mark.parametrize(("options", "message"), [
+    (["--alpha-out", "0.05"], "--alpha-out applies only with --reduce"),
+    (["--no-hierarchy"], "--no-hierarchy applies only with --reduce"),
+    (["--hold", "X3=0.5"], "--hold applies only with --plots"),
+])
+def test_analyze_refuses_a_qualifying_option_alone(capsys, options, message):
+    assert main(["doe", "analyze", TABLE3, "--response", "Y1", *options]) == 2
+    assert message in capsys.readouterr().err

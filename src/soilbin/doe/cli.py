@@ -9,8 +9,26 @@ from __future__ import annotations
 
 import argparse
 
+from soilbin.doe.orthogonal_arrays import TAGUCHI_ARRAYS
+
 DESIGN_TYPES = ("box-behnken", "central-composite", "full-factorial", "fractional-factorial",
                 "plackett-burman", "taguchi", "latin-hypercube")
+
+# The design types each type-specific option of ``doe design`` applies to; given with any
+# other --type it is refused (it would be ignored, and the design not the one asked for).
+DESIGN_OPTIONS = {
+    "--center": ("box-behnken", "central-composite", "full-factorial",
+                 "fractional-factorial"),
+    "--face": ("central-composite",),
+    "--levels": ("full-factorial",),
+    "--generators": ("fractional-factorial",),
+    "--resolution": ("fractional-factorial",),
+    "--array": ("taguchi",),
+    "--samples": ("latin-hypercube",),
+}
+
+ALPHA_OUT = 0.1
+"""Default p-value above which ``--reduce`` removes a term [-] (as :func:`analyze`)."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -25,27 +43,37 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = sub.add_parser("design", help="generate a design as CSV",
                        description="Generate an experimental design (standard order and a "
                        "seeded random run order) and write it as CSV: std_order, run_order, "
-                       "point_type, then one column per factor in actual units.")
+                       "point_type, then one column per factor in actual units. An option "
+                       "marked with design types applies to those only; given with another "
+                       "--type it is refused.")
     p.add_argument("--type", required=True, choices=DESIGN_TYPES, help="design family")
     p.add_argument("--factors", required=True, metavar="FILE",
                    help="factors file (TOML, one [[factor]] table per factor)")
     p.add_argument("--center", type=int, default=None, metavar="N",
                    help="centre points (Box-Behnken default 5, central composite 6, "
                    "factorials 0)")
-    p.add_argument("--face", choices=("faced", "rotatable", "inscribed"), default="faced",
-                   help="central composite: axial points at ±1 (faced) or ±alpha")
-    p.add_argument("--levels", type=int, choices=(2, 3), default=2,
-                   help="full factorial: levels per factor")
+    # Type-specific options default to None, so that _design can tell one given with a
+    # type it does not apply to; the defaults in their help are applied there.
+    p.add_argument("--face", choices=("faced", "rotatable", "inscribed"), default=None,
+                   help="central composite: axial points at ±1 (faced) or ±alpha "
+                   "(default faced)")
+    p.add_argument("--levels", type=int, choices=(2, 3), default=None,
+                   help="full factorial: levels per factor (default 2)")
     p.add_argument("--generators", default=None, metavar="WORDS",
                    help="fractional factorial: pyDOE3 generators, e.g. 'a b c abc'")
     p.add_argument("--resolution", type=int, default=None,
-                   help="fractional factorial: resolution (default III)")
-    p.add_argument("--array", default="L9", help="Taguchi array (L4, L8, L9, L12, L16, L27)")
-    p.add_argument("--samples", type=int, default=None, help="Latin hypercube: runs")
-    p.add_argument("--seed", type=int, default=1,
-                   help="seed of the random run order (and of the Latin hypercube)")
+                   help="fractional factorial: resolution, when no --generators "
+                   "(default III)")
+    p.add_argument("--array", type=str.upper, choices=tuple(TAGUCHI_ARRAYS), default=None,
+                   metavar="ARRAY", help="Taguchi: orthogonal array, one of "
+                   f"{', '.join(TAGUCHI_ARRAYS)} (default L9)")
+    p.add_argument("--samples", type=int, default=None,
+                   help="Latin hypercube: runs (required)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="seed of the random run order and of the Latin hypercube (default 1)")
     p.add_argument("--standard-order", action="store_true",
-                   help="do not randomise: run order = standard order")
+                   help="do not randomise: run order = standard order (so no --seed, "
+                   "Latin hypercube aside)")
     p.add_argument("--coded", action="store_true", help="write coded instead of actual values")
     p.add_argument("--out", default=None, metavar="CSV", help="output file (default: stdout)")
     p.set_defaults(func=_with_warnings(_design))
@@ -58,7 +86,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _add_table_arguments(p)
     p.add_argument("--reduce", action="store_true",
                    help="backward elimination of terms with p > --alpha-out (hierarchical)")
-    p.add_argument("--alpha-out", type=float, default=0.1, help="p-value to remove a term")
+    p.add_argument("--alpha-out", type=float, default=None, metavar="P",
+                   help="with --reduce: remove terms with a p-value above P, the least "
+                   f"significant first (default {ALPHA_OUT:g})")
     p.add_argument("--no-hierarchy", action="store_true",
                    help="with --reduce: allow a non-hierarchical model")
     p.add_argument("--plots", default=None, metavar="DIR",
@@ -81,11 +111,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--goal", action="append", default=[], metavar="SPEC",
                    help="extra response goal for a joint optimisation: NAME:target:VALUE, "
                    "NAME:maximize, NAME:minimize or NAME:in_range:LOW:HIGH (repeatable)")
-    p.add_argument("--solutions", type=int, default=10, help="most solutions listed")
-    p.add_argument("--starts", type=int, default=40, help="starting points of the search")
-    p.add_argument("--seed", type=int, default=0, help="seed of the starting points")
+    p.add_argument("--solutions", type=int, default=10, metavar="N",
+                   help="most distinct solutions listed (default %(default)s)")
+    p.add_argument("--starts", type=int, default=40, metavar="N",
+                   help="starting points of the search (default %(default)s)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the starting points and of the target set "
+                   "(default %(default)s)")
     p.add_argument("--target-set", type=int, default=12, metavar="N",
-                   help="single target: list N well-spread settings that hit it (0: none)")
+                   help="single target: list N well-spread settings that hit it (0: none; "
+                   "default %(default)s)")
     p.add_argument("--plots", default=None, metavar="DIR",
                    help="write the target-set picture (iso-line / iso-surface) to DIR")
     p.set_defaults(func=_with_warnings(_optimize))
@@ -99,7 +134,10 @@ def _add_table_arguments(p: argparse.ArgumentParser) -> None:
                    "the columns (needed for actual values)")
     p.add_argument("--coded", action="store_true",
                    help="read the factor columns as coded even if not only -1/0/+1")
-    p.add_argument("--model", choices=("linear", "2fi", "quadratic"), default="quadratic")
+    p.add_argument("--model", choices=("linear", "2fi", "quadratic"), default="quadratic",
+                   help="polynomial fitted in coded units: linear, 2fi (linear plus "
+                   "two-factor interactions) or quadratic (2fi plus squares) "
+                   "(default %(default)s)")
     p.add_argument("--json", action="store_true", help="print JSON")
 
 
@@ -205,8 +243,40 @@ def _read(args):
     return analyze(frame, response=args.response, factor_columns=columns, factors=factors,
                    coded=True if args.coded else None, model=args.model,
                    reduce=getattr(args, "reduce", False),
-                   alpha_out=getattr(args, "alpha_out", 0.1),
+                   alpha_out=_given(getattr(args, "alpha_out", None), ALPHA_OUT),
                    hierarchy=not getattr(args, "no_hierarchy", False))
+
+
+def _given(value, default):
+    """``value``, or ``default`` when the option was not given (None)."""
+    return default if value is None else value
+
+
+def _check_design_options(args: argparse.Namespace) -> None:
+    """Refuse options of ``doe design`` that its ``--type`` does not use.
+
+    Raises
+    ------
+    InputError
+        Naming each such option and the design types it applies to; also for
+        ``--generators`` with ``--resolution`` and ``--seed`` with ``--standard-order``
+        (Latin hypercube aside), which would be ignored as well.
+    """
+    from soilbin.errors import InputError
+
+    kind = args.type
+    unused = [f"{option} ({', '.join(types)} only)" for option, types in DESIGN_OPTIONS.items()
+              if kind not in types
+              and getattr(args, option[2:].replace("-", "_")) is not None]
+    if unused:
+        raise InputError(f"--type {kind} does not use {', '.join(unused)}; leave "
+                         f"{'it' if len(unused) == 1 else 'them'} out or change --type")
+    if args.generators is not None and args.resolution is not None:
+        raise InputError("give --generators or --resolution, not both (with --generators "
+                         "the resolution follows from the words)")
+    if args.standard_order and args.seed is not None and kind != "latin-hypercube":
+        raise InputError("--seed sets the random run order, which --standard-order turns "
+                         "off; give one of them")
 
 
 def _parse_hold(text: str | None) -> dict[str, float]:
@@ -234,16 +304,18 @@ def _design(args: argparse.Namespace) -> int:
     from soilbin.doe.factors import load_factors
     from soilbin.errors import InputError
 
+    _check_design_options(args)
     factors = load_factors(args.factors)
     kind = args.type
     center = args.center
+    seed = _given(args.seed, 1)
     if kind == "box-behnken":
         design = designs.box_behnken(factors, center_points=5 if center is None else center)
     elif kind == "central-composite":
-        design = designs.central_composite(factors, face=args.face,
+        design = designs.central_composite(factors, face=_given(args.face, "faced"),
                                            center_points=6 if center is None else center)
     elif kind == "full-factorial":
-        design = designs.full_factorial(factors, levels=args.levels,
+        design = designs.full_factorial(factors, levels=_given(args.levels, 2),
                                         center_points=center or 0)
     elif kind == "fractional-factorial":
         design = designs.fractional_factorial(factors, generators=args.generators,
@@ -252,17 +324,17 @@ def _design(args: argparse.Namespace) -> int:
     elif kind == "plackett-burman":
         design = designs.plackett_burman(factors)
     elif kind == "taguchi":
-        design = designs.taguchi(factors, array=args.array)
+        design = designs.taguchi(factors, array=_given(args.array, "L9"))
     else:
         if args.samples is None:
             raise InputError("--type latin-hypercube needs --samples N (number of runs)")
-        design = designs.latin_hypercube(factors, samples=args.samples, seed=args.seed)
+        design = designs.latin_hypercube(factors, samples=args.samples, seed=seed)
     if not args.standard_order:
-        design = design.randomized(seed=args.seed)
+        design = design.randomized(seed=seed)
     if args.out:
         designs.write_design_csv(design, args.out, coded=args.coded)
         print(f"wrote {design.run_count}-run {design.kind} design "
-              f"({'standard order' if args.standard_order else f'run order seed {args.seed}'})"
+              f"({'standard order' if args.standard_order else f'run order seed {seed}'})"
               f" to {args.out}", file=sys.stderr)
     else:
         sys.stdout.write(design.to_csv(coded=args.coded))
@@ -272,6 +344,15 @@ def _design(args: argparse.Namespace) -> int:
 def _analyze(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from soilbin.errors import InputError
+
+    # Options that only qualify another one: alone they would be ignored silently.
+    for option, given, needs in (("--alpha-out", args.alpha_out is not None, "--reduce"),
+                                 ("--no-hierarchy", args.no_hierarchy, "--reduce"),
+                                 ("--hold", args.hold is not None, "--plots")):
+        if given and not getattr(args, needs[2:]):
+            raise InputError(f"{option} applies only with {needs}; add {needs} or leave "
+                             f"{option} out")
     result = _read(args)
     written = []
     if args.plots:

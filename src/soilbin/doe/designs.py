@@ -29,6 +29,7 @@ import numpy as np
 
 from soilbin.atomic import write_text_atomic
 from soilbin.doe.factors import Factor, to_actual
+from soilbin.doe.orthogonal_arrays import TAGUCHI_ARRAYS
 from soilbin.errors import InputError
 
 __all__ = [
@@ -344,10 +345,6 @@ def plackett_burman(factors: Sequence[Factor]) -> Design:
     return _make("plackett-burman", factors, points, ["array"] * len(points))
 
 
-_TAGUCHI_ARRAYS = {"L4": "L4(2^3)", "L8": "L8(2^7)", "L9": "L9(3^4)", "L12": "L12(2^11)",
-                   "L16": "L16(2^15)", "L27": "L27(2^1 3^12)", "L81": "L81(3^40)"}
-
-
 def taguchi(factors: Sequence[Factor], *, array: str = "L9") -> Design:
     """Taguchi orthogonal-array design.
 
@@ -366,9 +363,9 @@ def taguchi(factors: Sequence[Factor], *, array: str = "L9") -> Design:
     """
     import pyDOE3
 
-    name = _TAGUCHI_ARRAYS.get(array.upper())
+    name = TAGUCHI_ARRAYS.get(array.upper())
     if name is None:
-        raise InputError(f"array = {array!r}: allowed are {', '.join(_TAGUCHI_ARRAYS)}")
+        raise InputError(f"array = {array!r}: allowed are {', '.join(TAGUCHI_ARRAYS)}")
     table = np.asarray(pyDOE3.get_orthogonal_array(name), dtype=float)
     if name.startswith("L27"):
         table = table[:, 1:]  # drop the two-level column: keep the 3^12 part
