@@ -71,3 +71,7 @@ def test_writer_outputs_the_plane_walls(tmp_path):
     assert sorted(set(index.tolist())) == list(range(model.wall_count))
     assert len(index) == 2 * model.wall_count  # every face a rectangle here: 2 triangles
     assert np.allclose(walls.cell_data["wall_normal"][0], model.wall_normal[index])
+    # drawn around the particles, not up to the domain's far top (the blow-up limit)
+    top = state.position[:, 2].max()
+    assert walls.points[:, 2].max() < top + 0.2 * (top - state.position[:, 2].min())
+    assert model.domain_hi[2] > top + 0.5

@@ -85,6 +85,7 @@ def test_refused_heap_is_written_for_paraview(tmp_path, monkeypatch):
     grid_read = meshio.read(tmp_path / "out" / "heap.vtu")
     assert np.allclose(grid_read.points, centres)
     assert np.allclose(grid_read.point_data["radius"], r)
+    assert set(grid_read.point_data) == {"radius"}  # no placeholder fields
 
 
 def test_cli_slip_json(tmp_path, capsys):

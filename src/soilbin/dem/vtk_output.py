@@ -35,7 +35,8 @@ def _check_field(name: str, values: np.ndarray, count: int) -> np.ndarray:
 
 
 def vtk_write_particles(path: str | Path, *, positions: np.ndarray, radii: np.ndarray,
-                        velocities: np.ndarray, template_ids: np.ndarray,
+                        velocities: np.ndarray | None = None,
+                        template_ids: np.ndarray | None = None,
                         fields: dict[str, np.ndarray] | None = None) -> Path:
     """Write particles as a ``.vtu`` of vertex cells with per-particle data.
 
@@ -47,10 +48,10 @@ def vtk_write_particles(path: str | Path, *, positions: np.ndarray, radii: np.nd
         Particle (or sphere) centres [m].
     radii : ndarray of shape (n,)
         Radii [m] (point data ``radius``).
-    velocities : ndarray of shape (n, 3)
-        Velocities [m/s] (point data ``velocity``).
-    template_ids : ndarray of shape (n,), int
-        Template index (point data ``template_id``).
+    velocities : ndarray of shape (n, 3), optional
+        Velocities [m/s] (point data ``velocity``); not written when omitted.
+    template_ids : ndarray of shape (n,), int, optional
+        Template index (point data ``template_id``); not written when omitted.
     fields : dict of str to ndarray of shape (n,) or (n, c), optional
         More per-particle data, written under their names (give the unit in the name,
         for example ``"force_N"``).
@@ -59,9 +60,11 @@ def vtk_write_particles(path: str | Path, *, positions: np.ndarray, radii: np.nd
 
     x = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     n = len(x)
-    data = {"radius": _check_field("radius", radii, n).astype(np.float64),
-            "velocity": _check_field("velocity", velocities, n).astype(np.float64),
-            "template_id": _check_field("template_id", template_ids, n).astype(np.int32)}
+    data = {"radius": _check_field("radius", radii, n).astype(np.float64)}
+    if velocities is not None:
+        data["velocity"] = _check_field("velocity", velocities, n).astype(np.float64)
+    if template_ids is not None:
+        data["template_id"] = _check_field("template_id", template_ids, n).astype(np.int32)
     for key, value in (fields or {}).items():
         if key in data:
             raise InputError(f"VTK field '{key}' is already written; choose another name")
@@ -265,7 +268,8 @@ class StateVtkWriter:
     ``particles.pvd`` (spheres with radius, velocity, angular velocity, force and the
     template id: -1 for a free sphere, else the clump's template index), one
     ``<mesh name>.pvd`` per mesh at its pose, and ``walls.vtu`` (the plane walls' faces
-    within the domain, written once: planes do not move) when the scene has plane walls.
+    around the scene of the first frame, written once: planes do not move) when the scene
+    has plane walls.
 
     Parameters
     ----------
@@ -290,15 +294,31 @@ class StateVtkWriter:
             counts = np.diff(model.clump_sphere_start)
             template[model.clump_sphere_index] = np.repeat(model.clump_template, counts)
         self.template = template
-        self.walls = None
-        if model.wall_count:
-            self.walls = vtk_write_walls(Path(directory) / "walls.vtu",
-                                         wall_point=model.wall_point,
-                                         wall_normal=model.wall_normal, lo=model.domain_lo,
-                                         hi=model.domain_hi)
+        self.directory = Path(directory)
+        self.walls: Path | None = None
+        """``walls.vtu`` once written (at the first frame), else None."""
+
+    def _scene_box(self, state) -> tuple[np.ndarray, np.ndarray]:
+        """The box the walls are drawn in [m]: around the spheres and the posed meshes,
+        padded by 5 % of its diagonal (at least two sphere diameters), within the domain
+        (the domain is only the blow-up limit, often much larger)."""
+        m = self.model
+        points = [state.position]
+        for body in m.meshes:
+            rotation, translation = self._pose_at(body.kinematics, time=state.time)
+            points.append(body.mesh.vertices @ np.asarray(rotation).T + translation)
+        points = np.concatenate(points)
+        lo, hi = points.min(axis=0), points.max(axis=0)
+        pad = max(0.05 * float(np.linalg.norm(hi - lo)), 4.0 * float(m.radius.max()))
+        return np.maximum(lo - pad, m.domain_lo), np.minimum(hi + pad, m.domain_hi)
 
     def __call__(self, state) -> None:
-        """Write the current frame of ``state``."""
+        """Write the current frame of ``state`` (and, at the first, the plane walls)."""
+        if self.walls is None and self.model.wall_count:
+            lo, hi = self._scene_box(state)
+            self.walls = vtk_write_walls(self.directory / "walls.vtu",
+                                         wall_point=self.model.wall_point,
+                                         wall_normal=self.model.wall_normal, lo=lo, hi=hi)
         self.particles.write_particles(
             step=state.step, time=state.time, positions=state.position,
             radii=self.model.radius, velocities=state.velocity, template_ids=self.template,

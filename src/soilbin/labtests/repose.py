@@ -282,14 +282,13 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
 
 def write_heap_vtu(*, centres: np.ndarray, radii: np.ndarray, out_dir: str | Path) -> Path:
     """Write the settled heap's spheres (centres [m], radii [m]) as ``heap.vtu`` for
-    ParaView (Point Gaussian at ``radius``), atomically; return its path."""
+    ParaView (Point Gaussian at ``radius``; no other fields: the heap is at rest),
+    atomically; return its path."""
     from soilbin.dem.vtk_output import vtk_write_particles
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    n = len(centres)
-    return vtk_write_particles(out / "heap.vtu", positions=centres, radii=radii,
-                               velocities=np.zeros((n, 3)), template_ids=np.zeros(n, int))
+    return vtk_write_particles(out / "heap.vtu", positions=centres, radii=radii)
 
 
 def write_repose_outputs(*, profile, image, out_dir: str | Path) -> tuple[Path, Path | None]:
