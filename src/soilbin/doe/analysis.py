@@ -51,6 +51,51 @@ class Analysis:
     surface: ResponseSurface
     anova: Anova
 
+    def model_warnings(self, *, alpha_model: float = 0.05,
+                       alpha_term: float = 0.1) -> list[str]:
+        """Design-Expert's warnings on this model, as plain sentences (empty: none).
+
+        Read from the ANOVA already computed (nothing is refitted):
+
+        * the model is not significant: Model p > ``alpha_model``;
+        * the predicted R² is negative;
+        * adjusted and predicted R² differ by more than 0.2 (Design-Expert's rule of thumb
+          for "reasonable agreement");
+        * a factor is not identified by this design: its main effect and every other term
+          containing it have p > ``alpha_term`` (or left the model in a reduction).
+
+        Parameters
+        ----------
+        alpha_model : float
+            Significance level of the whole model [-].
+        alpha_term : float
+            Significance level of a term [-].
+        """
+        notes = []
+        rows = {r.source: r for r in self.anova.rows}
+        model = rows.get("Model")
+        if model is not None and model.p is not None and model.p > alpha_model:
+            notes.append(f"the model is not significant (p = {model.p:.3g} > {alpha_model:g}):"
+                         " the factors explain the response no better than the run-to-run "
+                         "noise")
+        fit = self.anova.fit
+        if fit.pred_r2 is not None and fit.pred_r2 < 0:
+            notes.append(f"negative predicted R² ({fit.pred_r2:.3g}): the overall mean "
+                         "predicts new runs better than this model")
+        if fit.pred_r2 is not None and abs(fit.adj_r2 - fit.pred_r2) > 0.2:
+            notes.append(f"adjusted R² {fit.adj_r2:.3g} and predicted R² {fit.pred_r2:.3g} "
+                         "differ by more than 0.2: the model may predict new runs poorly "
+                         "(outliers, or too many terms for the runs)")
+        s = self.surface
+        for i, factor in enumerate(s.factor_names):
+            # p of every term holding factor i (its main effect, interactions, square)
+            ps = [rows[name].p for name, t in zip(s.term_names, s.terms, strict=True)
+                  if t[i] > 0 and name in rows]
+            if all(p is not None and p > alpha_term for p in ps):
+                notes.append(f"{factor} is not identified by this design: its main effect "
+                             f"and every term containing it have p > {alpha_term:g}")
+        return notes
+
     def as_dict(self) -> dict:
         """JSON-ready summary: ``response``, ``model``, ``factors``, ``coded_input``,
         ``anova``, ``fit``, ``coefficients_coded``, ``coefficients_actual`` (or null),
