@@ -23,8 +23,8 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: Path | None,
     scene : CutScene
         The scene (run section: duration, intervals, VTK switch).
     out_dir : Path or None
-        Folder for ``timeseries.csv``, ``summary.json`` and the VTK series; None writes
-        nothing.
+        Folder for ``timeseries.csv``, ``summary.json``, ``scene.json`` (the scene as
+        run) and the VTK series; None writes nothing.
     progress : bool
         Show a progress bar (tqdm) on stderr.
 
@@ -128,4 +128,6 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: Path | None,
         lost_particles=solver.lost_count, lost_energy_J=final.lost_energy, **paths)
     if out_dir is not None:
         io.write_json(out_dir / "summary.json", summary.as_dict())
+        # the scene as run (after --scale): a run folder must tell what made it
+        io.write_json(out_dir / "scene.json", scene.model_dump(mode="json"))
     return summary, series

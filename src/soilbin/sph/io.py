@@ -81,7 +81,7 @@ def write_csv(path: str | Path, *, columns: dict[str, np.ndarray]) -> Path:
     writer = csv.writer(buf)
     writer.writerow(names)
     for row in rows:
-        writer.writerow([f"{value:.9g}" for value in row])
+        writer.writerow([f"{value + 0.0:.9g}" for value in row])  # -0.0 written as 0
     return write_text_atomic(path, buf.getvalue())
 
 

@@ -126,7 +126,8 @@ def _run(args: argparse.Namespace) -> int:
     print(f"run                 {summary.steps} steps of {summary.time_step_s:.3g} s, "
           f"{summary.simulated_s:.3f} s simulated, {summary.wall_s:.0f} s wall, "
           f"{summary.particle_steps_per_s:.3g} sphere-steps/s")
-    print(f"roller ({summary.layout}, {summary.blades} blades), means over "
+    blades = f"{summary.blades} blade" + ("s" if summary.blades != 1 else "")
+    print(f"roller ({summary.layout}, {blades}), means over "
           f"{len(summary.revolutions)} revolution(s) from {summary.average_start_s:.2f} s:")
     print(f"  cutting resistance {summary.mean_cutting_resistance_N:.4g} N (along travel), "
           f"vertical {summary.mean_vertical_force_N:.4g} N, lateral "
@@ -136,7 +137,14 @@ def _run(args: argparse.Namespace) -> int:
           f"energy {summary.energy_J:.4g} J (whole run)")
     print(f"full width x{summary.full_width_factor:.3g}: resultant "
           f"{summary.full_width_resultant_force_N:.4g} N, along travel "
-          f"{summary.full_width_cutting_resistance_N:.4g} N; field "
-          f"{summary.measured_cutting_resistance_N:.4g} N")
-    print(f"time series         {summary.timeseries_csv}")
+          f"{summary.full_width_cutting_resistance_N:.4g} N (signed: negative when the soil "
+          "pushes the roller forward)")
+    print(f"against the field's {summary.measured_cutting_resistance_N:.4g} N: resultant "
+          f"{summary.resultant_force_error * 100:+.1f} %, along travel "
+          f"{summary.cutting_resistance_error * 100:+.1f} %")
+    if summary.summary_json:
+        from pathlib import Path
+
+        print(f"outputs             {Path(summary.summary_json).parent} (time series, soil "
+              "motion, surface profile, cross-section, summary.json, plots, vtk/)")
     return 0

@@ -39,7 +39,9 @@ def write_columns_csv(path: str | Path, columns: dict[str, np.ndarray]) -> Path:
     from soilbin.atomic import write_text_atomic
 
     names = list(columns)
-    data = np.column_stack([np.asarray(columns[n], float) for n in names]) if names else []
+    # + 0.0 turns -0.0 (a negated zero load) into 0 in the file
+    data = (np.column_stack([np.asarray(columns[n], float) for n in names]) + 0.0 if names
+            else [])
     lines = [",".join(names)] + [",".join(f"{v:.9g}" for v in row) for row in data]
     return write_text_atomic(path, "\n".join(lines) + "\n")
 
