@@ -73,6 +73,9 @@ def test_sph_cut_tiny_runs_and_reports(tmp_path):
     mesh = meshio.read(out / "vtk" / "particles_00001.vtu")
     assert {"stress", "plastic_strain", "velocity"} <= set(mesh.point_data)
     assert (out / "vtk" / "particles.pvd").read_text().count("<DataSet") >= 2
+    # the scene as run, after the tiny scale and the file's shorter run
+    ran = json.loads((out / "scene.json").read_text())
+    assert ran["run"]["duration"] == 0.1 and ran["bin"]["spacing_mm"] == 20.0
 
 
 def test_cli_reports_input_errors_without_traceback(tmp_path):
