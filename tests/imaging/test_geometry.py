@@ -188,4 +188,19 @@ def test_overlay_marks_points_lines_and_outline():
     for colour in [(230, 40, 40), (40, 110, 255), (255, 220, 0), (0, 220, 60)]:
         assert np.all(overlay == colour, axis=2).sum() > 50, colour
     blank = render_overlay(measure_repose_angle(np.full((100, 120), 0.5)))
-    assert blank.shape == (100, 120, 3)
+    # a small blank image: its refusal reason goes to a band above it
+    assert blank.shape[1:] == (120, 3) and blank.shape[0] > 100
+
+
+def test_overlay_notes_fit_a_small_image():
+    # a small, flat "heap": its reason text is wrapped to the width and, being too tall
+    # for the image, goes to a band above it; the image itself is kept unchanged below
+    image = np.full((60, 200), 0.9)
+    image[45:, :] = 0.1
+    result = measure_repose_angle(image)
+    overlay = render_overlay(result)
+    assert overlay.shape[1] == 200 and overlay.shape[0] > 60
+    band = overlay.shape[0] - 60
+    assert np.any(overlay[:band] != 0)  # the notes are drawn in the band
+    plain = render_overlay(measure_repose_angle(np.full((600, 800), 0.5)))
+    assert plain.shape == (600, 800, 3)  # a large image keeps its size

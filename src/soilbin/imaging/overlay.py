@@ -50,7 +50,9 @@ def render_overlay(result: ReposeImageResult) -> np.ndarray:
     Returns
     -------
     ndarray of shape (rows, cols, 3), uint8
-        RGB overlay at the size of the working image.
+        RGB overlay at the size of the working image; taller by a band on top when the
+        notes (angles, fits, reasons, wrapped to the width) would cover more than
+        :data:`TEXT_SHARE_MAX` of the image.
     """
     from PIL import Image, ImageDraw, ImageFont
     from skimage.segmentation import find_boundaries
@@ -97,11 +99,40 @@ def render_overlay(result: ReposeImageResult) -> np.ndarray:
     else:
         lines.append((f"excluded: {result.reason}".replace("²", "2"), _TEXT_BAD))
     lines += [(f"warning: {w}", (255, 160, 0)) for w in result.warnings]
+    # wrapped to the image's width; a small image gets a band above it for the notes
+    # rather than having them over the heap
+    wrapped = [(part, colour) for text, colour in lines
+               for part in _wrap(draw, text, font, cols - 12)]
+    step = int(font.size * 1.3)
+    height = 8 + step * len(wrapped)
+    if height > TEXT_SHARE_MAX * rows:
+        canvas = Image.new("RGB", (cols, rows + height), (0, 0, 0))
+        canvas.paste(image, (0, height))
+        image, draw = canvas, ImageDraw.Draw(canvas)
     y = 4
-    for text, colour in lines:
+    for text, colour in wrapped:
         draw.text((6, y), text, fill=colour, font=font, stroke_width=2, stroke_fill=(0, 0, 0))
-        y += int(font.size * 1.3)
+        y += step
     return np.asarray(image)
+
+
+TEXT_SHARE_MAX = 0.35
+"""Largest share of the image's height the notes may cover before they move to a band
+above it [-]."""
+
+
+def _wrap(draw, text: str, font, width: float) -> list[str]:
+    """``text`` broken at spaces into lines no wider than ``width`` [px] (a single word
+    longer than that stays whole)."""
+    lines, line = [], ""
+    for word in text.split(" "):
+        candidate = f"{line} {word}" if line else word
+        if line and draw.textlength(candidate, font=font) > width:
+            lines.append(line)
+            line = word
+        else:
+            line = candidate
+    return lines + [line]
 
 
 def write_overlay(path: str | Path, result: ReposeImageResult) -> Path:
