@@ -76,11 +76,47 @@ class CalibrationAnalysis:
         """The best :class:`soilbin.doe.Solution`."""
         return self.optimization.best
 
+    @property
+    def best_predicted_deg(self) -> float:
+        """The model's prediction at the best solution [deg]."""
+        return float(self.best.predicted[self.response])
+
+    @property
+    def target_reachable(self) -> bool:
+        """Whether the model reaches the target inside the design region.
+
+        True when the target set holds a point, or the best solution predicts the target
+        within the target set's tolerance (a sliver of the iso-surface the sampling missed).
+        """
+        ts = self.target_set
+        return bool(ts.size > 0 or abs(self.best_predicted_deg - ts.target) <= ts.tolerance)
+
+    @property
+    def reachability(self) -> dict:
+        """``target_reachable``, ``target_deg``, ``best_predicted_deg`` [deg] and ``note``
+        (the plain sentence for an unreachable target, else None)."""
+        note = None
+        if not self.target_reachable:
+            note = (f"target {float(self.target['value_deg']):.2f} deg not reachable in the "
+                    f"design region (best predicted {self.best_predicted_deg:.2f} deg); the "
+                    "parameters are the closest point, not a calibration")
+        return {"target_reachable": self.target_reachable,
+                "target_deg": float(self.target["value_deg"]),
+                "best_predicted_deg": self.best_predicted_deg, "note": note}
+
+    @property
+    def warnings(self) -> list[str]:
+        """Design-Expert's model warnings (:meth:`soilbin.doe.Analysis.model_warnings`)."""
+        return self.analysis.model_warnings()
+
     def as_dict(self) -> dict:
         """JSON-ready: ``test``, ``pair``, ``response``, ``target``, ``analysis``
         (soilbin.doe's form), ``optimization``, ``target_set``, ``calibrated``,
-        ``on_boundary``, ``solutions_count``, ``runs_used``, ``points_missing``."""
+        ``on_boundary``, ``solutions_count``, ``runs_used``, ``points_missing``,
+        ``target_reachable``, ``best_predicted_deg`` [deg], ``reachability`` (see
+        :attr:`reachability`) and ``warnings`` (list of str)."""
         best = self.best
+        reach = self.reachability
         return {"test": self.test_id, "pair": self.pair, "response": self.response,
                 "target": self.target, "analysis": self.analysis.as_dict(),
                 "optimization": self.optimization.as_dict(),
@@ -90,7 +126,10 @@ class CalibrationAnalysis:
                                 "factors": list(best.on_boundary),
                                 "side": dict(best.boundary_side)},
                 "solutions_count": len(self.optimization.solutions),
-                "runs_used": self.runs_used, "points_missing": self.points_missing}
+                "runs_used": self.runs_used, "points_missing": self.points_missing,
+                "target_reachable": reach["target_reachable"],
+                "best_predicted_deg": reach["best_predicted_deg"], "reachability": reach,
+                "warnings": self.warnings}
 
 
 def design_table(store: CampaignStore, test_id: str) -> list[dict]:

@@ -92,7 +92,9 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
         ``calibrated`` (per pair: ``restitution``, ``rolling_friction``,
         ``static_friction``), ``verification`` (per test: ``mean_deg``, ``sd_deg``,
         ``target_deg``, ``error_percent``, ...), ``solutions_count`` (per test),
-        ``on_boundary`` (per test), ``report`` (path or None), ``campaign_dir``,
+        ``on_boundary`` (per test), ``reachability`` (per test: ``pair``,
+        ``target_reachable``, ``target_deg``, ``best_predicted_deg`` [deg], ``note``),
+        ``warnings`` (per test: model warnings), ``report`` (path or None), ``campaign_dir``,
         ``exported`` (paths), ``runs`` (counts per status).
 
     Raises
@@ -143,20 +145,26 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
         calibrated = {}
         for a in analyses.values():
             calibrated.setdefault(a.pair, a.calibrated)
-        notes = [f"{a.test_id}: optimum on the {side} bound of {name}: extrapolation risk"
-                 for a in analyses.values() for name, side in a.best.boundary_side.items()]
+        reach = {k: {"pair": a.pair, **a.reachability} for k, a in analyses.items()}
+        notes = [f"WARNING: {k}: {r['note']}" for k, r in reach.items() if r["note"]]
+        notes += [f"{a.test_id}: optimum on the {side} bound of {name}: extrapolation risk"
+                  for a in analyses.values() for name, side in a.best.boundary_side.items()]
+        notes += [f"{k}: model warning: {w}" for k, a in analyses.items() for w in a.warnings]
         analysis_dir = out_dir / "analysis"
         analysis_dir.mkdir(exist_ok=True)
         from soilbin.atomic import write_text_atomic
+        from soilbin.calibration.export import json_text
         for key, a in analyses.items():
-            write_text_atomic(analysis_dir / f"{key}.json",
-                              json.dumps(a.as_dict(), indent=1, default=float))
+            # strict JSON: an empty target set's NaN ranges are written as null
+            write_text_atomic(analysis_dir / f"{key}.json", json_text(a.as_dict(), indent=1))
         exported = write_calibrated(out_dir, calibrated=calibrated, campaign=campaign.name,
                                     provenance={"fingerprint": fingerprint(campaign),
                                                 "verification": verification,
                                                 "on_boundary": {k: a.as_dict()["on_boundary"]
-                                                                for k, a in analyses.items()}},
-                                    notes=notes)
+                                                                for k, a in analyses.items()},
+                                                "warnings": {k: a.warnings
+                                                             for k, a in analyses.items()}},
+                                    notes=notes, targets=reach)
         report_path = None
         if report:
             from soilbin.calibration.report import write_report
@@ -170,6 +178,8 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
                 "on_boundary": {k: a.as_dict()["on_boundary"] for k, a in analyses.items()},
                 "target_set_ranges": {k: a.target_set.as_dict(count=0)["ranges"]
                                       for k, a in analyses.items()},
+                "reachability": reach,
+                "warnings": {k: a.warnings for k, a in analyses.items()},
                 "report": None if report_path is None else str(report_path),
                 "exported": {k: str(v) for k, v in exported.items()},
                 "campaign_dir": str(out_dir), "runs": store.counts()}

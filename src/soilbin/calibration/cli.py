@@ -93,19 +93,28 @@ def _calibrate(args: argparse.Namespace) -> int:
                              for k, v in summary["verification"].items()},
             "solutions_count": summary["solutions_count"],
             "on_boundary": summary["on_boundary"],
+            "reachability": summary["reachability"], "warnings": summary["warnings"],
             "report": summary["report"], "calibrated_toml": summary["exported"]["toml"],
             "campaign_dir": summary["campaign_dir"], "runs": summary["runs"]}, indent=2))
         return 0
-    print(f"campaign folder: {summary['campaign_dir']}  runs: {summary['runs']}")
+    from soilbin.calibration.store import counts_text
+    print(f"campaign folder: {summary['campaign_dir']}  runs: {counts_text(summary['runs'])}")
     for pair, values in summary["calibrated"].items():
         print(f"{pair}: " + ", ".join(f"{k} = {v:.4g}" for k, v in values.items()))
     for key, v in summary["verification"].items():
         if v["mean_deg"] is None:
             print(f"verification {key}: no finished run")
-            continue
-        sd = "n/a" if v["sd_deg"] is None else f"{v['sd_deg']:.2f}"
-        print(f"verification {key}: {v['mean_deg']:.2f} deg (SD {sd}, n = {v['count']}) vs "
-              f"target {v['target_deg']:.2f} deg: error {v['error_percent']:.2f} %")
+        else:
+            # the campaign defines no tolerance on the verification error, so no pass/fail
+            sd = "n/a" if v["sd_deg"] is None else f"{v['sd_deg']:.2f}"
+            print(f"verification {key}: {v['mean_deg']:.2f} deg (SD {sd}, n = {v['count']}) "
+                  f"vs target {v['target_deg']:.2f} deg: error {v['error_percent']:.2f} %")
+        # right under the test's summary, where the numbers are read
+        note = summary["reachability"][key]["note"]
+        if note:
+            print(f"WARNING: {key}: {note}")
+        for w in summary["warnings"][key]:
+            print(f"warning: {key}: {w}")
     for key, b in summary["on_boundary"].items():
         for name, side in b["side"].items():
             print(f"warning: {key}: optimum on the {side} bound of {name} (extrapolation "

@@ -11,12 +11,19 @@ read it directly::
     static_friction = 0.621
 
 ``calibrated.json`` holds the same values plus their provenance (campaign, fingerprint,
-boundary flags, verification). Both are written atomically.
+boundary flags, target reachability, model warnings, verification). Both are written
+atomically.
+
+Every JSON file of a campaign folder (``calibrated.json``, ``analysis/<test>.json``) goes
+through :func:`json_text`: non-finite numbers (the NaN ranges of an empty target set) are
+written as ``null``, so the files are strict JSON that any parser reads.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import re
 from pathlib import Path
 
 from soilbin.atomic import write_text_atomic
@@ -24,9 +31,37 @@ from soilbin.atomic import write_text_atomic
 FIELD_ORDER = ("restitution", "rolling_friction", "static_friction")
 
 
+def finite_json(value):
+    """``value`` with every non-finite float (NaN, ±inf) replaced by None, recursively.
+
+    Dicts, lists and tuples are rebuilt; numpy scalars and arrays become Python numbers and
+    lists (through ``item()`` / ``tolist()``), so the result is plain JSON data.
+    """
+    if isinstance(value, dict):
+        return {k: finite_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_json(v) for v in value]
+    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
+        return finite_json(value.tolist())    # numpy array or scalar
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def json_text(value, **kwargs) -> str:
+    """Strict JSON text of ``value`` (non-finite numbers as null, see :func:`finite_json`).
+
+    ``allow_nan=False``: a NaN that slips past the sanitising raises instead of writing
+    the bare ``NaN`` that strict parsers reject.
+    """
+    return json.dumps(finite_json(value), allow_nan=False, **kwargs)
+
+
 def calibrated_toml_text(calibrated: dict[str, dict[str, float]], *, campaign: str,
-                         notes: list[str]) -> str:
-    """The TOML text: a comment header, then one ``[pair]`` table per contact pair."""
+                         notes: list[str], targets: dict[str, dict] | None = None) -> str:
+    """The TOML text: a comment header, one ``[pair]`` table per contact pair, then one
+    ``[targets.<test>]`` table per test (``pair``, ``target_deg``, ``target_reachable``,
+    ``best_predicted_deg`` [deg]) when ``targets`` is given."""
     lines = [f"# Calibrated contact parameters, soilbin campaign '{campaign}'.",
              "# Tables read as soilbin.materials.ContactPair (soil_soil, soil_plate).",
              "# EDEM: coefficient of restitution, of static friction, of rolling friction."]
@@ -37,12 +72,24 @@ def calibrated_toml_text(calibrated: dict[str, dict[str, float]], *, campaign: s
         for key in FIELD_ORDER:
             if key in values:
                 lines.append(f"{key} = {float(values[key]):.6g}")
+    # beside the parameters, not only in a comment: a script reading the file sees that
+    # a pair came from a target the model could not reach
+    for test, t in (targets or {}).items():
+        name = test if re.fullmatch(r"[A-Za-z0-9_-]+", test) else json.dumps(test)
+        lines += ["", f"[targets.{name}]", f'pair = "{t["pair"]}"',
+                  f"target_deg = {float(t['target_deg']):.6g}",
+                  f"target_reachable = {'true' if t['target_reachable'] else 'false'}",
+                  f"best_predicted_deg = {float(t['best_predicted_deg']):.6g}"]
     return "\n".join(lines) + "\n"
 
 
 def write_calibrated(directory: str | Path, *, calibrated: dict[str, dict[str, float]],
-                     campaign: str, provenance: dict, notes: list[str]) -> dict[str, Path]:
+                     campaign: str, provenance: dict, notes: list[str],
+                     targets: dict[str, dict] | None = None) -> dict[str, Path]:
     """Write ``calibrated.toml`` and ``calibrated.json`` into ``directory``.
+
+    ``targets`` (per test: ``pair``, ``target_deg``, ``target_reachable``,
+    ``best_predicted_deg`` [deg], ``note``) goes into both files, ``targets`` key/tables.
 
     Returns
     -------
@@ -52,10 +99,12 @@ def write_calibrated(directory: str | Path, *, calibrated: dict[str, dict[str, f
     directory = Path(directory)
     toml_path = write_text_atomic(directory / "calibrated.toml",
                                   calibrated_toml_text(calibrated, campaign=campaign,
-                                                       notes=notes))
+                                                       notes=notes, targets=targets))
     record = {"calibrated": calibrated, "campaign": campaign, **provenance}
+    if targets is not None:
+        record["targets"] = targets
     json_path = write_text_atomic(directory / "calibrated.json",
-                                  json.dumps(record, indent=2, sort_keys=True))
+                                  json_text(record, indent=2, sort_keys=True))
     return {"toml": toml_path, "json": json_path}
 
 
@@ -67,6 +116,8 @@ def load_calibrated(path: str | Path) -> dict:
     class CalibratedFile(ConfigModel):
         soil_soil: ContactPair | None = field(None, description="soil-soil contact")
         soil_plate: ContactPair | None = field(None, description="soil-plate contact")
+        targets: dict[str, dict] | None = field(
+            None, description="per test: target_deg, target_reachable, best_predicted_deg")
 
     data = load_toml(path, CalibratedFile)
     return {k: v for k, v in (("soil_soil", data.soil_soil), ("soil_plate", data.soil_plate))

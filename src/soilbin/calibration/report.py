@@ -4,11 +4,13 @@
 style sheet is referenced), and ``report/figures/`` holds the same PNGs. Contents:
 
 1. the calibrated parameter table (per contact pair, ready to type into EDEM or to feed
-   ``soilbin till`` through ``calibrated.toml``), with boundary warnings;
+   ``soilbin till`` through ``calibrated.toml``), with the unreachable-target, boundary and
+   model warnings;
 2. per test: the target, the design table with the measured responses and statuses, the
-   ANOVA table and fit statistics, the coded equation, the diagnostics, the response
-   surface and contour plot of every factor pair, the ranked optimisation solutions with
-   boundary flags, the non-uniqueness picture and ranges of the target set;
+   ANOVA table and fit statistics with the model warnings, the coded equation, the
+   diagnostics, the response surface and contour plot of every factor pair, the ranked
+   optimisation solutions with boundary flags, the non-uniqueness picture and ranges of
+   the target set;
 3. the verification statistics (mean, SD, error vs target) and their picture;
 4. heap pictures: the PNGs found in the runs' artifact folders (verification runs first).
 
@@ -121,6 +123,7 @@ def write_report(campaign_dir: str | Path, *, campaign, store, analyses: dict,
     from soilbin import __version__
     from soilbin.calibration.analysis import design_table
     from soilbin.calibration.spec import fingerprint
+    from soilbin.calibration.store import counts_text
     from soilbin.doe import plots
 
     directory = Path(campaign_dir)
@@ -130,7 +133,7 @@ def write_report(campaign_dir: str | Path, *, campaign, store, analyses: dict,
              f"<p class='note'>soilbin {__version__}, written "
              f"{time.strftime('%Y-%m-%d %H:%M:%S')}, campaign fingerprint "
              f"{fingerprint(campaign)[:16]}, scale {campaign.scale}, base seed "
-             f"{campaign.seed}. Runs: {html.escape(json.dumps(store.counts()))}.</p>"]
+             f"{campaign.seed}. Runs: {html.escape(counts_text(store.counts()))}.</p>"]
     doubles = sorted({t.test for t in campaign.test if t.test == "analytic_standin"})
     if doubles:
         parts.append("<p class='warn'>This campaign used the analytic stand-in, a TEST "
@@ -151,10 +154,18 @@ def write_report(campaign_dir: str | Path, *, campaign, store, analyses: dict,
                  "<code>calibrated.toml</code> (tables soil_soil / soil_plate, read as "
                  "ContactPair).</p>")
     for key, a in analyses.items():
+        note = a.reachability["note"]
+        if note:
+            # beside the table: these parameters are no calibration at all
+            parts.append(f"<p class='warn'>{html.escape(key)}: {html.escape(note)}.</p>")
         for name, side in a.best.boundary_side.items():
             parts.append(f"<p class='warn'>{html.escape(key)}: the optimum lies on the {side} "
                          f"bound of {html.escape(name)}; the best setting may lie outside the "
                          "region studied (extrapolation risk): widen the range and rerun.</p>")
+        if a.warnings:
+            parts.append(f"<p class='warn'>{html.escape(key)}: {len(a.warnings)} model "
+                         f"warning{'s' if len(a.warnings) > 1 else ''} (see the test's "
+                         "section): " + html.escape("; ".join(a.warnings)) + ".</p>")
 
     # 2. per test
     for test in campaign.test:
@@ -190,6 +201,10 @@ def write_report(campaign_dir: str | Path, *, campaign, store, analyses: dict,
                              for r in anova["anova"]]))
         fit = anova["fit"]
         parts.append(_table(list(fit), [list(fit.values())], left=0))
+        if a.warnings:
+            parts.append("<p class='warn'>Model warnings (Design-Expert's rules):</p><ul>"
+                         + "".join(f"<li class='warn'>{html.escape(w)}</li>"
+                                   for w in a.warnings) + "</ul>")
         parts.append(f"<p>Coded equation: <code>{html.escape(a.analysis.surface.equation_coded())}"
                      "</code></p>")
         path = plots.save_figure(plots.plot_diagnostics(a.analysis.surface),
@@ -218,7 +233,8 @@ def write_report(campaign_dir: str | Path, *, campaign, store, analyses: dict,
                                 [[n, lo, hi] for n, (lo, hi) in ts.ranges().items()]))
         else:
             parts.append("<p class='warn'>The model does not reach the target inside the "
-                         "design region; widen the ranges.</p>")
+                         "design region (best predicted "
+                         f"{a.best_predicted_deg:.2f} deg); widen the ranges.</p>")
 
     # 3. verification
     parts.append("<h2>Verification runs at the calibrated parameters</h2>")

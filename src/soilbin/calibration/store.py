@@ -246,6 +246,21 @@ class CampaignStore:
         return {s: n for s, n in cur.fetchall()}
 
 
+STATUS_ORDER = ("done", "failed", "running", "pending")
+"""Order in which :func:`counts_text` lists the run statuses."""
+
+
+def counts_text(counts: dict[str, int]) -> str:
+    """Run counts as words: ``{"done": 34, "failed": 2}`` -> ``"34 done, 2 failed"``.
+
+    Statuses in :data:`STATUS_ORDER`, then any other in name order; zero counts left out;
+    ``"no runs"`` when there is none.
+    """
+    order = [s for s in STATUS_ORDER if s in counts] + sorted(set(counts) - set(STATUS_ORDER))
+    parts = [f"{int(counts[s])} {s}" for s in order if counts[s]]
+    return ", ".join(parts) if parts else "no runs"
+
+
 LOCK_WAIT_S = 60.0
 """How long opening the store waits for another process's write to finish [s]."""
 
