@@ -36,3 +36,37 @@ def test_example_runs(script, tmp_path):
     result = module["main"](tmp_path, samples=200)
     assert (tmp_path / "design.csv").exists()
     assert result["target_set_size"] > 50
+
+
+def test_response_axis_labels_put_units_in_brackets():
+    assert plots.response_label("angle_deg") == "angle [deg]"
+    assert plots.response_label("draft_force_N") == "draft force [N]"
+    assert plots.response_label("Y1") == "Y1"
+    assert plots.response_label("_deg") == "_deg"
+
+
+def test_all_pairs_draw_the_target_contour(tmp_path):
+    s = analyze_arrays(coded=reference.AOR_CODED, response=reference.AOR_Y1_DEG,
+                       factor_names=reference.AOR_FACTOR_NAMES,
+                       response_name="angle_deg").surface
+    import matplotlib.figure
+
+    drawn = []
+    original = matplotlib.figure.Figure.savefig
+
+    def keep(self, *args, **kwargs):
+        drawn.append(self)
+        return original(self, *args, **kwargs)
+
+    matplotlib.figure.Figure.savefig = keep
+    try:
+        paths = plots.plot_all_pairs(s, directory=tmp_path, resolution=9,
+                                     levels={"target": 34.98})
+    finally:
+        matplotlib.figure.Figure.savefig = original
+    assert len(paths) == 3 and all(p.exists() for p in paths)
+    for fig in drawn:
+        contour = fig.axes[1]
+        labels = [t.get_text() for t in contour.texts]
+        assert "target 34.98" in labels, labels
+        assert fig.axes[0].get_zlabel() == "angle [deg]"

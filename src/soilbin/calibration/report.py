@@ -211,7 +211,8 @@ def write_report(campaign_dir: str | Path, *, campaign, store, analyses: dict,
                                  tdir / "diagnostics.png")
         parts.append(_image(path, f"{key}: diagnostics"))
         parts.append("<h3>Response surfaces and contours</h3>")
-        for path in plots.plot_all_pairs(a.analysis.surface, directory=tdir, resolution=31):
+        for path in plots.plot_all_pairs(a.analysis.surface, directory=tdir, resolution=31,
+                                         levels={"target": target["value_deg"]}):
             parts.append(_image(path, f"{key}: {path.stem}"))
         parts.append("<h3>Optimisation to the target (all solutions)</h3>")
         sol_rows = []

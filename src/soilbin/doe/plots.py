@@ -100,6 +100,19 @@ def plot_diagnostics(surface: ResponseSurface, *, path: str | Path | None = None
     return fig
 
 
+_UNIT_SUFFIXES = {"_deg": "deg", "_mm": "mm", "_m": "m", "_n": "N", "_nm": "N m", "_w": "W",
+                  "_j": "J", "_s": "s", "_pa": "Pa", "_kpa": "kPa"}
+
+
+def response_label(name: str) -> str:
+    """An axis label for a response name: a unit suffix in brackets (``angle_deg`` ->
+    ``angle [deg]``), other names as they are."""
+    for suffix, unit in _UNIT_SUFFIXES.items():
+        if name.lower().endswith(suffix) and len(name) > len(suffix):
+            return f"{name[:-len(suffix)].replace('_', ' ')} [{unit}]"
+    return name
+
+
 def _axis(surface: ResponseSurface, j: int, coded: np.ndarray) -> tuple[np.ndarray, str]:
     if surface.factors is None:
         return coded, f"{surface.factor_names[j]} (coded)"
@@ -160,10 +173,21 @@ def plot_pair(surface: ResponseSurface, *, pair: tuple[str, str],
     gi, gj, z = _grid(surface, i, j, base, resolution)
     xi, label_i = _axis(surface, i, gi)
     xj, label_j = _axis(surface, j, gj)
-    fig = _figure(11.0, 4.8)
+    from matplotlib.ticker import MaxNLocator
+
+    response = response_label(surface.response_name)
+    fig = _figure(12.0, 5.0)
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     ax3.plot_surface(xi, xj, z, cmap="viridis", linewidth=0, antialiased=True)
-    ax3.set(xlabel=label_i, ylabel=label_j, zlabel=surface.response_name)
+    # few, small ticks and padded labels: the 3D axes' labels ran into each other and
+    # into the contour plot beside them
+    for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis):
+        axis.set_major_locator(MaxNLocator(4))
+    ax3.tick_params(labelsize=7)
+    ax3.set_xlabel(label_i, labelpad=6)
+    ax3.set_ylabel(label_j, labelpad=6)
+    ax3.set_zlabel(response, labelpad=6)
+    ax3.set_box_aspect(None, zoom=0.85)
     ax = fig.add_subplot(1, 2, 2)
     filled = ax.contourf(xi, xj, z, levels=15, cmap="viridis")
     lines = ax.contour(xi, xj, z, levels=15, colors="black", linewidths=0.4)
@@ -172,7 +196,7 @@ def plot_pair(surface: ResponseSurface, *, pair: tuple[str, str],
         if z.min() <= value <= z.max():
             cs = ax.contour(xi, xj, z, levels=[value], colors="red", linewidths=2.0)
             ax.clabel(cs, fmt={value: f"{text} {value:g}"}, fontsize=8)
-    fig.colorbar(filled, ax=ax, label=surface.response_name)
+    fig.colorbar(filled, ax=ax, label=response)
     ax.set(xlabel=label_i, ylabel=label_j)
     held = [f"{n} = {_axis(surface, k, np.array(base[k]))[0]:.4g}"
             for k, n in enumerate(names) if k not in (i, j)]
@@ -184,9 +208,10 @@ def plot_pair(surface: ResponseSurface, *, pair: tuple[str, str],
 
 
 def plot_all_pairs(surface: ResponseSurface, *, directory: str | Path,
-                   hold: Mapping[str, float] | None = None, resolution: int = 41
-                   ) -> list[Path]:
-    """Write :func:`plot_pair` for every pair of factors as ``<response>_<A>_<B>.png``.
+                   hold: Mapping[str, float] | None = None, resolution: int = 41,
+                   levels: Mapping[str, float] | None = None) -> list[Path]:
+    """Write :func:`plot_pair` for every pair of factors as ``<response>_<A>_<B>.png``
+    (``levels``: bold contours, as :func:`plot_pair`).
 
     Returns
     -------
@@ -196,7 +221,8 @@ def plot_all_pairs(surface: ResponseSurface, *, directory: str | Path,
     written = []
     for a, b in itertools.combinations(surface.factor_names, 2):
         path = Path(directory) / f"{surface.response_name}_{a}_{b}.png"
-        plot_pair(surface, pair=(a, b), hold=hold, resolution=resolution, path=path)
+        plot_pair(surface, pair=(a, b), hold=hold, resolution=resolution, levels=levels,
+                  path=path)
         written.append(path)
     return written
 
