@@ -61,6 +61,13 @@ def write_campaign(tmp_path: Path):
     return write
 
 
+@pytest.fixture(scope="session")
+def standin_factors():
+    """:data:`FACTORS`, the three factor tables of the stand-in campaigns (a fixture: test
+    modules do not import conftest)."""
+    return FACTORS
+
+
 @pytest.fixture
 def campaign_text():
     """:func:`standin_campaign_text` (a fixture: test modules do not import conftest)."""

@@ -18,22 +18,7 @@ import pytest
 
 from soilbin.cli import main
 
-FACTORS = """
-[[test.factor]]
-name = "restitution"
-low = 0.35
-high = 0.75
-[[test.factor]]
-name = "rolling_friction"
-low = 0.05
-high = 0.15
-[[test.factor]]
-name = "static_friction"
-low = 0.3
-high = 0.7
-"""
-
-_CAMPAIGN = f"""
+CAMPAIGN = """
 name = "flags-test"
 scale = "tiny"
 seed = 3
@@ -46,7 +31,7 @@ value_deg = 75.0
 [test.settings]
 surface = "repose"
 noise_sd_deg = 0.5
-{FACTORS}
+{factors}
 [[test]]
 id = "noisy"
 test = "analytic_standin"
@@ -55,7 +40,7 @@ value_deg = 34.98
 [test.settings]
 surface = "repose"
 noise_sd_deg = 20.0
-{FACTORS}
+{factors}
 """
 
 
@@ -64,11 +49,11 @@ def _no_nan(name: str):
 
 
 @pytest.fixture(scope="module")
-def flagged(tmp_path_factory):
+def flagged(tmp_path_factory, standin_factors):
     """The campaign run through ``soilbin calibrate``: (folder, stdout)."""
     root = tmp_path_factory.mktemp("flags")
     path = root / "campaign.toml"
-    path.write_text(_CAMPAIGN, encoding="utf-8")
+    path.write_text(CAMPAIGN.format(factors=standin_factors), encoding="utf-8")
     out = io.StringIO()
     with warnings.catch_warnings(), contextlib.redirect_stdout(out), \
             contextlib.redirect_stderr(io.StringIO()):
