@@ -72,11 +72,18 @@ def test_unreachable_target_is_said_on_console_files_and_report_top(flagged):
     sentence = (f"target 75.00 deg not reachable in the design region (best predicted "
                 f"{best:.2f} deg); the parameters are the closest point, not a calibration")
     assert f"WARNING: far: {sentence}" in stdout
-    # calibrated.toml: a field a script can read, beside the parameter tables
-    toml = tomllib.loads((folder / "calibrated.toml").read_text(encoding="utf-8"))
-    assert toml["targets"]["far"]["target_reachable"] is False
-    assert toml["targets"]["far"]["best_predicted_deg"] == pytest.approx(best, rel=1e-5)
-    assert toml["targets"]["noisy"]["target_reachable"] is True
+    # calibrated.toml says it in its header, and stays a file a lab-test configuration
+    # reads directly (only the pair tables are data)
+    text = (folder / "calibrated.toml").read_text(encoding="utf-8")
+    assert "# target far (soil_soil): 75 deg, NOT reachable" in text
+    assert "# target noisy (soil_soil): 34.98 deg, reachable" in text
+    assert set(tomllib.loads(text)) == {"soil_soil"}
+    from soilbin.config import validate
+    from soilbin.labtests.config import ReposeTestConfig
+
+    lab = validate(ReposeTestConfig, tomllib.loads(text), source="calibrated.toml")
+    assert lab.soil_soil.static_friction == pytest.approx(
+        tomllib.loads(text)["soil_soil"]["static_friction"])
     record = json.loads((folder / "calibrated.json").read_text(encoding="utf-8"))
     assert record["targets"]["far"]["target_reachable"] is False
     assert record["targets"]["far"]["note"] == sentence
@@ -130,3 +137,19 @@ def test_run_counts_are_words(flagged):
     assert stdout.splitlines()[0].endswith("runs: 38 done")
     page = (folder / "report" / "report.html").read_text(encoding="utf-8")
     assert "Runs: 38 done." in page
+
+
+def test_a_best_solution_within_a_hundredth_of_a_degree_reaches_the_target():
+    # the target set's sampling can miss a thin sliver of the iso-surface; the optimiser's
+    # best point then decides, within 0.01 deg (the set's own 1e-6 relative tolerance is
+    # far finer than where the optimiser stops)
+    from types import SimpleNamespace
+
+    from soilbin.calibration.analysis import CalibrationAnalysis
+
+    rule = CalibrationAnalysis.target_reachable.fget
+    empty = SimpleNamespace(size=0, target=30.0, tolerance=3e-5)
+    assert rule(SimpleNamespace(target_set=empty, best_predicted_deg=30.004))
+    assert not rule(SimpleNamespace(target_set=empty, best_predicted_deg=30.05))
+    found = SimpleNamespace(size=12, target=30.0, tolerance=3e-5)
+    assert rule(SimpleNamespace(target_set=found, best_predicted_deg=31.0))

@@ -75,3 +75,18 @@ def test_writer_outputs_the_plane_walls(tmp_path):
     top = state.position[:, 2].max()
     assert walls.points[:, 2].max() < top + 0.2 * (top - state.position[:, 2].min())
     assert model.domain_hi[2] > top + 0.5
+
+
+def test_walls_outside_the_scene_leave_no_unreadable_file(tmp_path):
+    # a plane far above the particles has no face around them: no walls.vtu (a file of
+    # no triangles would not read back), and the writer does not try again every frame
+    b = DemModelBuilder()
+    b.add_material(Material(name="m", density=2500.0, youngs_modulus=1e7, poisson_ratio=0.3))
+    b.set_contact_pair("m", "m", ContactPair(restitution=0.3, static_friction=0.5))
+    b.add_spheres(positions=[[0.0, 0.0, 0.02]], radii=0.005, material="m")
+    b.add_wall_plane(point=(0.0, 0.0, 0.5), normal=(0.0, 0.0, -1.0), material="m")
+    model, state = b.finalize()
+    writer = StateVtkWriter(model, tmp_path)
+    writer(state)
+    writer(state)
+    assert writer.walls is None and not (tmp_path / "walls.vtu").exists()

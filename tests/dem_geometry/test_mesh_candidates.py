@@ -207,3 +207,16 @@ def test_a_sphere_that_leaves_every_candidate_keeps_no_contact_key():
     meshes.gather_due = True
     assert not _update(meshes, 1.0, built=1.0)[0]
     assert (st.key < 0).all() and (st.spare_key < 0).all()
+
+
+def test_corner_check_keeps_a_nan_so_the_mesh_is_gathered_again():
+    import math
+
+    from soilbin.dem.geometry import _largest_distance
+
+    a = np.zeros((8, 3))
+    b = np.zeros((8, 3))
+    b[3, 1] = 2.0
+    assert _largest_distance(a, b) == 2.0
+    b[5, 0] = np.nan  # a bad pose: "not distance < slack" must hold, forcing a gather
+    assert math.isnan(_largest_distance(a, b))

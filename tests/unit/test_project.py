@@ -183,8 +183,8 @@ def test_output_cut_off_by_a_closed_pipe_ends_quietly():
             "    parser.set_defaults(func=spew, command='spew')\n"
             "    return parser\n"
             "sys.exit(cli.main([]))\n")
-    run = subprocess.run(f"{sys.executable} -c \"$CODE\" | head -n 1", shell=True, text=True,
-                         capture_output=True, env={**os.environ, "CODE": code},
-                         timeout=60)
-    assert run.stdout == "row 0\n"
+    run = subprocess.run(["bash", "-c", f"{sys.executable} -c \"$CODE\" | head -n 1; "
+                          "echo status ${PIPESTATUS[0]}"], text=True, capture_output=True,
+                         env={**os.environ, "CODE": code}, timeout=60)
+    assert run.stdout == "row 0\nstatus 141\n"
     assert "Traceback" not in run.stderr and "BrokenPipe" not in run.stderr, run.stderr

@@ -38,6 +38,11 @@ def fixed_parameters(campaign: CampaignSpec, test: VirtualTestSpec) -> dict[str,
                                           "static_friction")}
 
 
+REACHED_WITHIN_DEG = 0.01
+"""A best solution this close to the target [deg] counts as reaching it (a hundredth of
+a degree: far below the heaps' run-to-run scatter of ~1 deg)."""
+
+
 @dataclass(frozen=True)
 class CalibrationAnalysis:
     """The analysis of one virtual test.
@@ -86,10 +91,14 @@ class CalibrationAnalysis:
         """Whether the model reaches the target inside the design region.
 
         True when the target set holds a point, or the best solution predicts the target
-        within the target set's tolerance (a sliver of the iso-surface the sampling missed).
+        within :data:`REACHED_WITHIN_DEG` (a sliver of the iso-surface the sampling missed;
+        the target set's own tolerance, 1e-6 of the target, is far finer than the
+        optimiser's stopping point).
         """
         ts = self.target_set
-        return bool(ts.size > 0 or abs(self.best_predicted_deg - ts.target) <= ts.tolerance)
+        return bool(ts.size > 0
+                    or abs(self.best_predicted_deg - ts.target) <= max(ts.tolerance,
+                                                                      REACHED_WITHIN_DEG))
 
     @property
     def reachability(self) -> dict:

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
 from pathlib import Path
 
 from soilbin.atomic import write_text_atomic
@@ -59,27 +58,26 @@ def json_text(value, **kwargs) -> str:
 
 def calibrated_toml_text(calibrated: dict[str, dict[str, float]], *, campaign: str,
                          notes: list[str], targets: dict[str, dict] | None = None) -> str:
-    """The TOML text: a comment header, one ``[pair]`` table per contact pair, then one
-    ``[targets.<test>]`` table per test (``pair``, ``target_deg``, ``target_reachable``,
-    ``best_predicted_deg`` [deg]) when ``targets`` is given."""
+    """The TOML text: a comment header (the notes, then per test its target, whether it
+    is reachable and the best predicted value [deg], when ``targets`` is given), then one
+    ``[pair]`` table per contact pair. Only the pair tables are data, so that a lab-test
+    or tillage configuration still reads the file directly (``calibrated.json`` has the
+    targets as data)."""
     lines = [f"# Calibrated contact parameters, soilbin campaign '{campaign}'.",
              "# Tables read as soilbin.materials.ContactPair (soil_soil, soil_plate).",
              "# EDEM: coefficient of restitution, of static friction, of rolling friction."]
     lines += [f"# {n}" for n in notes]
+    for test, t in (targets or {}).items():
+        lines.append(f"# target {test} ({t['pair']}): {float(t['target_deg']):.6g} deg, "
+                     + ("reachable" if t["target_reachable"] else "NOT reachable")
+                     + f" in the design region (best predicted "
+                     f"{float(t['best_predicted_deg']):.6g} deg)")
     for pair, values in calibrated.items():
         lines.append("")
         lines.append(f"[{pair}]")
         for key in FIELD_ORDER:
             if key in values:
                 lines.append(f"{key} = {float(values[key]):.6g}")
-    # beside the parameters, not only in a comment: a script reading the file sees that
-    # a pair came from a target the model could not reach
-    for test, t in (targets or {}).items():
-        name = test if re.fullmatch(r"[A-Za-z0-9_-]+", test) else json.dumps(test)
-        lines += ["", f"[targets.{name}]", f'pair = "{t["pair"]}"',
-                  f"target_deg = {float(t['target_deg']):.6g}",
-                  f"target_reachable = {'true' if t['target_reachable'] else 'false'}",
-                  f"best_predicted_deg = {float(t['best_predicted_deg']):.6g}"]
     return "\n".join(lines) + "\n"
 
 
@@ -89,7 +87,8 @@ def write_calibrated(directory: str | Path, *, calibrated: dict[str, dict[str, f
     """Write ``calibrated.toml`` and ``calibrated.json`` into ``directory``.
 
     ``targets`` (per test: ``pair``, ``target_deg``, ``target_reachable``,
-    ``best_predicted_deg`` [deg], ``note``) goes into both files, ``targets`` key/tables.
+    ``best_predicted_deg`` [deg], ``note``) goes into ``calibrated.json`` (key
+    ``targets``) and into the TOML's comment header.
 
     Returns
     -------
@@ -116,6 +115,7 @@ def load_calibrated(path: str | Path) -> dict:
     class CalibratedFile(ConfigModel):
         soil_soil: ContactPair | None = field(None, description="soil-soil contact")
         soil_plate: ContactPair | None = field(None, description="soil-plate contact")
+        # files written on 2026-12-24 between 2d5340b and this fix carried a table
         targets: dict[str, dict] | None = field(
             None, description="per test: target_deg, target_reachable, best_predicted_deg")
 

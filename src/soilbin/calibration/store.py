@@ -275,7 +275,11 @@ def _connect(path: Path) -> sqlite3.Connection:
         a database of something else (the file is left as it is); or it stayed locked by
         another process for :data:`LOCK_WAIT_S`.
     """
-    db = sqlite3.connect(path, timeout=LOCK_WAIT_S)
+    try:
+        db = sqlite3.connect(path, timeout=LOCK_WAIT_S)
+    except sqlite3.OperationalError as exc:  # "unable to open database file"
+        raise InputError(f"{path}: cannot open the campaign store ({exc}); is the folder "
+                         "writable?") from None
     try:
         # Read before writing anything, so that a file that is not a store stays untouched.
         tables = {row[0] for row in db.execute(

@@ -7,7 +7,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``demo`` command."""
     p = subparsers.add_parser(
         "demo", help="verification table and a small settling bed (writes VTU/PVD)",
-        description="Runs the DEM contact-law checks (soilbin verify --only DEM laws), then "
+        description="Runs the DEM contact-law checks (those of soilbin verify), then "
         "settles a bed of r = 5 mm spheres in a box and writes it for ParaView "
         "(OUT/particles.pvd, and the box's walls OUT/walls.vtu). Prints a summary.")
     p.add_argument("--out", default="soilbin-demo", help="output folder (default soilbin-demo)")

@@ -390,7 +390,10 @@ def _largest_distance(a, b):
         dx = a[k, 0] - b[k, 0]
         dy = a[k, 1] - b[k, 1]
         dz = a[k, 2] - b[k, 2]
-        largest = max(largest, dx * dx + dy * dy + dz * dz)
+        d2 = dx * dx + dy * dy + dz * dz
+        if math.isnan(d2):  # NaN, as NumPy's max gives: "not < slack" forces a gather
+            return math.nan
+        largest = max(largest, d2)
     return math.sqrt(largest)
 
 

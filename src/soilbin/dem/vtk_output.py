@@ -297,28 +297,35 @@ class StateVtkWriter:
         self.directory = Path(directory)
         self.walls: Path | None = None
         """``walls.vtu`` once written (at the first frame), else None."""
+        self._walls_due = model.wall_count > 0
 
     def _scene_box(self, state) -> tuple[np.ndarray, np.ndarray]:
         """The box the walls are drawn in [m]: around the spheres and the posed meshes,
         padded by 5 % of its diagonal (at least two sphere diameters), within the domain
         (the domain is only the blow-up limit, often much larger)."""
         m = self.model
-        points = [state.position]
+        points = [np.asarray(state.position).reshape(-1, 3)]
         for body in m.meshes:
             rotation, translation = self._pose_at(body.kinematics, time=state.time)
             points.append(body.mesh.vertices @ np.asarray(rotation).T + translation)
         points = np.concatenate(points)
+        if len(points) == 0:  # nothing to draw around: the domain
+            return np.asarray(m.domain_lo, float), np.asarray(m.domain_hi, float)
         lo, hi = points.min(axis=0), points.max(axis=0)
-        pad = max(0.05 * float(np.linalg.norm(hi - lo)), 4.0 * float(m.radius.max()))
+        pad = max(0.05 * float(np.linalg.norm(hi - lo)),
+                  4.0 * float(m.radius.max()) if len(m.radius) else 0.0)
         return np.maximum(lo - pad, m.domain_lo), np.minimum(hi + pad, m.domain_hi)
 
     def __call__(self, state) -> None:
         """Write the current frame of ``state`` (and, at the first, the plane walls)."""
-        if self.walls is None and self.model.wall_count:
+        if self._walls_due:
+            self._walls_due = False  # once: planes do not move
             lo, hi = self._scene_box(state)
-            self.walls = vtk_write_walls(self.directory / "walls.vtu",
-                                         wall_point=self.model.wall_point,
-                                         wall_normal=self.model.wall_normal, lo=lo, hi=hi)
+            faces = plane_wall_faces(self.model.wall_point, self.model.wall_normal, lo, hi)
+            if any(len(f) >= 3 for f in faces):  # a file of no triangles would not read back
+                self.walls = vtk_write_walls(self.directory / "walls.vtu",
+                                             wall_point=self.model.wall_point,
+                                             wall_normal=self.model.wall_normal, lo=lo, hi=hi)
         self.particles.write_particles(
             step=state.step, time=state.time, positions=state.position,
             radii=self.model.radius, velocities=state.velocity, template_ids=self.template,
