@@ -119,7 +119,7 @@ def test_analysis_and_calibrated_json_are_strict(flagged):
 
 
 def test_json_text_writes_null_for_non_finite_numbers():
-    from soilbin.calibration.export import finite_json, json_text
+    from soilbin.strict_json import finite_json, json_text
 
     value = {"a": float("nan"), "b": [np.float64("inf"), 1.5], "c": np.array([np.nan, 2.0])}
     assert json_text(value) == '{"a": null, "b": [null, 1.5], "c": [null, 2.0]}'

@@ -153,7 +153,7 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
         analysis_dir = out_dir / "analysis"
         analysis_dir.mkdir(exist_ok=True)
         from soilbin.atomic import write_text_atomic
-        from soilbin.calibration.export import json_text
+        from soilbin.strict_json import json_text
         for key, a in analyses.items():
             # strict JSON: an empty target set's NaN ranges are written as null
             write_text_atomic(analysis_dir / f"{key}.json", json_text(a.as_dict(), indent=1))

@@ -15,45 +15,19 @@ boundary flags, target reachability, model warnings, verification). Both are wri
 atomically.
 
 Every JSON file of a campaign folder (``calibrated.json``, ``analysis/<test>.json``) goes
-through :func:`json_text`: non-finite numbers (the NaN ranges of an empty target set) are
-written as ``null``, so the files are strict JSON that any parser reads.
+through :func:`soilbin.strict_json.json_text`: non-finite numbers (the NaN ranges of an
+empty target set) are written as ``null``, so the files are strict JSON that any parser
+reads.
 """
 
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 
 from soilbin.atomic import write_text_atomic
+from soilbin.strict_json import json_text
 
 FIELD_ORDER = ("restitution", "rolling_friction", "static_friction")
-
-
-def finite_json(value):
-    """``value`` with every non-finite float (NaN, ±inf) replaced by None, recursively.
-
-    Dicts, lists and tuples are rebuilt; numpy scalars and arrays become Python numbers and
-    lists (through ``item()`` / ``tolist()``), so the result is plain JSON data.
-    """
-    if isinstance(value, dict):
-        return {k: finite_json(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [finite_json(v) for v in value]
-    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
-        return finite_json(value.tolist())    # numpy array or scalar
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
-def json_text(value, **kwargs) -> str:
-    """Strict JSON text of ``value`` (non-finite numbers as null, see :func:`finite_json`).
-
-    ``allow_nan=False``: a NaN that slips past the sanitising raises instead of writing
-    the bare ``NaN`` that strict parsers reject.
-    """
-    return json.dumps(finite_json(value), allow_nan=False, **kwargs)
 
 
 def calibrated_toml_text(calibrated: dict[str, dict[str, float]], *, campaign: str,

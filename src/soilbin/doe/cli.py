@@ -179,22 +179,10 @@ def _factor_option(value: str | None):
     return [c.strip() for c in value.split(",") if c.strip()], None
 
 
-def _json_ready(value):
-    import math
-
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {str(k): _json_ready(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_ready(v) for v in value]
-    return value
-
-
 def _print_json(data) -> None:
-    import json
+    from soilbin.strict_json import json_text
 
-    print(json.dumps(_json_ready(data), indent=2, allow_nan=False))
+    print(json_text(data, indent=2))
 
 
 def _fmt(value, digits: int = 6) -> str:

@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from soilbin.errors import InputError
+from soilbin.strict_json import finite_json
 
 LAYERS = ("top", "middle", "deep")
 METHODS = ("DEM", "SPH")
@@ -470,18 +471,8 @@ class CutComparison:
 
     def as_dict(self) -> dict:
         """JSON-ready dictionary (without the resampled series; NaN as None)."""
-        return _json_ready({f.name: getattr(self, f.name) for f in fields(self)
+        return finite_json({f.name: getattr(self, f.name) for f in fields(self)
                             if f.name != "series"})
-
-
-def _json_ready(value):
-    if isinstance(value, dict):
-        return {k: _json_ready(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_ready(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def _ratio(a: float, b: float) -> float:
