@@ -245,6 +245,11 @@ def test_optimize_joint_goals_from_one_table(tmp_path, capsys):
     (["--target", "35", "--goal", "Y2:in_range:5:3"],
      ["--goal 'Y2:in_range:5:3'", "low = 5.0 must be less than high = 3.0"]),
     (["--target", "35", "--goal", "Y2:in_range:5"], ["expected NAME:target:VALUE"]),
+    # a target set needs one target: asked for with another goal it would be left out
+    (["--minimize", "--plots", "figs"],
+     ["--plots needs one --target goal", "the goals are minimize Y1"]),
+    (["--target", "35", "--goal", "Y2:maximize", "--target-set", "4"],
+     ["--target-set needs one --target goal", "target Y1, maximize Y2"]),
 ])
 def test_optimize_bad_goals_exit_2_with_a_clear_message(factors_file, capsys, options, words):
     assert main(["doe", "optimize", TABLE3, "--response", "Y1", "--factors",

@@ -27,6 +27,9 @@ DESIGN_OPTIONS = {
     "--samples": ("latin-hypercube",),
 }
 
+TARGET_SET_LISTED = 12
+"""Settings of a single target's target set listed by ``doe optimize`` by default [-]."""
+
 ALPHA_OUT = 0.1
 """Default p-value above which ``--reduce`` removes a term [-] (as :func:`analyze`)."""
 
@@ -118,11 +121,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0,
                    help="seed of the starting points and of the target set "
                    "(default %(default)s)")
-    p.add_argument("--target-set", type=int, default=12, metavar="N",
-                   help="single target: list N well-spread settings that hit it (0: none; "
-                   "default %(default)s)")
+    p.add_argument("--target-set", type=int, default=None, metavar="N",
+                   help="single --target goal, two or more factors: list N well-spread "
+                   f"settings that hit it (0: none; default {TARGET_SET_LISTED})")
     p.add_argument("--plots", default=None, metavar="DIR",
-                   help="write the target-set picture (iso-line / iso-surface) to DIR")
+                   help="single --target goal, two or more factors: write the target-set "
+                   "picture (iso-line / iso-surface) to DIR")
     p.set_defaults(func=_with_warnings(_optimize))
 
 
@@ -495,9 +499,22 @@ def _optimize(args: argparse.Namespace) -> int:
     from soilbin.doe.optimization import optimize
     from soilbin.doe.results import read_results_csv
     from soilbin.doe.target_sets import target_set
+    from soilbin.errors import InputError
 
     goals = _goals(args)
     main = _read(args)
+    has_target_set = (len(goals) == 1 and goals[0].kind == "target"
+                      and main.surface.factor_count >= 2)
+    # Asked for but impossible: say so rather than list or draw nothing.
+    for option, given in (("--target-set", args.target_set is not None),
+                          ("--plots", args.plots is not None)):
+        if given and not has_target_set:
+            raise InputError(
+                f"{option} needs one --target goal and at least two factors (the target set "
+                f"is the settings that hit one target value); here the goals are "
+                f"{', '.join(f'{g.kind} {g.response}' for g in goals)} and the model has "
+                f"{main.surface.factor_count} factor(s). Leave {option} out")
+    listed = TARGET_SET_LISTED if args.target_set is None else args.target_set
     surfaces = [main.surface]
     if any(g.response != args.response for g in goals):
         columns, factors = _factor_option(args.factors)
@@ -513,8 +530,7 @@ def _optimize(args: argparse.Namespace) -> int:
                       max_solutions=args.solutions)
     tset = None
     written = []
-    if (len(goals) == 1 and goals[0].kind == "target" and main.surface.factor_count >= 2
-            and (args.target_set > 0 or args.plots)):
+    if has_target_set and (listed > 0 or args.plots):
         tset = target_set(main.surface, target=goals[0].target, seed=args.seed)
         if args.plots:
             from soilbin.doe import plots
@@ -525,13 +541,13 @@ def _optimize(args: argparse.Namespace) -> int:
     if args.json:
         data = result.as_dict()
         if tset is not None:
-            data["target_set"] = tset.as_dict(count=max(args.target_set, 1))
+            data["target_set"] = tset.as_dict(count=max(listed, 1))
         data["plots"] = written
         _print_json(data)
         return 0
     _print_solutions(result, main)
-    if tset is not None and args.target_set > 0:
-        _print_target_set(tset, args.target_set)
+    if tset is not None and listed > 0:
+        _print_target_set(tset, listed)
     for path in written:
         print(f"wrote {path}")
     return 0
