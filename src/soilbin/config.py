@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import difflib
 import tomllib
+import typing
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -45,56 +47,77 @@ def field(default: Any = ..., *, unit: str = "-", description: str = "", **const
                  **constraints)
 
 
-def _field_unit(model: type[BaseModel], loc: tuple) -> str | None:
-    """Find the unit of the field at ``loc`` inside ``model`` (None if unknown)."""
-    current: Any = model
-    unit = None
-    for part in loc:
-        if isinstance(part, int) or current is None or not hasattr(current, "model_fields"):
-            continue
-        info = current.model_fields.get(part)
-        if info is None:
-            return None
-        extra = info.json_schema_extra if isinstance(info.json_schema_extra, dict) else {}
-        unit = extra.get("unit")
-        annotation = info.annotation
-        current = _model_in_annotation(annotation)
-    return unit
+@dataclass(frozen=True)
+class _Location:
+    """Where an error's ``loc`` points inside a model: see :func:`_locate`."""
+
+    path: tuple
+    """``loc`` without the tags pydantic adds for a tagged union (``motion.tilt.axis`` is
+    the key ``motion.axis`` of a ``kind = "tilt"`` table)."""
+    unit: str | None
+    """Unit of the field at the end of ``loc`` (None if unknown)."""
+    sibling_keys: tuple[str, ...]
+    """The field names of the table that holds the last key (empty if unknown)."""
 
 
-def _keys_at(model: type[BaseModel], loc: tuple) -> list[str]:
-    """The field names of the table that holds the key at ``loc`` (empty if unknown).
+def _locate(model: type[BaseModel], loc: tuple) -> _Location:
+    """Walk ``loc`` through the nested models of ``model``.
 
     List indices and dictionary keys along ``loc`` are stepped over: they select an item of
-    a field, not another table.
+    a field, not another table. A union of models (a tagged union) is followed through the
+    member whose tag is the next part of ``loc``.
     """
-    current: Any = model
-    for part in loc[:-1]:
-        if current is None or not hasattr(current, "model_fields"):
-            return []
-        info = current.model_fields.get(part) if isinstance(part, str) else None
-        if info is not None:
-            current = _model_in_annotation(info.annotation)
-    return list(current.model_fields) if hasattr(current, "model_fields") else []
+    tables: list = [model]
+    path: list = []
+    unit = None
+    keys: tuple[str, ...] = ()
+    for part in loc:
+        if not isinstance(part, str):
+            path.append(part)
+            continue
+        keys = tuple(dict.fromkeys(k for t in tables for k in t.model_fields))
+        owner = next((t for t in tables if part in t.model_fields), None)
+        if owner is not None:
+            info = owner.model_fields[part]
+            extra = info.json_schema_extra if isinstance(info.json_schema_extra, dict) else {}
+            unit = extra.get("unit")
+            path.append(part)
+            tables = _models_in_annotation(info.annotation) or tables
+            continue
+        tagged = [t for t in tables if part in _tags(t)]
+        if len(tables) > 1 and len(tagged) == 1:
+            tables = tagged  # pydantic's tag of the union member, not a key
+            continue
+        path.append(part)  # a dictionary key or an unknown key
+        unit = None
+    return _Location(path=tuple(path), unit=unit, sibling_keys=keys)
 
 
-def _did_you_mean(model: type[BaseModel], loc: tuple) -> str:
-    """``" did you mean 'X'?"`` for the valid key closest to the unknown one at ``loc``."""
-    if not loc or not isinstance(loc[-1], str):
+def _tags(model: type[BaseModel]) -> set:
+    """The values of ``model``'s ``Literal`` fields with one value: its union tags."""
+    tags = set()
+    for info in model.model_fields.values():
+        if typing.get_origin(info.annotation) is Literal and len(info.annotation.__args__) == 1:
+            tags.add(info.annotation.__args__[0])
+    return tags
+
+
+def _did_you_mean(location: _Location) -> str:
+    """``" did you mean 'X'?"`` for the valid key closest to the unknown one at the end."""
+    if not location.path or not isinstance(location.path[-1], str):
         return ""
-    close = difflib.get_close_matches(loc[-1], _keys_at(model, loc), n=1)
+    close = difflib.get_close_matches(location.path[-1], location.sibling_keys, n=1)
     return f" did you mean '{close[0]}'?" if close else ""
 
 
-def _model_in_annotation(annotation: Any) -> type[BaseModel] | None:
-    """Return the pydantic model class inside a (possibly generic) annotation."""
+def _models_in_annotation(annotation: Any) -> list[type[BaseModel]]:
+    """The pydantic model classes inside a (possibly generic or union) annotation."""
     if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        return annotation
+        return [annotation]
+    found: list = []
     for arg in getattr(annotation, "__args__", ()) or ():
-        found = _model_in_annotation(arg)
-        if found is not None:
-            return found
-    return None
+        found += [m for m in _models_in_annotation(arg) if m not in found]
+    return found
 
 
 def describe_validation_error(error: ValidationError, model: type[BaseModel],
@@ -116,8 +139,9 @@ def _error_lines(error: ValidationError, model: type[BaseModel], outer: tuple) -
     unknown, lines = [], []
     for item in error.errors():
         loc = outer + tuple(item.get("loc", ()))
-        name = ".".join(str(p) for p in loc) or "(top level)"
-        unit = _field_unit(model, loc)
+        location = _locate(model, loc)
+        name = ".".join(str(p) for p in location.path) or "(top level)"
+        unit = location.unit
         value = item.get("input")
         kind = item.get("type", "")
         cause = (item.get("ctx") or {}).get("error")
@@ -129,11 +153,20 @@ def _error_lines(error: ValidationError, model: type[BaseModel], outer: tuple) -
             continue
         if kind == "extra_forbidden":
             unknown.append(f"unknown key '{name}' (a misspelling?"
-                           f"{_did_you_mean(model, loc)})")
+                           f"{_did_you_mean(location)})")
             continue
         if kind == "missing":
             lines.append(f"missing required field '{name}'"
                          + (f" [{unit}]" if unit and unit != "-" else ""))
+            continue
+        if kind in ("union_tag_invalid", "union_tag_not_found"):
+            # Which kind of table: name the tag key, not the whole table.
+            ctx = item.get("ctx") or {}
+            tag_key = ".".join(str(p) for p in location.path + (ctx["discriminator"].strip("'"),))
+            lines.append(f"field '{tag_key}' = {ctx['tag']!r}: expected one of "
+                         f"{ctx.get('expected_tags', '?')}" if "tag" in ctx
+                         else f"missing required field '{tag_key}': it says which kind of "
+                         "table this is")
             continue
         if kind == "value_error" and isinstance(value, dict):
             # A model-level rule: the input is the whole table, too long to repeat.
