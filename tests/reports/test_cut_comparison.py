@@ -2,9 +2,9 @@
 
 The folders are written with the rooms' own writers and result classes
 (:class:`soilbin.tillage.results.TillageSeries` + ``write_columns_csv`` for the DEM,
-:class:`soilbin.sph.results.CutTimeSeries` / ``SphCutSummary`` + ``soilbin.sph.io`` for
-the SPH), so they have exactly the formats ``soilbin till`` and ``soilbin sph-cut``
-write. The series are closed-form:
+:class:`soilbin.sph.results.CutTimeSeries` / ``SphCutSummary`` + ``write_columns_csv`` and
+``soilbin.sph.io`` for the SPH), so they have exactly the formats ``soilbin till`` and
+``soilbin sph-cut`` write. The series are closed-form:
 
 * DEM, sampled every 2 ms to 0.4 s (interval means): blade force
   ``(-(100 + 1000 t), 0, 50)`` N (t at the interval midpoint), soil torque about the axis
@@ -66,8 +66,8 @@ def sph_drive_torque(t):
 
 def write_dem_folder(folder):
     """A ``soilbin till`` output folder, written by the tillage room's own writers."""
+    from soilbin.tables import write_columns_csv
     from soilbin.tillage.results import TillageSeries
-    from soilbin.tillage.simulation import write_columns_csv
 
     series = TillageSeries(mesh_labels=["hub", "F00-L0"], omega=11.52)
     n = int(round(DEM_END / DEM_DT))
@@ -105,6 +105,7 @@ def write_sph_folder(folder):
     """A ``soilbin sph-cut`` output folder, written by the SPH room's own writers."""
     from soilbin.sph import io
     from soilbin.sph.results import CutTimeSeries, SphCutSummary
+    from soilbin.tables import write_columns_csv
 
     series = CutTimeSeries()
     for k in range(int(round(SPH_END / SPH_DT)) + 1):
@@ -129,7 +130,7 @@ def write_sph_folder(folder):
                             mean_blade_torque_Nm=0.0, particles=2400, steps=4079,
                             simulated_s=SPH_END, wall_s=2.0)
     folder.mkdir(parents=True)
-    io.write_csv(folder / "timeseries.csv", columns=series.columns())
+    write_columns_csv(folder / "timeseries.csv", series.columns())
     io.write_json(folder / "summary.json", summary.as_dict())
     return folder
 

@@ -63,7 +63,7 @@ def test_sph_cut_tiny_runs_and_reports(tmp_path):
     assert data["blade_work_J"] > 0 and data["plastic_work_J"] > 0
     assert data["mean_blade_force_N"] > 0
     assert data["energy_balance_residual"] < 0.1
-    from soilbin.sph.io import read_csv
+    from soilbin.tables import read_columns_csv as read_csv
 
     cols = read_csv(data["timeseries_csv"])
     assert cols["time_s"][-1] == pytest.approx(0.1, abs=0.006)
@@ -111,13 +111,3 @@ def test_example_single_blade_cut_runs():
     # 0.06 s: the blade enters the soil at about 0.025 s; the example asserts its sanity
     summary = module.main(0.06)
     assert summary["plastic_work_J"] > 0
-
-
-def test_csv_writes_a_negated_zero_as_zero(tmp_path):
-    import numpy as np
-
-    from soilbin.sph.io import read_csv, write_csv
-
-    path = write_csv(tmp_path / "t.csv", columns={"force_N": np.array([-0.0, -1.5, 0.0])})
-    assert path.read_text().splitlines() == ["force_N", "0", "-1.5", "0"]
-    assert read_csv(path)["force_N"].tolist() == [0.0, -1.5, 0.0]

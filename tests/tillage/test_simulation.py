@@ -157,13 +157,3 @@ def test_kinematics_from_user_units(tiny_run):
     assert summary.forward_speed_m_per_s == pytest.approx(1100 / 3600)
     assert setup.omega == pytest.approx(120 * 2 * math.pi / 60)
     assert summary.rotation_rpm == 120.0
-
-
-def test_columns_csv_writes_a_negated_zero_as_zero(tmp_path):
-    import numpy as np
-
-    from soilbin.tillage.simulation import write_columns_csv
-
-    path = write_columns_csv(tmp_path / "t.csv", {"a_N": np.array([-0.0, 2.5]),
-                                                   "b_N": np.array([-1e-300, -0.0])})
-    assert path.read_text().splitlines() == ["a_N,b_N", "0,-1e-300", "2.5,0"]

@@ -5,9 +5,10 @@ import re
 import subprocess
 import sys
 from pathlib import Path
+from typing import Annotated, Literal
 
 import pytest
-from pydantic import ValidationError, field_validator, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
 from soilbin.config import ConfigModel, field, input_error, validate
 from soilbin.errors import InputError
@@ -73,6 +74,38 @@ def test_config_unknown_key_suggests_the_closest_valid_key_at_its_level():
     assert str(info.value).splitlines() == [
         "unknown key 'pair.hgh_mm' (a misspelling? did you mean 'high_mm'?)",
         "unknown key 'pair.colour' (a misspelling?)"]
+
+
+class _Push(ConfigModel):
+    kind: Literal["push"] = "push"
+    speed: float = field(..., unit="m/s", gt=0)
+
+
+class _Turn(ConfigModel):
+    kind: Literal["turn"] = "turn"
+    rate: float = field(..., unit="rad/s", gt=0)
+
+
+class _Tool(ConfigModel):
+    motion: Annotated[_Push | _Turn, Field(discriminator="kind")] = field(...)
+
+
+@pytest.mark.parametrize(("motion", "lines"), [
+    # pydantic puts the tag in the location (motion.turn.rte): the user wrote motion.rte
+    ({"kind": "turn", "rte": 1.0},
+     ["unknown key 'motion.rte' (a misspelling? did you mean 'rate'?)",
+      "missing required field 'motion.rate' [rad/s]"]),
+    ({"kind": "turn", "rate": -1.0},
+     ["field 'motion.rate' = -1.0 rad/s: Input should be greater than 0"]),
+    ({"kind": "trun", "rate": 1.0}, ["field 'motion.kind' = 'trun': expected one of "
+                                     "'push', 'turn'"]),
+    ({"rate": 1.0}, ["missing required field 'motion.kind': it says which kind of table "
+                     "this is"]),
+])
+def test_config_errors_inside_a_tagged_union_name_the_keys_the_user_wrote(motion, lines):
+    with pytest.raises(InputError) as info:
+        validate(_Tool, {"motion": motion})
+    assert str(info.value).splitlines() == lines
 
 
 class _Row(ConfigModel):
@@ -188,3 +221,39 @@ def test_output_cut_off_by_a_closed_pipe_ends_quietly():
                          env={**os.environ, "CODE": code}, timeout=60)
     assert run.stdout == "row 0\nstatus 141\n"
     assert "Traceback" not in run.stderr and "BrokenPipe" not in run.stderr, run.stderr
+
+
+# json.dumps kept only where the text is a key or internal record, never a user's output
+INTERNAL_JSON_DUMPS = {
+    "strict_json.py": "the strict writer itself",
+    "calibration/spec.py": "campaign fingerprint (hashed)",
+    "calibration/store.py": "SQLite columns, read back by soilbin",
+    "calibration/campaign.py": "SQLite meta, read back by soilbin",
+    "calibration/verification_runs.py": "run key (hashed)",
+    "calibration/standin.py": "the analytic test double's record",
+    "tillage/soil_bin.py": "settled-bin key (hashed)",
+    "dem/checkpoint.py": "checkpoint metadata, read back by soilbin",
+}
+
+
+def test_user_facing_json_is_strict():
+    """Every JSON a user reads goes through soilbin.strict_json: no bare NaN (jq rejects it)."""
+    source = ROOT / "src" / "soilbin"
+    offenders = []
+    for path in sorted(source.rglob("*.py")):
+        name = path.relative_to(source).as_posix()
+        for number, line in enumerate(path.read_text().splitlines(), 1):
+            if "json.dumps(" in line and name not in INTERNAL_JSON_DUMPS:
+                offenders.append(f"{name}:{number}: {line.strip()}")
+    assert not offenders, "use soilbin.strict_json.json_text:\n" + "\n".join(offenders)
+
+
+def test_sph_summary_json_writes_nan_as_null(tmp_path):
+    import json
+    import math
+
+    from soilbin.sph.io import write_json
+
+    path = write_json(tmp_path / "s.json", {"mean_speed_m_per_s": math.nan, "n": 3})
+    assert json.loads(path.read_text(), parse_constant=lambda c: pytest.fail(c)) == {
+        "mean_speed_m_per_s": None, "n": 3}

@@ -28,10 +28,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _settle(args: argparse.Namespace) -> int:
-    import json
-
     from soilbin.benchcases.settling import lattice_side_for, run_settling
     from soilbin.errors import InputError
+    from soilbin.strict_json import json_text
 
     if args.particles < 14 or args.steps < 2:
         raise InputError(f"--particles {args.particles} / --steps {args.steps}: need at least 14 "
@@ -47,7 +46,7 @@ def _settle(args: argparse.Namespace) -> int:
         out["liggghts"] = ref.as_dict()
         out["ratio_to_liggghts"] = ours.particle_steps_per_s / ref.particle_steps_per_s
     if args.json:
-        print(json.dumps(out, indent=2))
+        print(json_text(out, indent=2))
         return 0
     print(f"soilbin  {ours.particles} particles x {ours.steps} steps, {ours.threads} threads: "
           f"{ours.particle_steps_per_s:.3g} particle-steps/s ({ours.wall_s:.2f} s), "

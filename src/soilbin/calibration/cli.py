@@ -8,7 +8,6 @@ library are imported at the top, so ``soilbin --help`` stays fast.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import warnings
 
@@ -86,8 +85,10 @@ def _calibrate(args: argparse.Namespace) -> int:
                                workers=args.workers, scheduler=args.scheduler, new=args.new,
                                progress=not args.no_progress, report=not args.no_report)
     if args.json:
+        from soilbin.strict_json import json_text
+
         keep = ("mean_deg", "sd_deg", "target_deg", "error_percent", "count", "failed")
-        print(json.dumps({
+        print(json_text({
             "calibrated": summary["calibrated"],
             "verification": {k: {f: v[f] for f in keep}
                              for k, v in summary["verification"].items()},

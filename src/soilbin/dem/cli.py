@@ -22,7 +22,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    import json
     import time
     from pathlib import Path
 
@@ -32,6 +31,7 @@ def _demo(args: argparse.Namespace) -> int:
     from soilbin.dem.solver import SolverDEM
     from soilbin.dem.vtk_output import StateVtkWriter
     from soilbin.errors import InputError
+    from soilbin.strict_json import json_text
 
     if args.particles < 14 or args.steps < 1 or args.frames < 1:
         raise InputError("--particles must be >= 14, --steps and --frames >= 1")
@@ -67,7 +67,7 @@ def _demo(args: argparse.Namespace) -> int:
         "walls_file": str(snapshot.walls) if snapshot.walls is not None else None,
     })
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(json_text(summary, indent=2))
     else:
         print(f"settled {n} spheres for {state.time:.3g} s in {wall:.1f} s "
               f"({summary['particle_steps_per_s']:.3g} particle-steps/s, {solver.threads} "

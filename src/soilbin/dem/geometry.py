@@ -433,11 +433,10 @@ class MeshLoadRecorder:
 
     def write_csv(self, path) -> None:
         """Write the time series as CSV (atomically)."""
-        from soilbin.atomic import write_text_atomic
+        from soilbin.tables import write_columns_csv
 
-        header = ["time_s"] + [f"{name}_{q}" for name in self.names
-                               for q in ("Fx_N", "Fy_N", "Fz_N", "Tx_Nm", "Ty_Nm", "Tz_Nm")]
-        lines = [",".join(header)]
-        lines += [",".join([f"{t:.9g}"] + [f"{v:.9g}" for v in row])
-                  for t, row in zip(self.times, self.rows, strict=True)]
-        write_text_atomic(path, "\n".join(lines) + "\n")
+        names = [f"{name}_{q}" for name in self.names
+                 for q in ("Fx_N", "Fy_N", "Fz_N", "Tx_Nm", "Ty_Nm", "Tz_Nm")]
+        rows = np.array(self.rows).reshape(len(self.rows), len(names))
+        write_columns_csv(path, {"time_s": np.array(self.times),
+                                 **{n: rows[:, i] for i, n in enumerate(names)}})

@@ -163,10 +163,9 @@ def print_report(records: list[dict], summary) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    import json
-
     from soilbin.atomic import write_text_atomic
     from soilbin.imaging.batch import measure_photo_batch
+    from soilbin.strict_json import json_text
 
     options = options_from_args(args)
     records, summary = measure_photo_batch(args.photos, options=options,
@@ -174,7 +173,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.csv:
         write_text_atomic(args.csv, _csv_text(records))
     if args.json:
-        print(json.dumps({"images": records, "summary": summary.as_dict(),
+        print(json_text({"images": records, "summary": summary.as_dict(),
                           "options": options.model_dump(mode="json")}, indent=2))
     else:
         print_report(records, summary)

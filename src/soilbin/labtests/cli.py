@@ -41,7 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    import json
+    from soilbin.strict_json import json_text
 
     if args.labtest == "repose":
         from soilbin.labtests.config import load_repose_config
@@ -62,7 +62,7 @@ def _run(args: argparse.Namespace) -> int:
     result = runner(config, out_dir=args.out, progress=not args.json)
     record = result.as_json()
     if args.json:
-        print(json.dumps(record, indent=2))
+        print(json_text(record, indent=2))
         # the same exit status as the text output: 1 when not settled / not reached
         failed = not record["settled"] if args.labtest == "repose" else not record["reached"]
         return 1 if failed else 0

@@ -64,15 +64,14 @@ def _run_scenes(args: argparse.Namespace) -> tuple[str, str]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    import json
-
     from soilbin.reports.cut_comparison import compare_cut_folders
+    from soilbin.strict_json import json_text
 
     dem_dir, sph_dir = (args.dem, args.sph) if not args.run else _run_scenes(args)
     result = compare_cut_folders(dem_dir, sph_dir, out_dir=args.out, interval=args.interval,
                                  figure=not args.no_plot)
     if args.json:
-        print(json.dumps(result.as_dict(), indent=2, sort_keys=True))
+        print(json_text(result.as_dict(), indent=2, sort_keys=True))
         return 0
     from soilbin.reports.cut_comparison import table_markdown
 

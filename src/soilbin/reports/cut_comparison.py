@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from soilbin.errors import InputError
-from soilbin.strict_json import finite_json
+from soilbin.strict_json import finite_json, json_text
 
 LAYERS = ("top", "middle", "deep")
 METHODS = ("DEM", "SPH")
@@ -127,13 +127,13 @@ def _folder(folder: str | Path, *, command: str) -> Path:
 def _read_table(path: Path, *, command: str, required: tuple[str, ...]
                 ) -> dict[str, np.ndarray]:
     """Read a header + float-rows CSV (the format both rooms write) into columns."""
-    from soilbin.sph.io import read_csv
+    from soilbin.tables import read_columns_csv
 
     if not path.is_file():
         raise InputError(f"{str(path)!r} is missing: the folder is not the output of a "
                          f"finished `soilbin {command}` run")
     try:
-        columns = read_csv(path)
+        columns = read_columns_csv(path)
     except (ValueError, StopIteration, IndexError) as exc:
         raise InputError(f"{str(path)!r} is not a `soilbin {command}` table: {exc}") from None
     missing = [name for name in required if name not in columns]
@@ -540,7 +540,7 @@ def compare_runs(dem: CutRun, sph: CutRun, *, interval: float | None = None,
     paths["summary_json"] = str(out / "cut_comparison.json")
     result = replace(result, **paths)
     write_text_atomic(out / "cut_comparison.json",
-                      json.dumps(result.as_dict(), indent=2, sort_keys=True) + "\n")
+                      json_text(result.as_dict(), indent=2, sort_keys=True) + "\n")
     return result
 
 

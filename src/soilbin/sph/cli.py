@@ -27,12 +27,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    import json
     import sys
     from pathlib import Path
 
     from soilbin.config import load_toml, validate
     from soilbin.sph.scene import CutScene, build_cut, scaled_scene
+    from soilbin.strict_json import json_text
 
     if args.scene is None:
         import tomllib
@@ -58,7 +58,7 @@ def _run(args: argparse.Namespace) -> int:
                          progress=not args.no_progress and sys.stderr.isatty())
     data = summary.as_dict()
     if args.json:
-        print(json.dumps(data, indent=2, sort_keys=True))
+        print(json_text(data, indent=2, sort_keys=True))
     else:
         print(f"soil particles        {summary.particles}")
         print(f"steps                 {summary.steps} ({summary.simulated_s:.3f} s simulated, "

@@ -10,6 +10,7 @@ import numpy as np
 from soilbin.sph.model import KIND_SOIL
 from soilbin.sph.results import LAYERS, CutTimeSeries, SphCutSummary, energy_totals
 from soilbin.sph.scene import CutScene, CutSetup
+from soilbin.tables import write_columns_csv
 
 
 def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: Path | None,
@@ -109,8 +110,8 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: Path | None,
     contact = mag > 0
     paths = {"timeseries_csv": "", "summary_json": "", "pvd_particles": "", "pvd_blade": ""}
     if out_dir is not None:
-        paths["timeseries_csv"] = str(io.write_csv(out_dir / "timeseries.csv",
-                                                   columns=series.columns()))
+        paths["timeseries_csv"] = str(write_columns_csv(out_dir / "timeseries.csv",
+                                                      series.columns()))
         if vtk_dir is not None:
             paths["pvd_particles"] = str(io.write_pvd(vtk_dir / "particles.pvd",
                                                       entries=pvd_p))

@@ -1,4 +1,4 @@
-"""Output of SPH runs: VTK files for ParaView (meshio), CSV time series and JSON.
+"""Output of SPH runs: VTK files for ParaView (meshio) and JSON (CSV: :mod:`soilbin.tables`).
 
 Every file is written atomically (:mod:`soilbin.atomic`): a crash never leaves a
 half-written file. Particles go to ``.vtu`` files (vertex cells) with point data
@@ -11,9 +11,6 @@ simulated time.
 
 from __future__ import annotations
 
-import csv
-import io
-import json
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -73,29 +70,8 @@ def write_pvd(path: str | Path, *, entries: list[tuple[float, str]]) -> Path:
     return write_text_atomic(path, "\n".join(lines))
 
 
-def write_csv(path: str | Path, *, columns: dict[str, np.ndarray]) -> Path:
-    """Write equal-length named columns as a CSV table with a header row."""
-    names = list(columns)
-    rows = zip(*(np.asarray(columns[k]).tolist() for k in names), strict=True)
-    buf = io.StringIO()
-    writer = csv.writer(buf)
-    writer.writerow(names)
-    for row in rows:
-        writer.writerow([f"{value + 0.0:.9g}" for value in row])  # -0.0 written as 0
-    return write_text_atomic(path, buf.getvalue())
-
-
-def read_csv(path: str | Path) -> dict[str, np.ndarray]:
-    """Read a table written by :func:`write_csv` back into named float columns."""
-    with open(path, newline="", encoding="utf-8") as f:
-        reader = csv.reader(f)
-        names = next(reader)
-        data = np.array([[float(c) for c in row] for row in reader])
-    if data.size == 0:
-        return {k: np.zeros(0) for k in names}
-    return {k: data[:, i] for i, k in enumerate(names)}
-
-
 def write_json(path: str | Path, data: dict) -> Path:
-    """Write ``data`` as indented JSON."""
-    return write_text_atomic(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
+    """Write ``data`` as indented, strict JSON (non-finite numbers as null)."""
+    from soilbin.strict_json import json_text
+
+    return write_text_atomic(path, json_text(data, indent=2, sort_keys=True) + "\n")

@@ -68,9 +68,9 @@ def _readable(value) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
-    import json
     import sys
 
+    from soilbin.strict_json import json_text
     from soilbin.tillage.scene import load_scene, scaled_scene
     from soilbin.tillage.soil_bin import resolve_calibrated
 
@@ -92,7 +92,7 @@ def _run(args: argparse.Namespace) -> int:
         record = estimate_run(scene, rate=args.rate)
         record["scale"] = args.scale
         if args.json:
-            print(json.dumps(record, indent=2, sort_keys=True))  # exact values
+            print(json_text(record, indent=2, sort_keys=True))  # exact values
         else:
             for key in sorted(record):
                 print(f"{key:32s} {_readable(record[key])}")
@@ -115,7 +115,7 @@ def _run(args: argparse.Namespace) -> int:
     record = summary.as_dict()
     record["scale"] = args.scale
     if args.json:
-        print(json.dumps(record, indent=2, sort_keys=True))
+        print(json_text(record, indent=2, sort_keys=True))
         return 0
     b = soil_bin.as_dict()
     made = "reused" if b["reused"] else f"prepared in {b['wall_s']:.0f} s"

@@ -12,13 +12,14 @@ series for ParaView.
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from pathlib import Path
 
 import numpy as np
 
+from soilbin.strict_json import json_text
+from soilbin.tables import write_columns_csv
 from soilbin.tillage.metrics import LAYER_NAMES
 from soilbin.tillage.results import (
     TillageSeries,
@@ -32,18 +33,6 @@ def particle_velocities(model, state) -> np.ndarray:
     """One velocity per particle (free spheres, then clumps' centres of mass) [m/s]."""
     free = model.gravity_mass > 0
     return np.concatenate([state.velocity[free], state.clump_velocity])
-
-
-def write_columns_csv(path: str | Path, columns: dict[str, np.ndarray]) -> Path:
-    """Write equal-length named columns as CSV (atomically); return the path."""
-    from soilbin.atomic import write_text_atomic
-
-    names = list(columns)
-    # + 0.0 turns -0.0 (a negated zero load) into 0 in the file
-    data = (np.column_stack([np.asarray(columns[n], float) for n in names]) + 0.0 if names
-            else [])
-    lines = [",".join(names)] + [",".join(f"{v:.9g}" for v in row) for row in data]
-    return write_text_atomic(path, "\n".join(lines) + "\n")
 
 
 class _StepLoads:
@@ -334,7 +323,7 @@ def _summarise(setup, series, *, recorder, model, state, initial, final, masses,
         from soilbin.atomic import write_text_atomic
 
         write_text_atomic(out / "summary.json",
-                          json.dumps(summary.as_dict(), indent=2, sort_keys=True))
+                          json_text(summary.as_dict(), indent=2, sort_keys=True))
     return summary
 
 

@@ -59,6 +59,7 @@ from soilbin.labtests.config import (
     SettleCriteria,
 )
 from soilbin.materials import ContactPair, Material, RollingModelName
+from soilbin.strict_json import json_text
 
 BIN_FORMAT = 2
 """Version of the bin preparation; part of the cache key (bump it when the procedure
@@ -624,7 +625,7 @@ def prepare_soil_bin(config: SoilBinConfig, *, cache_dir: str | Path | None,
         from soilbin.atomic import write_text_atomic
 
         write_text_atomic(path.with_suffix(".json"),
-                          json.dumps({"soil_bin": result.as_dict(),
+                          json_text({"soil_bin": result.as_dict(),
                                       "config": config.model_dump(mode="json")},
                                      indent=2, sort_keys=True))
     # check the saved file reads back into the same scene

@@ -18,8 +18,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    import json
-
+    from soilbin.strict_json import json_text
     from soilbin.verification import all_checks, run_checks
 
     checks = all_checks()
@@ -27,7 +26,7 @@ def _run(args: argparse.Namespace) -> int:
         checks = select_checks(checks, args.only)
     results = run_checks(checks)
     if args.json:
-        print(json.dumps([r.as_dict() for r in results], indent=2))
+        print(json_text([r.as_dict() for r in results], indent=2))
     else:
         print_table(results)
     return 0 if all(r.passed for r in results) else 1

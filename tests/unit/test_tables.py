@@ -1,0 +1,31 @@
+"""CSV tables of named columns (:mod:`soilbin.tables`)."""
+
+import numpy as np
+import pytest
+
+from soilbin.tables import read_columns_csv, write_columns_csv
+
+
+def test_a_negated_zero_is_written_as_zero(tmp_path):
+    path = write_columns_csv(tmp_path / "t.csv", {"a_N": np.array([-0.0, 2.5]),
+                                                   "b_N": np.array([-1e-300, -0.0])})
+    assert path.read_text().splitlines() == ["a_N,b_N", "0,-1e-300", "2.5,0"]
+
+
+def test_round_trip_keeps_nine_significant_digits(tmp_path):
+    values = np.array([1.0 / 3.0, -2.0e-7, 12345.678901, np.nan])
+    back = read_columns_csv(write_columns_csv(tmp_path / "t.csv", {"x_m": values}))["x_m"]
+    np.testing.assert_allclose(back[:3], values[:3], rtol=5e-9)  # %.9g: half an ulp of 9 digits
+    assert np.isnan(back[3])
+
+
+def test_no_rows_reads_back_as_empty_columns(tmp_path):
+    path = write_columns_csv(tmp_path / "t.csv", {"a": np.zeros(0), "b": np.zeros(0)})
+    assert path.read_text() == "a,b\n"
+    assert {k: v.size for k, v in read_columns_csv(path).items()} == {"a": 0, "b": 0}
+
+
+def test_columns_of_unequal_length_are_refused(tmp_path):
+    with pytest.raises(ValueError, match=r"a: 2, b: 3"):
+        write_columns_csv(tmp_path / "t.csv", {"a": np.zeros(2), "b": np.zeros(3)})
+    assert not (tmp_path / "t.csv").exists()
