@@ -187,6 +187,10 @@ def test_analyze_text_tables_fit_long_term_names(long_names_table, capsys):
                                                 "Mean Square", "F-value", "p-value"]
     assert any(line.startswith("static_friction*rolling_friction  ") for line in anova)
     _assert_columns_line_up(anova)
+    # the rule under the header spans the widest row (the significance words included)
+    lines = out.splitlines()
+    rule = lines[lines.index(anova[0]) + 1]
+    assert set(rule) == {"-"} and len(rule) == max(map(len, anova))
     coefficients = _block(out, "Term")
     assert len(coefficients) == 11  # header, intercept, 3 + 3 + 3 terms
     _assert_columns_line_up(coefficients)

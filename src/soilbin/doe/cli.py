@@ -220,10 +220,10 @@ def _table(header: list[str], rows: list[list[str]], *, left: tuple[int, ...] = 
                          for j, (cell, w) in enumerate(zip(cells, widths, strict=True))
                          ).rstrip()
 
-    lines = [line(header)]
-    if rule:
-        lines.append("-" * len(lines[0]))
-    return lines + [line(r) for r in rows]
+    body = [line(r) for r in rows]
+    # The rule spans the widest line: a last column without a header (the significance
+    # words of the ANOVA) is wider than the header line.
+    return [line(header)] + (["-" * max(map(len, [line(header), *body]))] if rule else []) + body
 
 
 def _read(args):
