@@ -72,6 +72,35 @@ def test_16_bit_colour_tiff_is_read_losslessly(tmp_path):
     assert abs(measure_repose_photo(path).mean_deg - 35.0) <= TOL_DEG
 
 
+def test_cmyk_jpeg_is_measured_as_its_rgb_version(tmp_path):
+    # Prepress software puts the greys of a photo in the black plate (K): read as four raw
+    # channels, K was taken as alpha and the photo looked blank.
+    grey = render_heap_photo(SyntheticHeap(left_angle_deg=31.0, right_angle_deg=38.0,
+                                           colour=False, seed=40)).image
+    cmyk = np.zeros(grey.shape + (4,), np.uint8)
+    cmyk[..., 3] = 255 - grey
+    Image.fromarray(cmyk, mode="CMYK").save(tmp_path / "cmyk.jpg", quality=92)
+    Image.fromarray(grey).convert("RGB").save(tmp_path / "rgb.jpg", quality=92)
+    image = read_photo(tmp_path / "cmyk.jpg")
+    assert image.shape == grey.shape + (3,) and image.dtype == np.uint8
+    cmyk_result = measure_repose_photo(tmp_path / "cmyk.jpg")
+    rgb_result = measure_repose_photo(tmp_path / "rgb.jpg")
+    assert cmyk_result.ok, cmyk_result.reason
+    assert abs(cmyk_result.left_deg - rgb_result.left_deg) <= 0.1
+    assert abs(cmyk_result.right_deg - rgb_result.right_deg) <= 0.1
+    assert abs(cmyk_result.left_deg - 31.0) <= TOL_DEG
+    assert abs(cmyk_result.right_deg - 38.0) <= TOL_DEG
+
+
+@pytest.mark.parametrize("mode", ["CMYK", "LAB", "YCbCr"])
+def test_tiff_colour_spaces_are_read_as_rgb(tmp_path, heap_photo, mode):
+    path = tmp_path / f"heap-{mode}.tif"
+    Image.fromarray(heap_photo.image).convert(mode).save(path)
+    with Image.open(path) as img:
+        expected = np.asarray(img.convert("RGB"))
+    assert np.array_equal(read_photo(path), expected)
+
+
 @pytest.mark.parametrize("orientation", range(1, 9))
 def test_exif_orientation_matches_pillow(tmp_path, orientation):
     stored = np.random.default_rng(orientation).integers(0, 255, (6, 9, 3), dtype=np.uint8)

@@ -2,8 +2,10 @@
 
 The pixel data is read with ``imageio`` (Pillow for JPEG/PNG/BMP, tifffile for TIFF, so
 16-bit colour TIFFs keep their 16 bits); the EXIF orientation tag is read with Pillow and
-applied here, so the array is the photo *as displayed*. Any file that cannot be read
-raises :class:`~soilbin.errors.InputError` naming the file.
+applied here, so the array is the photo *as displayed*. Files whose colour space is not
+grey or RGB (CMYK, YCbCr, CIELAB, HSV, as Pillow names them) are converted to RGB by
+Pillow. Any file that cannot be read raises :class:`~soilbin.errors.InputError` naming
+the file.
 """
 
 from __future__ import annotations
@@ -19,6 +21,10 @@ PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp")
 """File name endings taken as photos when a folder is given (compared in lower case)."""
 
 _EXIF_ORIENTATION_TAG = 0x0112
+
+_PILLOW_MODES_TO_RGB = frozenset({"CMYK", "YCbCr", "LAB", "HSV"})
+"""Pillow modes converted to RGB on reading: their raw channels are not grey or RGB(A) (a
+CMYK file's four channels would be taken as RGBA, its black plate as alpha)."""
 
 
 def apply_exif_orientation(image: np.ndarray, orientation: int) -> np.ndarray:
@@ -69,6 +75,20 @@ def read_exif_orientation(path: str | Path) -> int:
         return 1
 
 
+def _read_converted_to_rgb(path: Path) -> np.ndarray | None:
+    """Pixels of a CMYK, YCbCr, LAB or HSV file converted to RGB; None for other files."""
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        img = Image.open(path)
+    except (OSError, UnidentifiedImageError, ValueError, SyntaxError):
+        return None  # imageio has the last word on unreadable files
+    with img:
+        if img.mode not in _PILLOW_MODES_TO_RGB:
+            return None
+        return np.asarray(img.convert("RGB"))
+
+
 def read_photo(path: str | Path) -> np.ndarray:
     """Read a photo file into an array, upright as displayed.
 
@@ -82,7 +102,7 @@ def read_photo(path: str | Path) -> np.ndarray:
     -------
     ndarray of shape (rows, cols) or (rows, cols, channels)
         Pixel values in the file's own dtype (``uint8`` or ``uint16`` usually), with the
-        EXIF orientation applied.
+        EXIF orientation applied. CMYK, YCbCr, LAB and HSV files come as 8-bit RGB.
 
     Raises
     ------
@@ -101,7 +121,9 @@ def read_photo(path: str | Path) -> np.ndarray:
         with warnings.catch_warnings():
             # imageio tries its plugins in turn on an unknown file; some warn on import
             warnings.simplefilter("ignore", DeprecationWarning)
-            image = np.asarray(iio.imread(path, index=0))
+            image = _read_converted_to_rgb(path)
+            if image is None:
+                image = np.asarray(iio.imread(path, index=0))
     except Exception as exc:  # noqa: BLE001 -- every decoder failure means "unreadable"
         detail = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         if "backend" in detail:  # imageio's words for "no decoder recognises this file"
