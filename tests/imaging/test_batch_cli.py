@@ -108,6 +108,27 @@ def test_cli_all_measured_gives_status_zero_and_a_table(photo_dir, capsys):
     assert max(len(line) for line in out.splitlines()) <= 120
 
 
+def test_cli_notes_are_whole_lines_naming_the_photo(photo_dir, tmp_path, capsys):
+    cut = tmp_path / "cut_by_the_left_edge.png"  # measured, with a long warning
+    Image.fromarray(render_heap_photo(SyntheticHeap(width_px=480, height_px=360,
+                                                    center_fraction=0.15, seed=2)).image
+                    ).save(cut)
+    blank, broken = photo_dir / "blank.png", photo_dir / "broken.jpg"
+    assert main(["repose-image", str(cut), str(blank), str(broken), "--jobs", "1"]) == 1
+    lines = capsys.readouterr().out.splitlines()
+    notes = lines[lines.index(next(x for x in lines if x.startswith("└"))) + 1:]
+    # piped, nothing is wrapped: each note and the batch line are one line, however long
+    assert [n.split(":")[0] for n in notes] == [f"#1 {cut}", f"#2 {blank}", f"#3 {broken}",
+                                                "batch"], notes
+    assert "warning: heap cut by the left frame edge" in notes[0]
+    assert notes[0].endswith("fitted on its visible part")
+    assert notes[1].startswith(f"#2 {blank}: excluded: blank image")
+    # a read error names its file once
+    assert notes[2].startswith(f"#3 {broken}: error: cannot read this file as a photo")
+    assert notes[3].endswith("(one photo: no spread or confidence interval)")
+    assert len(notes[3]) > 120
+
+
 def test_cli_options_file_and_flags(photo_dir, tmp_path, capsys):
     options = tmp_path / "opts.toml"
     options.write_text('fit_method = "ransac"\ntoe_fraction = 0.2\n')

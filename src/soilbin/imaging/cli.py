@@ -137,29 +137,36 @@ def print_report(records: list[dict], summary) -> None:
                       _format(r["r2_left"], 4), _format(r["r2_right"], 4),
                       f"{r.get('points_left') or 0}/{r.get('points_right') or 0}",
                       f"[{colour}]{r['status']}[/{colour}]")
+        # each note names its photo, so a grep of a log finds it
+        photo = f"#{i} {escape(r['file'])}"
         if r["status"] != "ok":
-            notes.append(f"#{i} [{colour}]{r['status']}[/{colour}]: {escape(r['reason'])}")
-        notes += [f"#{i} [yellow]warning[/yellow]: {escape(w)}" for w in r.get("warnings") or []]
+            # a read error names the file already
+            reason = r["reason"].removeprefix(f"{r['file']}: ")
+            notes.append(f"{photo}: [{colour}]{r['status']}[/{colour}]: {escape(reason)}")
+        notes += [f"{photo}: [yellow]warning[/yellow]: {escape(w)}"
+                  for w in r.get("warnings") or []]
     # a pipe or a log file gets whole rows; rich would fit them to 80 columns
     console = Console(width=None if sys.stdout.isatty() else LOG_WIDTH)
     console.print(table)
+    # notes and the batch line are one line each, however long: no wrapping (soft_wrap)
     for note in notes:
-        console.print(note)
+        console.print(note, soft_wrap=True)
     left_out = summary.excluded + summary.errors
     head = (f"batch: {summary.count} of {len(records)} photos measured"
             + (f" ({summary.excluded} excluded, {summary.errors} failed (unreadable, or "
                "the options do not fit the photo), not in the "
                "statistics)" if left_out else ""))
     if summary.count == 0:
-        console.print(head + "; no angle of repose")
+        line = head + "; no angle of repose"
     elif summary.count == 1:
-        console.print(f"{head}; angle of repose {summary.mean_deg:.2f}° (one photo: no "
-                      "spread or confidence interval)")
+        line = (f"{head}; angle of repose {summary.mean_deg:.2f}° (one photo: no spread or "
+                "confidence interval)")
     else:
         low, high = summary.ci95_deg
-        console.print(f"{head}; angle of repose mean {summary.mean_deg:.2f}°, SD "
-                      f"{summary.std_deg:.2f}°, 95 % CI {low:.2f}° to {high:.2f}° "
-                      f"(Student t, {summary.count - 1} df)")
+        line = (f"{head}; angle of repose mean {summary.mean_deg:.2f}°, SD "
+                f"{summary.std_deg:.2f}°, 95 % CI {low:.2f}° to {high:.2f}° "
+                f"(Student t, {summary.count - 1} df)")
+    console.print(line, soft_wrap=True)
 
 
 def _run(args: argparse.Namespace) -> int:
