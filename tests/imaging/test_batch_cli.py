@@ -5,6 +5,7 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,6 +20,7 @@ from soilbin.imaging import (
     measure_photo_batch,
     render_heap_photo,
 )
+from soilbin.imaging.batch import skipped_files_note, skipped_image_files
 from soilbin.imaging.verification import CHECKS
 
 ANGLES = (33.0, 34.0, 35.0, 36.0, 37.0)
@@ -60,6 +62,35 @@ def test_folders_expand_to_sorted_photos_only(photo_dir):
         f"heap{i}.png" for i in range(5)]
     with pytest.raises(InputError, match="no such photo file or folder"):
         collect_photo_paths([photo_dir / "nope.png"])
+
+
+def test_folders_report_image_files_they_skip(photo_dir, tmp_path, capsys):
+    folder = tmp_path / "phone"
+    folder.mkdir()
+    (folder / "heap.png").write_bytes((photo_dir / "heap0.png").read_bytes())
+    for name in ("IMG_0001.HEIC", "raw.CR2", "._IMG_0001.HEIC", "angles.csv", "run.json"):
+        (folder / name).write_bytes(b"x")
+    # the Mac's hidden side file and the tool's own outputs are not photos: not listed
+    assert skipped_image_files([folder]) == [folder / "IMG_0001.HEIC", folder / "raw.CR2"]
+    note = (f"skipped 2 files: {folder / 'IMG_0001.HEIC'}, {folder / 'raw.CR2'} (HEIC, CR2 "
+            "are not supported; export JPEG, PNG or TIFF)")
+    assert main(["repose-image", str(folder), "--jobs", "1"]) == 0
+    assert note in capsys.readouterr().out.splitlines()
+    assert main(["repose-image", str(folder), "--json"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["summary"]["count"] == 1  # stdout stays pure JSON
+    assert note in captured.err
+    heic_only = tmp_path / "heic_only"
+    heic_only.mkdir()
+    (heic_only / "IMG_0002.heic").write_bytes(b"x")
+    assert main(["repose-image", str(heic_only)]) == 2
+    assert (f"no photos (.jpg, .jpeg, .png, .tif, .tiff, .bmp) in {heic_only}; skipped 1 "
+            f"file: {heic_only / 'IMG_0002.heic'} (HEIC is not supported"
+            ) in capsys.readouterr().err
+    many = [Path(f"IMG_{i}.heif") for i in range(7)]
+    assert skipped_files_note(many).startswith(
+        "skipped 7 files: IMG_0.heif, IMG_1.heif, IMG_2.heif, IMG_3.heif, IMG_4.heif and 2 more "
+        "(HEIC is not")
 
 
 def test_batch_on_two_workers_keeps_order_and_excludes_failures(photo_dir, tmp_path):

@@ -112,6 +112,62 @@ def batch_summary(records: Sequence[dict]) -> BatchSummary:
     return BatchSummary(n, excluded, errors, mean, std, (mean - half, mean + half), half)
 
 
+UNREAD_IMAGE_SUFFIXES = (".heic", ".heif", ".avif", ".webp", ".gif", ".jp2", ".jxl", ".dng",
+                         ".cr2", ".cr3", ".nef", ".arw", ".raf", ".orf", ".rw2")
+"""Image file endings that a folder may hold but are not read: reported when skipped."""
+
+_NOTE_NAME_COUNT = 5  # skipped files named in a note; the rest are counted
+
+
+def _folder_files(folder: Path) -> tuple[list[Path], list[Path]]:
+    """Photos of a folder, and its image files in a format that is not read."""
+    photos, unread = [], []
+    for path in sorted(p for p in folder.iterdir() if p.is_file()):
+        suffix = path.suffix.lower()
+        if suffix in PHOTO_SUFFIXES:
+            photos.append(path)
+        elif suffix in UNREAD_IMAGE_SUFFIXES and not path.name.startswith("."):
+            unread.append(path)  # hidden ones are a Mac's ._ side files, not photos
+    return photos, unread
+
+
+def skipped_image_files(paths: Sequence[str | Path]) -> list[Path]:
+    """Image files in the given folders that are skipped for their format (HEIC, raw, ...).
+
+    Parameters
+    ----------
+    paths : sequence of path-like
+        Photo files and folders, as for :func:`collect_photo_paths`; files and missing paths
+        are ignored.
+
+    Returns
+    -------
+    list of Path
+        Files ending in :data:`UNREAD_IMAGE_SUFFIXES`, hidden files left out, by folder and
+        name. Other files (CSV, JSON, notes) are not images and not listed.
+    """
+    return [p for entry in paths if Path(entry).is_dir()
+            for p in _folder_files(Path(entry))[1]]
+
+
+def skipped_files_note(skipped: Sequence[Path]) -> str:
+    """One line naming the skipped image files and their formats, and what to do.
+
+    Examples
+    --------
+    >>> skipped_files_note([Path("photos/IMG_1.HEIC")])
+    'skipped 1 file: photos/IMG_1.HEIC (HEIC is not supported; export JPEG, PNG or TIFF)'
+    """
+    names = ", ".join(str(p) for p in skipped[:_NOTE_NAME_COUNT])
+    if len(skipped) > _NOTE_NAME_COUNT:
+        names += f" and {len(skipped) - _NOTE_NAME_COUNT} more"
+    kinds = list(dict.fromkeys("HEIC" if p.suffix.lower() == ".heif" else p.suffix[1:].upper()
+                               for p in skipped))
+    verb = "is" if len(kinds) == 1 else "are"
+    return (f"skipped {len(skipped)} file{'s' if len(skipped) > 1 else ''}: {names} "
+            f"({', '.join(kinds)} {verb} not supported; export JPEG, PNG or TIFF)")
+
+
 def collect_photo_paths(paths: Sequence[str | Path]) -> list[Path]:
     """Expand folders into their photo files (not recursive), keep files as given.
 
@@ -119,7 +175,8 @@ def collect_photo_paths(paths: Sequence[str | Path]) -> list[Path]:
     ----------
     paths : sequence of path-like
         Photo files and folders. A folder contributes its files ending in
-        :data:`~soilbin.imaging.photo.PHOTO_SUFFIXES`, sorted by name.
+        :data:`~soilbin.imaging.photo.PHOTO_SUFFIXES`, sorted by name; image files in
+        other formats are skipped (see :func:`skipped_image_files`).
 
     Returns
     -------
@@ -129,22 +186,24 @@ def collect_photo_paths(paths: Sequence[str | Path]) -> list[Path]:
     Raises
     ------
     InputError
-        If a path does not exist, or no photo is found at all.
+        If a path does not exist, or no photo is found at all (the message names the image
+        files skipped for their format).
     """
     found: list[Path] = []
     for entry in paths:
         path = Path(entry)
         if path.is_dir():
-            found += sorted(p for p in path.iterdir()
-                            if p.is_file() and p.suffix.lower() in PHOTO_SUFFIXES)
+            found += _folder_files(path)[0]
         elif path.exists():
             found.append(path)
         else:
             raise InputError(f"{path}: no such photo file or folder")
     unique = list(dict.fromkeys(found))
     if not unique:
+        skipped = skipped_image_files(paths)
         raise InputError(f"no photos ({', '.join(PHOTO_SUFFIXES)}) in "
-                         f"{', '.join(str(p) for p in paths)}")
+                         f"{', '.join(str(p) for p in paths)}"
+                         + (f"; {skipped_files_note(skipped)}" if skipped else ""))
     return unique
 
 

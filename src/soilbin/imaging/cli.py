@@ -115,8 +115,12 @@ LOG_WIDTH = 120
 """Line width of the report when standard output is not a terminal [characters]."""
 
 
-def print_report(records: list[dict], summary) -> None:
-    """Print the per-photo table, the reasons and warnings, and the batch statistics."""
+def print_report(records: list[dict], summary, skipped_note: str | None = None) -> None:
+    """Print the per-photo table, the reasons and warnings, and the batch statistics.
+
+    ``skipped_note`` (the image files of the folders that were not read) is printed after
+    the notes of the photos.
+    """
     import sys
     from pathlib import Path
 
@@ -149,7 +153,7 @@ def print_report(records: list[dict], summary) -> None:
     console = Console(width=None if sys.stdout.isatty() else LOG_WIDTH)
     console.print(table)
     # notes and the batch line are one line each, however long: no wrapping (soft_wrap)
-    for note in notes:
+    for note in notes + ([escape(skipped_note)] if skipped_note else []):
         console.print(note, soft_wrap=True)
     left_out = summary.excluded + summary.errors
     head = (f"batch: {summary.count} of {len(records)} photos measured"
@@ -170,18 +174,28 @@ def print_report(records: list[dict], summary) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    import sys
+
     from soilbin.atomic import write_text_atomic
-    from soilbin.imaging.batch import measure_photo_batch
+    from soilbin.imaging.batch import (
+        measure_photo_batch,
+        skipped_files_note,
+        skipped_image_files,
+    )
     from soilbin.strict_json import json_text
 
     options = options_from_args(args)
     records, summary = measure_photo_batch(args.photos, options=options,
                                            overlay_dir=args.overlay_dir, jobs=args.jobs)
+    skipped = skipped_image_files(args.photos)
+    note = skipped_files_note(skipped) if skipped else None
     if args.csv:
         write_text_atomic(args.csv, _csv_text(records))
     if args.json:
         print(json_text({"images": records, "summary": summary.as_dict(),
                           "options": options.model_dump(mode="json")}, indent=2))
+        if note:  # standard output stays one JSON object
+            print(f"soilbin repose-image: {note}", file=sys.stderr)
     else:
-        print_report(records, summary)
+        print_report(records, summary, note)
     return 0 if all(r["status"] == "ok" for r in records) else 1
