@@ -202,3 +202,130 @@ def test_a_store_locked_by_another_process_is_a_clear_error(tmp_path, monkeypatc
     finally:
         other.close()
     CampaignStore.open(tmp_path, fingerprint="abc").close()  # free again
+
+
+@pytest.mark.skipif(os.name != "posix", reason="the folder lock is POSIX flock")
+def test_a_second_campaign_in_a_running_folder_is_refused(tmp_path):
+    first = CampaignStore.open(tmp_path, fingerprint="abc")
+    try:
+        # a second opening (another process, or this one) would redo the first's queued runs
+        with pytest.raises(InputError, match=rf"a campaign is running in this folder \(pid "
+                           rf"{os.getpid()} on .*\); wait for it to finish, or use another"):
+            CampaignStore.open(tmp_path, fingerprint="abc")
+        with pytest.raises(InputError, match="a campaign is running in this folder"):
+            CampaignStore.open(tmp_path, fingerprint="other", new=True)  # nor moved away
+        assert (tmp_path / "campaign.sqlite").exists()
+    finally:
+        first.close()
+    CampaignStore.open(tmp_path, fingerprint="abc").close()  # free once the first closes
+
+
+def test_staging_left_by_a_kill_is_cleared_when_the_campaign_resumes(tmp_path):
+    CampaignStore.open(tmp_path, fingerprint="abc").close()
+    stale = tmp_path / "runs" / ".staging" / "design__repose__p003__r00__a0-1234abcd"
+    stale.mkdir(parents=True)
+    (stale / "heap.vtu").write_text("half written")
+    CampaignStore.open(tmp_path, fingerprint="abc").close()
+    assert not (tmp_path / "runs" / ".staging").exists()
+
+
+def test_an_output_path_that_is_a_file_is_refused_before_any_run(write_campaign, campaign_text,
+                                                                 tmp_path, capsys):
+    from soilbin.cli import main
+
+    path = write_campaign(campaign_text())
+    (tmp_path / "afile").write_text("x")
+    assert main(["calibrate", str(path), "--out", str(tmp_path / "afile"),
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "afile: is a file, not a folder" in err and "Traceback" not in err
+
+
+def test_a_bad_scheduler_address_is_a_clear_error():
+    from distributed import Client
+
+    from soilbin.calibration.executor import _connect_scheduler
+
+    with pytest.raises(InputError, match=r"--scheduler 'notaurl': cannot connect to a Dask "
+                       r"scheduler there \(.*port.*\); expected an address such as tcp://"):
+        _connect_scheduler(Client, "notaurl")
+
+
+_ORPHAN_SCRIPT = """
+import multiprocessing, os, sys, time
+from soilbin.calibration.executor import single_threaded_worker
+
+def child(path):
+    single_threaded_worker()
+    with open(path, "w") as f:
+        f.write(str(os.getpid()))
+    time.sleep(60)
+
+if __name__ == "__main__":
+    p = multiprocessing.get_context("spawn").Process(target=child, args=(sys.argv[1],))
+    p.start()
+    time.sleep(60)
+"""
+
+
+@pytest.mark.skipif(os.name != "posix", reason="SIGKILL and process groups")
+def test_a_worker_ignores_ctrl_c_and_exits_when_the_campaign_process_is_killed(tmp_path):
+    script = tmp_path / "orphan.py"
+    script.write_text(_ORPHAN_SCRIPT)
+    pid_file = tmp_path / "child.pid"
+    parent = subprocess.Popen([sys.executable, str(script), str(pid_file)],
+                              start_new_session=True)
+    try:
+        deadline = time.time() + 60
+        while not (pid_file.exists() and pid_file.read_text()) and time.time() < deadline:
+            time.sleep(0.05)
+        child = int(pid_file.read_text())
+        os.kill(child, signal.SIGINT)  # a terminal's Ctrl-C reaches the whole group
+        time.sleep(0.3)
+        os.kill(child, 0)  # still alive: the campaign process stops its workers itself
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait()
+        deadline = time.time() + 10 * 1.0
+        while time.time() < deadline:
+            try:
+                os.kill(child, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.1)
+        else:
+            os.kill(child, signal.SIGKILL)
+            pytest.fail("the worker outlived the killed campaign process by 10 s")
+    finally:
+        if parent.poll() is None:
+            os.killpg(parent.pid, signal.SIGKILL)
+
+
+@pytest.mark.skipif(os.name != "posix", reason="process groups")
+def test_ctrl_c_stops_a_campaign_at_once_without_traceback(write_campaign, campaign_text,
+                                                           tmp_path):
+    path = write_campaign(campaign_text(sleep_s=30.0))
+    out = tmp_path / "c"
+    proc = subprocess.Popen([sys.executable, "-m", "soilbin.cli", "calibrate", str(path),
+                             "--out", str(out), "--workers", "2", "--no-progress",
+                             "--no-report"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline:  # until both workers are in their 30 s runs
+            if (out / "runs" / ".staging").exists() and \
+                    len(os.listdir(out / "runs" / ".staging")) >= 2:
+                break
+            assert proc.poll() is None, proc.stderr.read().decode()
+            time.sleep(0.1)
+        sent = time.time()
+        os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C in a terminal: the whole group
+        _, err = proc.communicate(timeout=20)
+        waited = time.time() - sent
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err.decode()
+    assert "interrupted" in err.decode() and "Traceback" not in err.decode(), err.decode()
+    assert waited < 10.0, f"took {waited:.1f} s to stop: it waited for the runs"
+    rows = _rows(out / "campaign.sqlite")
+    assert all(r[1] in ("pending", "running") for r in rows)  # redone on resume

@@ -140,7 +140,8 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
         execute_runs(store, label="verification runs", **run_options)
         verification = {t.key: verification_stats(store, t.key,
                                                    parameters=analyses[t.key].calibrated,
-                                                   target_deg=targets[t.key]["value_deg"])
+                                                   target_deg=targets[t.key]["value_deg"],
+                                                   repeats=campaign.verification_repeats)
                         for t in campaign.test}
         calibrated = {}
         for a in analyses.values():

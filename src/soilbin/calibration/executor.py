@@ -78,9 +78,52 @@ WORKER_ENVIRONMENT = {"NUMBA_NUM_THREADS": "1"}
 worker per core (two threads per worker on two cores only add contention)."""
 
 
+PARENT_CHECK_S = 1.0
+"""How often a local worker checks that the campaign process is still alive [s]."""
+
+
 def single_threaded_worker() -> None:
-    """Initializer of a local worker process: one Numba thread (before Numba is imported)."""
+    """Initializer of a local worker process.
+
+    One Numba thread (set before Numba is imported). Ctrl-C is left to the campaign
+    process, which stops the workers itself: a terminal sends SIGINT to the whole process
+    group, and a worker that took it would print a traceback and hang the shutdown. And
+    the worker exits when the campaign process is gone (``kill -9``), instead of running
+    the queue on as an orphan beside the resumed campaign.
+    """
     os.environ.update(WORKER_ENVIRONMENT)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
+
+    def exit_with_parent() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_CHECK_S)
+        os._exit(1)
+
+    threading.Thread(target=exit_with_parent, daemon=True, name="soilbin-parent").start()
+
+
+@contextmanager
+def _sigint_ignored_by_children():
+    """Processes started inside keep SIGINT ignored (the disposition survives exec)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _stop_workers(pool) -> None:
+    """Terminate the local pool's processes now (Ctrl-C: their runs are redone on resume)."""
+    terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
+    if terminate is not None:
+        terminate()
+        return
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        process.terminate()
 
 
 def local_pool(workers: int):
@@ -99,8 +142,9 @@ def local_cluster(workers: int, *, processes: bool = True):
     from distributed import LocalCluster
 
     extra = {"env": WORKER_ENVIRONMENT} if processes else {}
-    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
-                        dashboard_address=None, **extra)
+    with _sigint_ignored_by_children():  # Ctrl-C is the campaign process's, as for local
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
+                            dashboard_address=None, **extra)
 
 
 def perform_run(config: dict, campaign_dir: str, timeout_s: float) -> dict:
@@ -299,7 +343,7 @@ def _drive_local(store, todo, *, workers, scheduler, dask_processes, timeout_s, 
                  base_seed, bar) -> None:
     from concurrent.futures import FIRST_COMPLETED, wait
 
-    directory = str(store.directory)
+    directory = str(store.directory.resolve())
     pool = local_pool(workers)
     running = {}
     try:
@@ -317,6 +361,9 @@ def _drive_local(store, todo, *, workers, scheduler, dask_processes, timeout_s, 
                     store.mark_queued(retry["run_key"])
                     running[pool.submit(perform_run, retry["config"], directory,
                                         timeout_s)] = retry
+    except BaseException:  # Ctrl-C: stop now, not after the runs in progress
+        _stop_workers(pool)
+        raise
     finally:
         pool.shutdown(wait=not running, cancel_futures=True)
 
@@ -332,17 +379,35 @@ def _outcome_of(future, row: dict) -> dict:
                 "finished_at": now, "wall_s": 0.0}
 
 
+SCHEDULER_TIMEOUT_S = 30.0
+"""How long connecting to ``--scheduler`` may take [s]."""
+
+
+def _connect_scheduler(client_class, address: str):
+    """A Dask client of the scheduler at ``address``; an unusable address is an InputError."""
+    from soilbin.errors import InputError
+
+    try:
+        return client_class(address, timeout=SCHEDULER_TIMEOUT_S)
+    except (OSError, ValueError, TimeoutError) as exc:
+        raise InputError(f"--scheduler {address!r}: cannot connect to a Dask scheduler "
+                         f"there ({exc}); expected an address such as "
+                         "tcp://host:8786 of a running scheduler (the runs are stored: "
+                         "run again with a working --scheduler to resume)") from None
+
+
 def _drive_dask(store, todo, *, workers, scheduler, dask_processes, timeout_s, retries,
                 base_seed, bar) -> None:
     from distributed import Client, as_completed
 
     cluster = None
     if scheduler:
-        client = Client(scheduler)
+        client = _connect_scheduler(Client, scheduler)
     else:
         cluster = local_cluster(workers, processes=dask_processes)
         client = Client(cluster)
-    directory = str(store.directory)
+    # absolute: a worker's working folder is not this process's
+    directory = str(store.directory.resolve())
     rows = {}
     try:
         futures = []

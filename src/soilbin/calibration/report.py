@@ -275,16 +275,19 @@ def report_from_folder(campaign_dir: str | Path) -> Path:
     from soilbin.calibration.spec import load_campaign
     from soilbin.calibration.store import CampaignStore
     from soilbin.calibration.verification_runs import verification_stats
+    from soilbin.outdir import prepare_output_dir
 
     directory = Path(campaign_dir)
     store = CampaignStore.open(directory)
     try:
+        prepare_output_dir(directory / "report", what="report folder")
         campaign = load_campaign(directory / "campaign.toml")
         targets = json.loads(store.meta("targets") or "{}")
         analyses = {t.key: analyze_test(store, campaign, t, target=targets[t.key])
                     for t in campaign.test}
         verification = {k: verification_stats(store, k, parameters=a.calibrated,
-                                               target_deg=targets[k]["value_deg"])
+                                               target_deg=targets[k]["value_deg"],
+                                               repeats=campaign.verification_repeats)
                         for k, a in analyses.items()}
         return write_report(directory, campaign=campaign, store=store, analyses=analyses,
                             verification=verification, targets=targets)

@@ -3,6 +3,7 @@
 Layout of a campaign folder::
 
     campaign.sqlite        the store (WAL mode), one row per run attempt
+    campaign.lock          while a campaign runs: held (flock) by its process
     campaign.toml          the campaign as run (normalised)
     runs/<run key>/        artifacts of each finished run (moved in atomically)
     runs/.staging/         artifacts being written (never read)
@@ -17,7 +18,10 @@ verification), ``repeat``, ``attempt`` (0, then 1 for the retry), ``point_type``
 ``soilbin_version``, ``host``, ``artifacts`` (folder relative to the campaign folder).
 
 Only the process that drives the campaign writes to the database; workers return their
-outcome. A run is committed as ``done`` only after its artifact folder has been moved
+outcome. That process holds an exclusive lock on ``campaign.lock`` while the store is
+open, so a second ``soilbin calibrate`` on the same folder is refused instead of redoing
+the first one's queued runs (POSIX ``flock``; where it is missing, Windows, no lock).
+A run is committed as ``done`` only after its artifact folder has been moved
 into place, so a ``kill -9`` at any moment leaves either a finished run (kept) or an
 unfinished one (run again on resume, with the same seed).
 
@@ -31,7 +35,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import shutil
+import socket
 import sqlite3
 import time
 from pathlib import Path
@@ -39,6 +45,7 @@ from pathlib import Path
 from soilbin.errors import InputError
 
 DATABASE_NAME = "campaign.sqlite"
+LOCK_NAME = "campaign.lock"
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -97,9 +104,11 @@ def artifact_folder_name(key: str) -> str:
 class CampaignStore:
     """The SQLite store of a campaign folder (open with :meth:`open`)."""
 
-    def __init__(self, directory: Path, connection: sqlite3.Connection):
+    def __init__(self, directory: Path, connection: sqlite3.Connection,
+                 lock: tuple[int, Path] | None = None):
         self.directory = directory
         self._db = connection
+        self._lock = lock
 
     # -- opening ---------------------------------------------------------------------
     @classmethod
@@ -125,7 +134,8 @@ class CampaignStore:
         ------
         InputError
             The folder holds a campaign with another fingerprint (and ``new`` is False),
-            or (``fingerprint`` None) it holds no campaign.
+            (``fingerprint`` None) it holds no campaign, another process runs a campaign
+            in it, or the store cannot be written.
         """
         directory = Path(directory)
         path = directory / DATABASE_NAME
@@ -133,6 +143,25 @@ class CampaignStore:
             if not path.exists():
                 raise InputError(f"{directory}: not a campaign folder (no {DATABASE_NAME})")
             return cls(directory, _connect(path))
+        from soilbin.outdir import prepare_output_dir
+
+        prepare_output_dir(directory, what="campaign folder")
+        lock = _lock_folder(directory)
+        try:
+            return cls._open_locked(directory, path, lock, fingerprint=fingerprint,
+                                    campaign_text=campaign_text,
+                                    fingerprint_data=fingerprint_data, new=new)
+        except BaseException:
+            _unlock(lock)
+            raise
+
+    @classmethod
+    def _open_locked(cls, directory: Path, path: Path, lock: tuple[int, Path] | None, *,
+                     fingerprint: str, campaign_text: str, fingerprint_data: dict | None,
+                     new: bool) -> CampaignStore:
+        """:meth:`open` for running a campaign, once this process holds the folder."""
+        # Staging folders of runs cut off by a kill: no worker writes them any more.
+        shutil.rmtree(directory / "runs" / ".staging", ignore_errors=True)
         if path.exists():
             db = _connect(path)
             stored = _meta(db, "fingerprint")
@@ -149,8 +178,8 @@ class CampaignStore:
                 db.close()
                 _move_previous(directory)
             else:
-                return cls(directory, db)
-        directory.mkdir(parents=True, exist_ok=True)
+                _check_writable(db, path)
+                return cls(directory, db, lock)
         db = _connect(path)
         with db:
             db.execute("INSERT OR REPLACE INTO meta VALUES ('fingerprint', ?)", (fingerprint,))
@@ -160,11 +189,13 @@ class CampaignStore:
         if campaign_text:
             from soilbin.atomic import write_text_atomic
             write_text_atomic(directory / "campaign.toml", campaign_text)
-        return cls(directory, db)
+        return cls(directory, db, lock)
 
     def close(self) -> None:
-        """Close the database connection."""
+        """Close the database connection (and let go of the folder)."""
         self._db.close()
+        _unlock(self._lock)
+        self._lock = None
 
     def meta(self, key: str) -> str | None:
         """A value of the ``meta`` table (None if absent)."""
@@ -293,6 +324,8 @@ def _connect(path: Path) -> sqlite3.Connection:
         db.executescript(_SCHEMA)
     except sqlite3.OperationalError as exc:  # locked, unreadable: not the content's fault
         db.close()
+        if "readonly" in str(exc):
+            raise InputError(_read_only(path, exc)) from None
         raise InputError(f"{path}: cannot use the campaign store ({exc}): another soilbin "
                          "process may be running this campaign folder (wait for it, or use "
                          "another --out), or the folder is not writable") from None
@@ -303,6 +336,69 @@ def _connect(path: Path) -> sqlite3.Connection:
         db.close()
         raise
     return db
+
+
+def _check_writable(db: sqlite3.Connection, path: Path) -> None:
+    """Refuse a store that can be read but not written (a read-only copy of a campaign)."""
+    try:
+        with db:
+            db.execute("INSERT OR REPLACE INTO meta VALUES ('opened', ?)", (str(time.time()),))
+    except sqlite3.OperationalError as exc:  # "attempt to write a readonly database"
+        db.close()
+        raise InputError(_read_only(path, exc)) from None
+
+
+def _read_only(path: Path, exc: Exception) -> str:
+    return (f"{path}: cannot write the campaign store ({exc}); make the folder and the file "
+            "writable, or copy the folder elsewhere")
+
+
+def _lock_folder(directory: Path) -> tuple[int, Path] | None:
+    """An exclusive lock on ``directory/campaign.lock``: (descriptor, path); None without
+    flock. The file exists only while a campaign holds it.
+
+    Raises
+    ------
+    InputError
+        Another process holds it: its pid, host and start time are in the message.
+    """
+    try:
+        import fcntl
+    except ImportError:  # Windows: no flock; the folder is not guarded
+        return None
+    lock_path = directory / LOCK_NAME
+    while True:
+        try:
+            fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError as exc:
+            raise InputError(f"{lock_path}: cannot create the campaign lock "
+                             f"({exc.strerror or exc}); is the folder writable?") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.read(fd, 300).decode("utf-8", "replace").strip() or "another process"
+            os.close(fd)
+            raise InputError(f"{directory}: a campaign is running in this folder ({holder}); "
+                             "wait for it to finish, or use another --out folder") from None
+        try:
+            current = os.stat(lock_path).st_ino
+        except FileNotFoundError:
+            current = None
+        if current == os.fstat(fd).st_ino:
+            break
+        os.close(fd)  # the holder removed the file as we locked it: lock the new one
+    os.ftruncate(fd, 0)
+    os.write(fd, f"pid {os.getpid()} on {socket.gethostname()}, since "
+                 f"{time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode())
+    return fd, lock_path
+
+
+def _unlock(lock: tuple[int, Path] | None) -> None:
+    """Remove the lock file, then let go of it (closing releases the flock)."""
+    if lock is not None:
+        fd, path = lock
+        path.unlink(missing_ok=True)
+        os.close(fd)
 
 
 def _not_a_store(path: Path, reason: str) -> str:
@@ -339,7 +435,11 @@ def _changed_sections(stored: str | None, current: dict | None) -> str:
 
 def _move_previous(directory: Path) -> Path:
     """Move the store and artifacts of an old campaign into ``previous-<time>/``."""
-    target = directory / time.strftime("previous-%Y%m%d-%H%M%S")
+    stamp = time.strftime("previous-%Y%m%d-%H%M%S")
+    target, n = directory / stamp, 1
+    while target.exists():  # two --new within one second
+        n += 1
+        target = directory / f"{stamp}-{n}"
     target.mkdir()
     for name in (DATABASE_NAME, f"{DATABASE_NAME}-wal", f"{DATABASE_NAME}-shm",
                  "campaign.toml", "runs", "analysis", "report", "calibrated.toml",

@@ -51,8 +51,11 @@ def _fresh_seed() -> int:
 
 
 def verification_stats(store: CampaignStore, test_id: str, *, parameters: dict[str, float],
-                       target_deg: float) -> dict:
+                       target_deg: float, repeats: int) -> dict:
     """Mean, SD and error against the target of the finished verification runs.
+
+    Only repeats ``0 .. repeats - 1`` count: a campaign resumed with fewer
+    ``verification_repeats`` keeps the extra stored runs but leaves them out.
 
     Returns
     -------
@@ -62,7 +65,7 @@ def verification_stats(store: CampaignStore, test_id: str, *, parameters: dict[s
     """
     label = parameters_label(parameters)
     rows = [r for r in store.runs(phase="verification", test_id=test_id)
-            if r["run_key"].split("/")[2] == label]
+            if r["run_key"].split("/")[2] == label and int(r["repeat"]) < int(repeats)]
     done = [r for r in rows if r["status"] == "done"]
     angles = [float(r["response"]) for r in sorted(done, key=lambda r: r["repeat"])]
     n = len(angles)

@@ -1,0 +1,43 @@
+"""Output folders, made and checked writable before the work that fills them.
+
+A run that learns only at its end that it cannot write there loses its results (a
+settled soil bin, hours of tillage). Every command that writes a folder calls
+:func:`prepare_output_dir` on it first.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from soilbin.errors import InputError
+
+
+def prepare_output_dir(path: str | Path, *, what: str) -> Path:
+    """Create the folder ``path`` if needed and check that files can be written in it.
+
+    Parameters
+    ----------
+    path : path-like
+        The output folder.
+    what : str
+        How the user named it, for the message (e.g. ``"--out"``, ``"campaign folder"``).
+
+    Raises
+    ------
+    InputError
+        ``path`` is a file, or the folder cannot be created or written to.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{what} {path}: is a file, not a folder; give a folder path")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".soilbin-write-check-", dir=path)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise InputError(f"{what} {path}: cannot write there ({exc.strerror or exc}); "
+                         "choose a folder you can write to") from None
+    return path

@@ -1,0 +1,40 @@
+"""Output folders checked before the work (:mod:`soilbin.outdir`)."""
+
+import os
+
+import pytest
+
+from soilbin.errors import InputError
+from soilbin.outdir import prepare_output_dir
+
+
+def test_a_new_nested_folder_is_made_and_left_empty(tmp_path):
+    folder = prepare_output_dir(tmp_path / "a" / "b", what="--out")
+    assert folder.is_dir() and list(folder.iterdir()) == []
+
+
+@pytest.mark.parametrize("inside", [False, True])
+def test_a_file_in_the_way_is_named(tmp_path, inside):
+    (tmp_path / "afile").write_text("x")
+    target = tmp_path / "afile" / "sub" if inside else tmp_path / "afile"
+    with pytest.raises(InputError, match=r"--out .*afile.*(is a file|cannot write)"):
+        prepare_output_dir(target, what="--out")
+
+
+@pytest.mark.skipif(os.name != "posix", reason="POSIX permissions")
+def test_a_read_only_folder_is_refused_before_any_work(tmp_path):
+    locked = tmp_path / "ro"
+    locked.mkdir()
+    locked.chmod(0o555)
+    try:
+        probe = locked / "probe"
+        try:
+            probe.write_text("")  # root ignores the mode: nothing to test then
+        except PermissionError:
+            with pytest.raises(InputError, match=r"campaign folder .*ro.*cannot write there"):
+                prepare_output_dir(locked / "sub", what="campaign folder")
+        else:
+            probe.unlink()
+            pytest.skip("running with permission to write anywhere (root)")
+    finally:
+        locked.chmod(0o755)
