@@ -14,7 +14,8 @@ from pathlib import Path
 from soilbin.errors import InputError
 
 
-def prepare_output_dir(path: str | Path, *, what: str) -> Path:
+def prepare_output_dir(path: str | Path, *, what: str,
+                       hint: str = "choose a folder you can write to") -> Path:
     """Create the folder ``path`` if needed and check that files can be written in it.
 
     Parameters
@@ -23,6 +24,8 @@ def prepare_output_dir(path: str | Path, *, what: str) -> Path:
         The output folder.
     what : str
         How the user named it, for the message (e.g. ``"--out"``, ``"campaign folder"``).
+    hint : str
+        What to do instead, ending the message of an unwritable folder.
 
     Raises
     ------
@@ -39,5 +42,5 @@ def prepare_output_dir(path: str | Path, *, what: str) -> Path:
         os.unlink(probe)
     except OSError as exc:
         raise InputError(f"{what} {path}: cannot write there ({exc.strerror or exc}); "
-                         "choose a folder you can write to") from None
+                         f"{hint}") from None
     return path

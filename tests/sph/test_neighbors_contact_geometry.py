@@ -211,3 +211,67 @@ def test_wedge_theory_limits():
     assert rough.draft > smooth.draft
     low = wedge_force(rake_angle=math.radians(45), soil_metal_friction_angle=0.0, **base)
     assert low.draft < smooth.draft
+
+
+def _it245_stl(path, *, scale=1000.0, shift=(0.0, 0.0, 0.0)):
+    mesh = rotary_blade("IT245")
+    mesh.apply_scale(scale)
+    mesh.apply_translation(shift)
+    mesh.export(path)
+    return path
+
+
+def test_stl_loading_refuses_a_wrong_unit_by_name(tmp_path):
+    mm = _it245_stl(tmp_path / "mm.stl")
+    with pytest.raises(InputError, match=r"mm.stl: its extent is 87.08 x 59.3 x 256.1 m "
+                       r".*looks like millimetres; set blade.stl_unit = 'mm'"):
+        load_blade_stl(mm, unit="m", unit_field="blade.stl_unit")
+    metres = _it245_stl(tmp_path / "metres.stl", scale=1.0)
+    with pytest.raises(InputError, match=r"metres.stl: .*looks like metres; set "
+                       r"stl_unit = 'm'"):
+        load_blade_stl(metres, unit="mm")
+    assert load_blade_stl(metres, unit="m").extents.max() == pytest.approx(0.2561, abs=1e-4)
+
+
+def test_stl_loading_refuses_a_blade_away_from_its_axis(tmp_path):
+    # drawn in a CAD assembly frame: 5 m ahead, 2 m aside of the blade's axis
+    far = _it245_stl(tmp_path / "far.stl", shift=(5000.0, 2000.0, 800.0))
+    with pytest.raises(InputError, match=r"far.stl: its nearest point is 5133 mm from the "
+                       r"rotation axis .*must be in the blade frame"):
+        load_blade_stl(far, unit="mm")
+    aside = _it245_stl(tmp_path / "aside.stl", shift=(0.0, 300.0, 0.0))
+    with pytest.raises(InputError, match=r"spans y = 296 .. 355 mm.*blade frame"):
+        load_blade_stl(aside, unit="mm")
+
+
+def test_stl_loading_reads_like_mesh_load(tmp_path, monkeypatch):
+    """One reader for every user mesh: empty and broken files, other formats and a
+    trimesh that reaches for a missing optional module get the same clear messages."""
+    empty = tmp_path / "empty.stl"
+    empty.write_bytes(b"")
+    corrupt = tmp_path / "corrupt.stl"
+    corrupt.write_text("solid x\nfacet normal 0 0 1\n outer loop\n vertex 0 0\nendsolid\n")
+    for path in (empty, corrupt):
+        with pytest.raises(InputError, match=f"{path.name}: the file holds no triangles"):
+            load_blade_stl(path, unit="mm")
+    step = tmp_path / "blade.step"
+    step.write_text("ISO-10303-21;\n")
+    with pytest.raises(InputError, match=r"must be .stl or .obj, got '.step'"):
+        load_blade_stl(step, unit="mm")
+    with pytest.raises(InputError, match="is a folder"):
+        load_blade_stl(tmp_path, unit="mm")
+    garbage = tmp_path / "garbage.stl"
+    garbage.write_bytes(bytes(80) + (1000).to_bytes(4, "little") + b"\x01" * 200)
+    with pytest.raises(InputError, match="garbage.stl") as info:
+        load_blade_stl(garbage, unit="mm")
+    assert "module" not in str(info.value)
+    import trimesh
+
+    def missing_reader(*args, **kwargs):
+        raise ModuleNotFoundError("No module named 'cascadio'")
+
+    monkeypatch.setattr(trimesh, "load", missing_reader)
+    with pytest.raises(InputError) as info:
+        load_blade_stl(_it245_stl(tmp_path / "ok.stl"), unit="mm")
+    assert "ok.stl: not a valid STL/OBJ file" in str(info.value)
+    assert "cascadio" not in str(info.value) and "module" not in str(info.value)

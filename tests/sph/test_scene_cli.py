@@ -111,3 +111,59 @@ def test_example_single_blade_cut_runs():
     # 0.06 s: the blade enters the soil at about 0.025 s; the example asserts its sanity
     summary = module.main(0.06)
     assert summary["plastic_work_J"] > 0
+
+
+def _stl_scene(tmp_path, *, unit, body=""):
+    from soilbin.tillage.blades import rotary_blade
+
+    mesh = rotary_blade("IT245")
+    mesh.apply_scale(1000.0)
+    mesh.export(tmp_path / "blade.stl")
+    return validate(CutScene, {"blade": {"type": "stl", "stl_path": "blade.stl",
+                                         "stl_unit": unit}})
+
+
+def test_stl_blade_in_the_wrong_unit_is_refused_at_once(tmp_path):
+    # millimetres read as metres: a 256 m blade, whose contact grid once hung the run
+    scene = tmp_path / "scene.toml"
+    _stl_scene(tmp_path, unit="m")
+    scene.write_text('[blade]\ntype = "stl"\nstl_path = "blade.stl"\nstl_unit = "m"\n',
+                     encoding="utf-8")
+    proc = subprocess.run([sys.executable, "-m", "soilbin.cli", "sph-cut", str(scene),
+                           "--scale", "tiny", "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "blade.stl" in proc.stderr
+    assert "looks like millimetres; set blade.stl_unit = 'mm'" in proc.stderr
+
+
+def test_stl_blade_that_cannot_cut_is_refused_by_name(tmp_path):
+    scene = _stl_scene(tmp_path, unit="mm")
+    setup = build_cut(scaled_scene(scene, scale="tiny"), base=tmp_path)
+    assert np.hypot(setup.blade.vertices[:, 0], setup.blade.vertices[:, 2]).max() == \
+        pytest.approx(0.2463, abs=1e-4)
+    aside = scene.model_copy(update={"blade": scene.blade.model_copy(
+        update={"lateral_offset_mm": 400.0})})
+    with pytest.raises(InputError, match=r"spans y = 396 .. 455 mm, outside the bin "
+                       r"\(0 .. 200.0 mm\): it would never touch the soil"):
+        build_cut(scaled_scene(aside, scale="tiny"), base=tmp_path)
+    deep = scene.model_copy(update={"kinematics": scene.kinematics.model_copy(
+        update={"depth_mm": 140.0})})
+    short = flat_blade_stl(tmp_path / "short.stl")
+    small = deep.model_copy(update={"blade": deep.blade.model_copy(
+        update={"stl_path": str(short)})})
+    with pytest.raises(InputError, match=r"short.stl: tip radius 100.\d mm is not larger "
+                       r"than the depth kinematics.depth_mm = 140.0 mm"):
+        build_cut(scaled_scene(small, scale="tiny"), base=tmp_path)
+
+
+def flat_blade_stl(path):
+    """A 100 mm plate in the blade frame (tip radius about 100 mm), as an STL in mm."""
+    import math
+
+    from soilbin.tillage.blades import flat_blade
+
+    mesh = flat_blade(width=0.05, length=0.1, thickness=0.005, rake_angle=math.pi / 2)
+    mesh.apply_scale(1000.0)
+    mesh.export(path)
+    return path

@@ -166,3 +166,52 @@ def test_bad_roller_input():
             RollerConfig(**data)
     with pytest.raises(InputError, match="shaft_radius_mm"):
         build_roller(RollerConfig(shaft_radius_mm=98.0, layout="single"))
+
+
+def _parametric_stl(path, name="IT245"):
+    """The parametric blade (unseated, as built) written as an STL in millimetres."""
+    from soilbin.tillage.blades import rotary_blade
+
+    mesh = rotary_blade(name)
+    mesh.apply_scale(1000.0)
+    mesh.export(path)
+    return path
+
+
+def test_stl_blade_on_the_roller_is_the_parametric_blade_less_its_seating(tmp_path):
+    """The IT245 written as an STL gives the same roller but for the seating: the code
+    moves the parametric blade 1.3 mm in its plane to the nominal 245 mm, the STL is
+    taken as drawn (tip radius 246.3 mm), so each STL blade is its parametric twin
+    shifted rigidly by that amount (turned with the blade)."""
+    stl = _parametric_stl(tmp_path / "it245.stl")
+    section = {"layout": "section", "section_flange_count": 2}
+    coded = build_roller(RollerConfig(**section))
+    drawn = build_roller(RollerConfig(blade="stl", blade_stl_path=str(stl), **section))
+    assert drawn.rotary_radius == pytest.approx(0.2463268, abs=1e-6)  # as drawn
+    assert coded.rotary_radius == 0.245
+    assert [(b.label, b.side) for b in drawn.blades] == [(b.label, b.side)
+                                                         for b in coded.blades]
+    assert drawn.blade_y_range == pytest.approx(coded.blade_y_range, abs=1e-6)
+    for a, b in zip(coded.blades, drawn.blades, strict=True):
+        assert b.mesh.is_closed and b.mesh.triangle_count == a.mesh.triangle_count
+        assert np.hypot(b.tip[0], b.tip[2]) == pytest.approx(drawn.rotary_radius, abs=1e-9)
+        assert b.tip_angle == pytest.approx(a.tip_angle, abs=1e-5)
+        # vertex order differs (STL soup merged on reading): match by nearest vertex
+        shift = b.mesh.vertices.mean(axis=0) - a.mesh.vertices.mean(axis=0)
+        gap = np.linalg.norm(b.mesh.vertices[:, None, :] - (a.mesh.vertices + shift)[None],
+                             axis=2).min(axis=1)
+        assert gap.max() < 1e-6  # a rigid shift, to the STL's float32 precision
+        assert abs(shift[1]) < 1e-9 and np.linalg.norm(shift) == pytest.approx(1.33e-3,
+                                                                               abs=0.05e-3)
+
+
+def test_stl_blade_input_errors(tmp_path):
+    with pytest.raises(InputError, match="blade_stl_path"):
+        RollerConfig(blade="stl")
+    with pytest.raises(InputError, match="set blade = 'stl'"):
+        RollerConfig(blade_stl_path="blade.stl")
+    stl = _parametric_stl(tmp_path / "it245.stl")
+    with pytest.raises(InputError, match=r"it245.stl.*looks like millimetres; set "
+                       r"roller.blade_stl_unit = 'mm'"):
+        build_roller(RollerConfig(blade="stl", blade_stl_path=str(stl), blade_stl_unit="m",
+                                  layout="single"))

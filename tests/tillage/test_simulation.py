@@ -64,6 +64,7 @@ def test_cutting_resistance_is_zero_before_contact(tiny_run):
     assert summary.first_contact_s > t[np.argmax(~clear)] - series.interval[0] - 1e-12
     # and the blade does meet the soil
     assert f.max() > 1.0 and summary.mean_torque_Nm > 0.0
+    assert summary.blade_touched_soil and not summary.contact_warning
 
 
 def test_summary_means_and_full_width_scaling(tiny_run):
@@ -157,3 +158,46 @@ def test_kinematics_from_user_units(tiny_run):
     assert summary.forward_speed_m_per_s == pytest.approx(1100 / 3600)
     assert setup.omega == pytest.approx(120 * 2 * math.pi / 60)
     assert summary.rotation_rpm == 120.0
+
+
+def test_a_run_where_no_blade_reaches_the_soil_says_so(tiny_scene, tiny_bin, tmp_path):
+    """The first 20 steps only: the roller is still above the soil. The summary says the
+    blades never touched it instead of reporting 0 N as a result."""
+    import json
+
+    from soilbin.tillage.scene import build_tillage
+    from soilbin.tillage.simulation import run_tillage
+
+    setup = build_tillage(tiny_scene, tiny_bin)
+    setup.stages = setup.stages[:1]
+    setup.stages[0].steps = 20
+    # an earlier run's outputs in the folder: none of them may outlive this run
+    (tmp_path / "summary.json").write_text('{"old": true}')
+    (tmp_path / "forces.png").write_bytes(b"old plot")
+    (tmp_path / "vtk").mkdir()
+    (tmp_path / "vtk" / "particles_000999.vtu").write_text("old frame")
+    summary, _ = run_tillage(setup, out_dir=tmp_path, plots=False)
+    assert not (tmp_path / "forces.png").exists()  # plots=False: the old one is gone
+    assert not (tmp_path / "vtk" / "particles_000999.vtu").exists()
+    assert not summary.blade_touched_soil and summary.first_contact_s is None
+    assert "no blade touched the soil" in summary.contact_warning
+    assert json.loads((tmp_path / "summary.json").read_text())["blade_touched_soil"] is False
+
+
+def test_tiny_run_with_an_stl_blade(tiny_scene, tiny_bin, tmp_path):
+    """The IT245 as the user's STL (mm) on the roller, through the whole tiny run."""
+    from soilbin.tillage.blades import rotary_blade
+    from soilbin.tillage.scene import build_tillage
+    from soilbin.tillage.simulation import run_tillage
+
+    mesh = rotary_blade("IT245")
+    mesh.apply_scale(1000.0)
+    mesh.export(tmp_path / "blade.stl")
+    roller = tiny_scene.roller.model_copy(update={
+        "blade": "stl", "blade_stl_path": str(tmp_path / "blade.stl"),
+        "blade_stl_unit": "mm"})
+    setup = build_tillage(tiny_scene.model_copy(update={"roller": roller}), tiny_bin)
+    assert setup.roller.rotary_radius == pytest.approx(0.2463, abs=1e-4)  # as drawn
+    summary, _ = run_tillage(setup, out_dir=None, plots=False)
+    assert summary.blade_touched_soil
+    assert summary.mean_torque_Nm > 0.0 and summary.energy_J > 0.0

@@ -215,3 +215,37 @@ def test_rebuilt_bed_accepts_settled_contact_overlaps(overlap, accepted):
     else:
         with pytest.raises(InputError, match="overlap"):
             builder.finalize(overlap_tolerance=SETTLED_OVERLAP_TOLERANCE)
+
+
+class _WouldSettle(Exception):
+    """Raised instead of filling a bin: the test only needs to know one would be made."""
+
+
+def _refuse_to_settle(config):
+    raise _WouldSettle
+
+
+def test_a_damaged_saved_bin_is_prepared_afresh(tiny_bin, tmp_path, monkeypatch):
+    # a cache entry is not the user's data: a damaged one is replaced, not an error
+    import soilbin.tillage.soil_bin as soil_bin
+
+    damaged = tmp_path / tiny_bin.path.name
+    damaged.write_bytes(tiny_bin.path.read_bytes()[:1000])
+    with pytest.raises(InputError):
+        load_soil_bin(tiny_bin.config, path=damaged)
+    monkeypatch.setattr(soil_bin, "_fill", _refuse_to_settle)
+    with pytest.raises(_WouldSettle):
+        prepare_soil_bin(tiny_bin.config, cache_dir=tmp_path)
+
+
+def test_an_unwritable_cache_is_refused_before_settling(tiny_bin, tmp_path, monkeypatch):
+    import soilbin.tillage.soil_bin as soil_bin
+
+    monkeypatch.setattr(soil_bin, "_fill", _refuse_to_settle)
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    with pytest.raises(InputError, match=r"soil-bin cache folder .*a-file/bins: cannot write "
+                       r"there .*--no-cache"):
+        prepare_soil_bin(tiny_bin.config, cache_dir=blocker / "bins")
+    with pytest.raises(InputError, match="is a file, not a folder"):
+        prepare_soil_bin(tiny_bin.config, cache_dir=blocker)

@@ -132,3 +132,42 @@ def test_a_preset_that_does_not_fit_the_scene_is_refused_by_name():
     assert scaled_scene(shallow, scale="default") is shallow
     with pytest.raises(InputError, match=r"scale tiny.*soil_height_mm = 100.*height_mm = 90"):
         scaled_scene(shallow, scale="tiny")
+
+
+def _stl_scene(tmp_path, unit):
+    """The field scene with the IT245 as the user's STL (mm), relative to the scene."""
+    from soilbin.tillage.blades import rotary_blade
+
+    (tmp_path / "cad").mkdir(exist_ok=True)
+    mesh = rotary_blade("IT245")
+    mesh.apply_scale(1000.0)
+    mesh.export(tmp_path / "cad" / "blade.stl")
+    text = FIELD_SCENE.read_text(encoding="utf-8").replace(
+        'blade = "IT245"', f'blade = "stl"\nblade_stl_path = "cad/blade.stl"\n'
+        f'blade_stl_unit = "{unit}"', 1)
+    assert 'blade = "stl"' in text
+    scene = tmp_path / "stl_scene.toml"
+    scene.write_text(text, encoding="utf-8")
+    return scene
+
+
+def test_till_estimate_with_an_stl_blade(tmp_path):
+    # run from another folder: the STL path is relative to the scene file
+    proc = _till(_stl_scene(tmp_path, "mm"), "--scale", "tiny", "--estimate", "--json",
+                 cwd=tmp_path.parent)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["blades"] == 1
+    proc = _till(_stl_scene(tmp_path, "m"), "--estimate", cwd=tmp_path.parent)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "blade.stl" in proc.stderr and "set roller.blade_stl_unit = 'mm'" in proc.stderr
+
+
+def test_an_unwritable_out_is_refused_before_the_bin_is_settled(tmp_path):
+    # an empty cache: a run would settle a bin first, for minutes, and then fail to write
+    blocker = tmp_path / "results"
+    blocker.write_text("a file where the output folder should be")
+    proc = _till(FIELD_SCENE, "--scale", "tiny", "--cache", tmp_path / "cache", "--out",
+                 blocker, "--no-progress")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert f"--out {blocker}: is a file, not a folder" in proc.stderr
+    assert not (tmp_path / "cache").exists() or not any((tmp_path / "cache").iterdir())

@@ -188,9 +188,65 @@ def mesh_from_arrays(*, vertices: np.ndarray, triangles: np.ndarray,
     return TriangleMesh(name=name, **{k: readonly_view(a) for k, a in arrays.items()})
 
 
+def read_mesh_file(path: str | Path, *, length_unit: Literal["mm", "m"]):
+    """Read an STL or OBJ file with trimesh, in metres: the one reader of user meshes.
+
+    Duplicate vertices are merged (an STL is a triangle soup) and degenerate faces dropped.
+
+    Parameters
+    ----------
+    path : path-like
+        The mesh file (``.stl`` or ``.obj``).
+    length_unit : {"mm", "m"}
+        Unit of the coordinates in the file; converted to m.
+
+    Returns
+    -------
+    trimesh.Trimesh
+        The mesh, coordinates [m].
+
+    Raises
+    ------
+    InputError
+        Unknown unit, a missing file or a folder, another suffix, a file trimesh cannot
+        parse, or a file without triangles.
+    """
+    import trimesh
+
+    path = Path(path)
+    if length_unit not in ("mm", "m"):
+        raise InputError(f"{path}: length_unit = {length_unit!r}; allowed: 'mm' or 'm'")
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder; give the mesh file (.stl or .obj)")
+    if not path.is_file():
+        raise InputError(f"{path}: no such mesh file")
+    if path.suffix.lower() not in (".stl", ".obj"):
+        raise InputError(f"{path}: mesh files must be .stl or .obj, got '{path.suffix}' "
+                         "(export STEP/IGES from the CAD program as STL)")
+    try:
+        loaded = trimesh.load(path, force="mesh", process=True)
+    except ImportError:
+        # trimesh guessed a format whose optional reader is missing: the file is not an
+        # STL/OBJ it can parse, and the module's name would not tell the user that
+        raise InputError(f"{path}: not a valid STL/OBJ file (unrecognised content)") from None
+    except Exception as exc:  # trimesh raises many kinds on a broken file
+        raise InputError(f"{path}: not a valid STL/OBJ file ({type(exc).__name__}: "
+                         f"{exc})") from None
+    faces = np.asarray(getattr(loaded, "faces", np.zeros((0, 3))))
+    if faces.ndim != 2 or faces.shape[1] != 3 or len(faces) == 0:
+        raise InputError(f"{path}: the file holds no triangles (a point cloud, lines or an "
+                         "empty file?); soilbin needs a triangle surface mesh")
+    keep = loaded.nondegenerate_faces()
+    loaded.update_faces(keep)
+    loaded.remove_unreferenced_vertices()
+    if length_unit == "mm":
+        loaded.apply_scale(1e-3)
+    return loaded
+
+
 def mesh_load(path: str | Path, *, length_unit: Literal["mm", "m"],
               name: str | None = None) -> TriangleMesh:
-    """Load an STL or OBJ file with trimesh; duplicate vertices are merged.
+    """Load an STL or OBJ file (:func:`read_mesh_file`) as a :class:`TriangleMesh`.
 
     Parameters
     ----------
@@ -204,31 +260,11 @@ def mesh_load(path: str | Path, *, length_unit: Literal["mm", "m"],
     Raises
     ------
     InputError
-        Missing or unreadable file, unknown unit, or a file without triangles.
+        As :func:`read_mesh_file`, or a degenerate mesh (:func:`mesh_from_arrays`).
     """
-    import trimesh
-
-    path = Path(path)
-    if length_unit not in ("mm", "m"):
-        raise InputError(f"{path}: length_unit = {length_unit!r}; allowed: 'mm' or 'm'")
-    if not path.is_file():
-        raise InputError(f"{path}: no such mesh file")
-    if path.suffix.lower() not in (".stl", ".obj"):
-        raise InputError(f"{path}: mesh files must be .stl or .obj, got '{path.suffix}'")
-    try:
-        loaded = trimesh.load(path, force="mesh", process=True)
-    except Exception as exc:  # trimesh raises many kinds on a broken file
-        raise InputError(f"{path}: cannot read the mesh ({type(exc).__name__}: {exc})") from None
-    faces = np.asarray(getattr(loaded, "faces", np.zeros((0, 3))))
-    if faces.ndim != 2 or faces.shape[1] != 3 or len(faces) == 0:
-        raise InputError(f"{path}: the file holds no triangles (a point cloud, lines or an "
-                         "empty file?); soilbin needs a triangle surface mesh")
-    keep = loaded.nondegenerate_faces()
-    loaded.update_faces(keep)
-    loaded.remove_unreferenced_vertices()
-    scale = 1e-3 if length_unit == "mm" else 1.0
-    return mesh_from_arrays(vertices=np.asarray(loaded.vertices) * scale,
-                            triangles=np.asarray(loaded.faces), name=name or path.stem)
+    loaded = read_mesh_file(path, length_unit=length_unit)
+    return mesh_from_arrays(vertices=np.asarray(loaded.vertices),
+                            triangles=np.asarray(loaded.faces), name=name or Path(path).stem)
 
 
 # ---------------------------------------------------------------------------------------

@@ -43,6 +43,11 @@ from soilbin.numba_setup import numba  # configured: TBB threading layer, cache 
 njit = numba.njit
 prange = numba.prange
 
+GRID_MAX_CELLS = 1 << 24
+"""Most cells of a blade's triangle grid [-] (134 MB of cell offsets)."""
+GRID_MAX_ENTRIES = 1 << 26
+"""Most (triangle, cell) entries of a blade's triangle grid [-] (about 2 GB while built)."""
+
 
 @njit(error_model="numpy", cache=True, inline="always")
 def closest_point_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
@@ -377,32 +382,67 @@ class BladeContact:
         self._vblade = np.zeros((n0, 3))
 
     def _build_grid(self, *, search: float, cell: float) -> None:
-        """Uniform grid over the mesh (blade frame) listing nearby triangles per cell."""
+        """Uniform grid over the mesh (blade frame) listing nearby triangles per cell.
+
+        Cell ``(k0, k1, k2)`` has the flat index ``(k2 n1 + k1) n0 + k0`` and lists, in
+        ascending order, every triangle whose bounding box grown by ``search`` [m]
+        overlaps it; ``cell`` is the cell edge [m].
+
+        Raises
+        ------
+        InputError
+            If the grid would have more than :data:`GRID_MAX_CELLS` cells or
+            :data:`GRID_MAX_ENTRIES` (triangle, cell) entries: a blade far larger than
+            the particle spacing (a wrong STL unit?), which would exhaust the memory.
+        """
         tri = self._tri.reshape(-1, 3, 3)
         lo = tri.min(axis=(0, 1)) - search - cell
         hi = tri.max(axis=(0, 1)) + search + cell
-        n = np.maximum(np.ceil((hi - lo) / cell).astype(np.int64), 1)
-        lists: dict[int, list[int]] = {}
-        tlo = np.floor((tri.min(axis=1) - search - lo) / cell).astype(np.int64)
-        thi = np.floor((tri.max(axis=1) + search - lo) / cell).astype(np.int64)
-        for t in range(len(tri)):
-            for k2 in range(tlo[t, 2], thi[t, 2] + 1):
-                for k1 in range(tlo[t, 1], thi[t, 1] + 1):
-                    for k0 in range(tlo[t, 0], thi[t, 0] + 1):
-                        lists.setdefault(int((k2 * n[1] + k1) * n[0] + k0), []).append(t)
-        total = int(n.prod())
-        counts = np.zeros(total + 1, dtype=np.int64)
-        for c, ts in lists.items():
-            counts[c + 1] = len(ts)
-        start = np.cumsum(counts)
-        flat = np.empty(int(start[-1]), dtype=np.int64)
-        for c, ts in lists.items():
-            flat[start[c]:start[c] + len(ts)] = ts
+        # sizes in floats first: an absurd grid must be refused, not overflow int64
+        n = np.maximum(np.ceil((hi - lo) / cell), 1.0)
+        tlo = np.floor((tri.min(axis=1) - search - lo) / cell)
+        thi = np.floor((tri.max(axis=1) + search - lo) / cell)
+        span = thi - tlo + 1.0  # cells of each triangle's box along x, y, z
+        total, entries = float(n.prod()), float(span.prod(axis=1).sum())
+        if total > GRID_MAX_CELLS or entries > GRID_MAX_ENTRIES:
+            extent = " x ".join(f"{e:.4g}" for e in tri.max(axis=(0, 1)) - tri.min(axis=(0, 1)))
+            raise InputError(
+                f"blade mesh: {extent} m across with {len(tri)} triangles needs a contact "
+                f"grid of {total:.3g} cells and {entries:.3g} entries at the particle "
+                f"spacing {cell * 1e3:.3g} mm (at most {GRID_MAX_CELLS:.3g} and "
+                f"{GRID_MAX_ENTRIES:.3g}); check the blade's length unit, or coarsen the "
+                "spacing or the mesh")
+        n, tlo, span = n.astype(np.int64), tlo.astype(np.int64), span.astype(np.int64)
+        per = span.prod(axis=1)
+        total, entries = int(n.prod()), int(per.sum())
+        # every (triangle, cell) pair, triangle after triangle: the cells of a box are its
+        # low corner's cell plus fixed offsets, one set per box shape (few shapes)
+        base = (tlo[:, 2] * n[1] + tlo[:, 1]) * n[0] + tlo[:, 0]
+        first = np.cumsum(per) - per  # first entry of each triangle
+        cells = np.empty(entries, dtype=np.int64)
+        m = int(span.max()) + 1  # one integer per shape: np.unique over rows is slow
+        shapes, shape_of, shape_count = np.unique((span[:, 2] * m + span[:, 1]) * m
+                                                  + span[:, 0], return_inverse=True,
+                                                  return_counts=True)
+        by_shape = np.argsort(shape_of, kind="stable")
+        for shape, stop, count in zip(shapes, np.cumsum(shape_count), shape_count,
+                                      strict=True):
+            s0, s1, s2 = shape % m, shape // m % m, shape // (m * m)
+            tris = by_shape[stop - count:stop]
+            d2, d1, d0 = np.meshgrid(np.arange(s2), np.arange(s1), np.arange(s0),
+                                     indexing="ij")
+            offsets = ((d2 * n[1] + d1) * n[0] + d0).reshape(-1)
+            cells[first[tris, None] + np.arange(len(offsets))] = base[tris, None] + offsets
+        owner = np.repeat(np.arange(len(tri), dtype=np.int64), per)
+        start = np.zeros(total + 1, dtype=np.int64)
+        start[1:] = np.cumsum(np.bincount(cells, minlength=total))
         self._grid_lo = lo
         self._grid_cell = float(cell)
         self._grid_n = n
         self._cell_start = start
-        self._cell_tris = flat
+        # a stable sort keeps each cell's triangles in ascending order (the kernel keeps
+        # the first of equally near triangles, so the order decides a tie's normal)
+        self._cell_tris = owner[np.argsort(cells, kind="stable")]
 
     def geometry_arrays(self) -> dict[str, np.ndarray | float]:
         """The mesh and its triangle grid as the contact kernels take them (blade frame):

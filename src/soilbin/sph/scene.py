@@ -178,6 +178,7 @@ class CutSetup:
 
 
 def _blade_mesh(section: BladeSection, *, base: Path | None):
+    """The blade mesh (trimesh, blade frame) [m] and a name for messages."""
     from soilbin.tillage.blades import load_blade_stl, rotary_blade
 
     if section.type == "stl":
@@ -187,8 +188,9 @@ def _blade_mesh(section: BladeSection, *, base: Path | None):
         path = Path(section.stl_path)
         if not path.is_absolute() and base is not None:
             path = base / path
-        return load_blade_stl(path, unit=section.stl_unit)
-    return rotary_blade(section.type)
+        return (load_blade_stl(path, unit=section.stl_unit, unit_field="blade.stl_unit"),
+                f"blade {path}")
+    return rotary_blade(section.type), f"blade {section.type}"
 
 
 def build_cut(scene: CutScene, *, base: Path | None = None,
@@ -251,14 +253,22 @@ def build_cut(scene: CutScene, *, base: Path | None = None,
     if depth >= height:
         raise InputError(f"kinematics.depth_mm = {kin.depth_mm} mm: must be less than the "
                          f"soil height bin.height_mm = {b.height_mm} mm")
-    mesh = _blade_mesh(scene.blade, base=base)
+    mesh, blade_name = _blade_mesh(scene.blade, base=base)
     verts = np.asarray(mesh.vertices, float)
     radial = np.hypot(verts[:, 0], verts[:, 2])
     tip = int(np.argmax(radial))
     tip_radius = float(radial[tip])
     if tip_radius <= depth:
-        raise InputError(f"blade tip radius {tip_radius * 1000:.1f} mm is not larger than "
-                         f"the depth {kin.depth_mm} mm")
+        raise InputError(f"{blade_name}: tip radius {tip_radius * 1000:.1f} mm is not larger "
+                         f"than the depth kinematics.depth_mm = {kin.depth_mm} mm")
+    # a blade beside the bin would run the whole scene with zero load
+    y_lo = verts[:, 1].min() + mm_to_m(scene.blade.lateral_offset_mm)
+    y_hi = verts[:, 1].max() + mm_to_m(scene.blade.lateral_offset_mm)
+    if y_hi <= 0.0 or y_lo >= mm_to_m(b.width_mm):
+        raise InputError(f"{blade_name} at blade.lateral_offset_mm = "
+                         f"{scene.blade.lateral_offset_mm} mm spans y = {y_lo * 1e3:.0f} .. "
+                         f"{y_hi * 1e3:.0f} mm, outside the bin (0 .. {b.width_mm} mm): it "
+                         "would never touch the soil")
     tip_angle_local = math.atan2(verts[tip, 2], verts[tip, 0])
     # a rotation by +theta about +y lowers the polar angle atan2(z, x) by theta
     theta0 = tip_angle_local - deg_to_rad(kin.tip_start_angle_deg)

@@ -4,8 +4,9 @@
   the Chinese standard GB/T 5669), dimensions from ``data/rotary_blades.toml``.
 * :func:`flat_blade` -- a flat rectangular plate at a rake angle, for verification
   against the wedge theory.
-* :func:`load_blade_stl` -- a user's own STL (or any trimesh-readable file), with its
-  length unit declared.
+* :func:`load_blade_stl` -- a user's own STL or OBJ in the blade frame, with its length
+  unit declared; an implausible size (a wrong unit) or a blade away from its axis is
+  refused.
 
 Rotary-blade construction (blade frame: rotation axis = y through the origin, plane of
 rotation = x-z):
@@ -241,29 +242,87 @@ def flat_blade(*, width: float, length: float, thickness: float, rake_angle: flo
     return box
 
 
-def load_blade_stl(path: str | Path, *, unit: str):
-    """Load a user's blade mesh; ``unit`` (``"mm"`` or ``"m"``) declares its length unit.
+BLADE_SIZE_RANGE = (0.01, 2.0)
+"""Smallest and largest plausible blade size, the longest side of its bounding box [m]."""
+BLADE_AXIS_REACH = 0.5
+"""Largest distance of a blade's nearest point from its rotation axis [m]: a blade in
+its frame reaches in to its holder on the shaft."""
+BLADE_PLANE_REACH = 0.1
+"""Largest distance of a blade's y-span from the plane of rotation y = 0 [m]."""
+
+
+def load_blade_stl(path: str | Path, *, unit: str, unit_field: str = "stl_unit"):
+    """Load a user's blade mesh (STL or OBJ) in its blade frame, in metres.
+
+    Read by :func:`soilbin.dem.meshes.read_mesh_file` (the reader of every user mesh).
+    The blade frame is that of :func:`rotary_blade`: rotation axis y through the origin,
+    x-z the plane of rotation.
+
+    Parameters
+    ----------
+    path : path-like
+        The mesh file.
+    unit : {"mm", "m"}
+        Length unit of the file.
+    unit_field : str
+        Name of the scene key that holds ``unit``, for the messages.
+
+    Returns
+    -------
+    trimesh.Trimesh
+        The closed blade, outward normals, coordinates [m].
 
     Raises
     ------
     InputError
-        For an unknown unit, a missing or unreadable file, or a mesh that is not
-        watertight (penalty contact needs a closed surface to tell inside from outside).
+        For an unknown unit; a missing, unreadable or triangle-less file; a mesh that is
+        not watertight (penalty contact needs a closed surface to tell inside from
+        outside); a size outside :data:`BLADE_SIZE_RANGE` (a wrong unit, named in the
+        message); or a blade not in its frame (nearest point farther than
+        :data:`BLADE_AXIS_REACH` from the axis, or y-span farther than
+        :data:`BLADE_PLANE_REACH` from y = 0).
     """
-    import trimesh
+    from soilbin.dem.meshes import read_mesh_file
 
     if unit not in LENGTH_UNITS:
-        raise InputError(f"blade STL unit = {unit!r}: must be one of {', '.join(LENGTH_UNITS)}")
-    path = Path(path)
-    if not path.exists():
-        raise InputError(f"blade STL {path}: no such file")
-    try:
-        mesh = trimesh.load(path, force="mesh")
-    except Exception as exc:  # trimesh raises many types for broken files
-        raise InputError(f"blade STL {path}: cannot be read ({exc})") from None
-    mesh.apply_scale(LENGTH_UNITS[unit])
+        raise InputError(f"blade {path}: {unit_field} = {unit!r}: must be one of "
+                         f"{', '.join(LENGTH_UNITS)}")
+    mesh = read_mesh_file(path, length_unit=unit)
     if not mesh.is_watertight:
-        raise InputError(f"blade STL {path}: the mesh is not watertight (closed); close it "
+        raise InputError(f"blade {path}: the mesh is not watertight (closed); close it "
                          "before using it for contact")
+    _check_blade_size(mesh, path=path, unit=unit, unit_field=unit_field)
+    _check_blade_frame(mesh, path=path)
     mesh.fix_normals()
     return mesh
+
+
+def _check_blade_size(mesh, *, path, unit: str, unit_field: str) -> None:
+    """Refuse a blade whose size is implausible, naming the likely unit."""
+    lo, hi = BLADE_SIZE_RANGE
+    size = float(np.max(mesh.extents))  # [m]
+    if lo <= size <= hi:
+        return
+    drawn = " x ".join(f"{e / LENGTH_UNITS[unit]:.4g}" for e in mesh.extents)
+    what = f"blade {path}: its extent is {drawn} {unit} ({unit_field} = '{unit}')"
+    if unit == "m" and lo <= size * 1e-3 <= hi:
+        raise InputError(f"{what}, which looks like millimetres; set {unit_field} = 'mm'")
+    if unit == "mm" and lo <= size * 1e3 <= hi:
+        raise InputError(f"{what}, which looks like metres; set {unit_field} = 'm'")
+    raise InputError(f"{what}; a blade is {lo * 1e3:.0f} mm to {hi:.0f} m long")
+
+
+def _check_blade_frame(mesh, *, path) -> None:
+    """Refuse a blade drawn away from its rotation axis (e.g. in a CAD assembly frame)."""
+    v = np.asarray(mesh.vertices)
+    r_min = float(np.min(np.hypot(v[:, 0], v[:, 2])))
+    y_lo, y_hi = float(v[:, 1].min()), float(v[:, 1].max())
+    y_gap = max(y_lo, -y_hi, 0.0)
+    if r_min <= BLADE_AXIS_REACH and y_gap <= BLADE_PLANE_REACH:
+        return
+    raise InputError(
+        f"blade {path}: its nearest point is {r_min * 1e3:.0f} mm from the rotation axis "
+        f"and it spans y = {y_lo * 1e3:.0f} .. {y_hi * 1e3:.0f} mm; the STL must be in the "
+        "blade frame (rotation axis y through the origin, x-z the plane of rotation): "
+        f"within {BLADE_AXIS_REACH * 1e3:.0f} mm of the axis and "
+        f"{BLADE_PLANE_REACH * 1e3:.0f} mm of y = 0")

@@ -101,14 +101,19 @@ def _run(args: argparse.Namespace) -> int:
         from soilbin.numba_setup import set_thread_count
 
         set_thread_count(scene.run.threads)
+    from soilbin.outdir import prepare_output_dir
     from soilbin.tillage.scene import build_tillage
     from soilbin.tillage.simulation import run_tillage
     from soilbin.tillage.soil_bin import prepare_soil_bin
 
+    # before the hours of settling and tilling whose results it will hold
+    prepare_output_dir(args.out, what="--out")
     progress = not args.no_progress and not args.json and sys.stderr.isatty()
     soil_bin = prepare_soil_bin(scene.bin, cache_dir=_cache_dir(args),
                                 device=scene.run.device, threads=scene.run.threads,
                                 progress=progress)
+    if soil_bin.message:
+        print(f"soilbin till: warning: soil bin: {soil_bin.message}", file=sys.stderr)
     setup = build_tillage(scene, soil_bin)
     summary, _ = run_tillage(setup, out_dir=args.out, progress=progress,
                              plots=not args.no_plots)
@@ -142,6 +147,8 @@ def _run(args: argparse.Namespace) -> int:
     print(f"against the field's {summary.measured_cutting_resistance_N:.4g} N: resultant "
           f"{summary.resultant_force_error * 100:+.1f} %, along travel "
           f"{summary.cutting_resistance_error * 100:+.1f} %")
+    if summary.contact_warning:
+        print(f"warning: {summary.contact_warning}")
     if summary.summary_json:
         from pathlib import Path
 

@@ -178,7 +178,8 @@ class TillageSummary:
     Loads are means over the whole revolutions of the averaging window
     (``average_start_s`` .. ``average_end_s``) for the simulated roller (section or
     blade); ``full_width_*`` scale them to the real roller's width by
-    ``full_width_factor``.
+    ``full_width_factor``. ``blade_touched_soil`` is false when no blade had a load at
+    any step: every load is then zero because the blades never reached the soil.
     """
 
     mean_cutting_resistance_N: float
@@ -218,6 +219,7 @@ class TillageSummary:
     average_start_s: float
     average_end_s: float
     first_contact_s: float | None
+    blade_touched_soil: bool
     disturbed_particles: int
     disturbed_volume_m3: float
     disturbed_cross_section_mm2: float
@@ -235,3 +237,11 @@ class TillageSummary:
     def as_dict(self) -> dict:
         """JSON-ready dictionary."""
         return asdict(self)
+
+    @property
+    def contact_warning(self) -> str:
+        """A warning for the console when no blade touched the soil, else ``""``."""
+        if self.blade_touched_soil:
+            return ""
+        return ("no blade touched the soil in this run: every blade load is 0 N (check "
+                "kinematics.depth_mm, [placement] and, for an STL blade, its frame)")

@@ -12,9 +12,11 @@ Arrangement
 * Each flange carries ``blades_per_flange`` blades (an even number), evenly spaced in
   angle and alternating **left**, **right**, left, right, ... around the flange. A left
   blade is the parametric blade of :func:`soilbin.tillage.blades.rotary_blade`, whose
-  bent tangential part points to ``+y``; a right blade is its mirror image across its own
-  plane (``y -> -y`` in the blade frame). A left blade sits on the ``+y`` face of its
-  holder, a right blade on the ``-y`` face, so each bends away from its flange.
+  bent tangential part points to ``+y``, or the user's STL (``blade = "stl"``, read by
+  :func:`soilbin.tillage.blades.load_blade_stl`, drawn as a left blade in the same
+  frame); a right blade is its mirror image across its own plane (``y -> -y`` in the
+  blade frame). A blade's lowest y rests on its holder face: a left blade on the ``+y``
+  face, a right blade on the ``-y`` face, so each bends away from its flange.
 * Helical phase: flange ``k`` is turned by ``k * phase_angle`` (forward, i.e. its blades
   reach the soil ``k * phase_angle / omega`` later). The default phase angle
   ``360 deg / (blades_per_flange * flange_count)`` spreads the entries of all blades
@@ -27,6 +29,9 @@ Arrangement
   until its tip radius equals the nominal rotary radius of its code (245 mm for IT245);
   the parametric blade alone reaches 246.3 mm because its dimensions are estimates
   (``data/rotary_blades.toml``), and on a real roller the holder fixes the rotary radius.
+  An STL blade is not seated: its tip radius as drawn is the rotary radius (the drawing
+  is the user's statement of the blade on its holder), and ``blade_segment_mm`` does not
+  apply to it.
 * Holder: a rectangular block on the shaft under each blade's shank, from inside the
   shaft to ``holder_overhang`` beyond the innermost point of the shank, ``holder_width``
   wide (tangentially) and ``holder_thickness`` thick along ``y``, centred on its flange.
@@ -79,7 +84,12 @@ class RollerConfig(ConfigModel):
     Raises :class:`~soilbin.errors.InputError` naming the field, value, unit and range.
     """
 
-    blade: Literal["IT245", "IT225"] = field("IT245", description="blade code (GB/T 5669)")
+    blade: Literal["IT245", "IT225", "stl"] = field(
+        "IT245", description="blade code (GB/T 5669), or 'stl': the user's own blade")
+    blade_stl_path: str = field(
+        "", description="STL or OBJ of the left blade for blade = 'stl', in the blade frame "
+        "(rotation axis y through the origin); relative to the scene file's folder")
+    blade_stl_unit: Literal["mm", "m"] = field("mm", description="length unit of the STL")
     layout: Literal["full", "section", "single"] = field(
         "full", description="full roller, a section of flanges, or a single blade")
     flange_count: int = field(10, ge=1, le=100, description="flanges on the full roller")
@@ -114,6 +124,11 @@ class RollerConfig(ConfigModel):
 
     @model_validator(mode="after")
     def _consistent(self):
+        if self.blade == "stl" and not self.blade_stl_path:
+            raise ValueError("blade = 'stl' needs blade_stl_path, the blade's STL file")
+        if self.blade != "stl" and self.blade_stl_path:
+            raise ValueError(f"blade_stl_path = {self.blade_stl_path!r} is given but blade = "
+                             f"{self.blade!r}; set blade = 'stl' to use the file")
         if self.blades_per_flange % 2:
             raise ValueError(f"blades_per_flange = {self.blades_per_flange}: must be even "
                              "(left and right blades alternate)")
@@ -183,7 +198,8 @@ class RollerAssembly:
     hub : soilbin.dem.meshes.TriangleMesh
         Shaft and holders in one mesh (closed pieces that overlap inside the shaft) [m].
     rotary_radius : float
-        Nominal tip radius of the blades [m].
+        Tip radius of the blades [m]: the nominal one of the blade code, or the STL
+        blade's as drawn.
     zone_width : float
         Width of soil the flanges of this assembly till, ``flanges x spacing`` [m]
         (for ``single``: ``2 x`` the lateral reach of the blade beside its flange).
@@ -241,6 +257,22 @@ def _rotation_y(angle: float) -> np.ndarray:
     """Rotation by ``angle`` [rad] about +y (lowers the polar angle atan2(z, x))."""
     c, s = math.cos(angle), math.sin(angle)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _left_blade(cfg: RollerConfig):
+    """Left blade's vertices [m] and faces, and its rotary radius R [m].
+
+    A parametric blade is seated to its nominal radius; an STL blade is taken as drawn,
+    its tip radius being R.
+    """
+    if cfg.blade != "stl":
+        return _seated_blade(cfg.blade, mm_to_m(cfg.blade_segment_mm))
+    from soilbin.tillage.blades import load_blade_stl
+
+    mesh = load_blade_stl(cfg.blade_stl_path, unit=cfg.blade_stl_unit,
+                          unit_field="roller.blade_stl_unit")
+    v = np.array(mesh.vertices, float)
+    return v, np.asarray(mesh.faces, np.int64), float(np.max(np.hypot(v[:, 0], v[:, 2])))
 
 
 def _seated_blade(name: str, segment: float):
@@ -308,7 +340,7 @@ def build_roller(config: RollerConfig | None = None) -> RollerAssembly:
     spacing = mm_to_m(cfg.flange_spacing_mm)
     shaft_r = mm_to_m(cfg.shaft_radius_mm)
     h_t, h_w = mm_to_m(cfg.holder_thickness_mm), mm_to_m(cfg.holder_width_mm)
-    v_left, faces_left, nominal = _seated_blade(cfg.blade, mm_to_m(cfg.blade_segment_mm))
+    v_left, faces_left, nominal = _left_blade(cfg)
     r_blade = np.hypot(v_left[:, 0], v_left[:, 2])
     r_shank = float(r_blade.min())
     shank_angle = float(math.atan2(v_left[int(np.argmin(r_blade)), 2],
@@ -319,8 +351,8 @@ def build_roller(config: RollerConfig | None = None) -> RollerAssembly:
         raise InputError(f"roller shaft_radius_mm = {cfg.shaft_radius_mm} mm: must be at "
                          f"least 5 mm less than the blade's shank radius "
                          f"{r_shank * 1e3:.1f} mm")
-    # the blade's plate lies symmetric about y = 0 at its shank: it rests on the holder
-    # face, so shift it by the half holder thickness plus its own half thickness
+    # the blade's lowest y rests on the holder face (the parametric plate lies symmetric
+    # about y = 0 at its shank): shift it by the half holder thickness plus that depth
     plate_half = -float(v_left[:, 1].min())
     offset = 0.5 * h_t + plate_half
 

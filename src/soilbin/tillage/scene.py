@@ -130,6 +130,8 @@ class TillageScene(ConfigModel):
 def load_scene(path: str | Path) -> tuple[TillageScene, Path]:
     """Read a scene file; return it and its folder (for relative paths in it).
 
+    A relative ``roller.blade_stl_path`` is made absolute against that folder here.
+
     Raises
     ------
     InputError
@@ -138,7 +140,12 @@ def load_scene(path: str | Path) -> tuple[TillageScene, Path]:
     from soilbin.config import load_toml
 
     path = Path(path)
-    return load_toml(path, TillageScene), path.resolve().parent
+    scene, base = load_toml(path, TillageScene), path.resolve().parent
+    stl = scene.roller.blade_stl_path
+    if stl and not Path(stl).is_absolute():
+        roller = scene.roller.model_copy(update={"blade_stl_path": str(base / stl)})
+        scene = scene.model_copy(update={"roller": roller})
+    return scene, base
 
 
 def scaled_scene(scene: TillageScene, *, scale: str) -> TillageScene:

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from soilbin.outdir import prepare_output_dir
 from soilbin.strict_json import json_text
 from soilbin.tables import write_columns_csv
 from soilbin.tillage.metrics import LAYER_NAMES
@@ -49,6 +50,7 @@ class _StepLoads:
         self.traction = 0.0
         self.energy = 0.0
         self.first_contact: float | None = None
+        self.blade_contact = False  # any load on a blade (rows 1:, row 0 is the hub)
 
     def __call__(self, state) -> None:
         loads = np.array([np.concatenate(pair) for pair in state.meshes.loads()])
@@ -60,6 +62,7 @@ class _StepLoads:
         self.energy += p * self.dt
         if self.first_contact is None and np.any(loads[:, :3] != 0.0):
             self.first_contact = float(state.time)
+        self.blade_contact = self.blade_contact or bool(np.any(loads[1:, :3] != 0.0))
 
     def take(self) -> tuple[np.ndarray, float, float, int]:
         """Interval means (loads (m, 6), power, traction power) and the step count; reset."""
@@ -68,6 +71,21 @@ class _StepLoads:
         self.total = np.zeros_like(self.total)
         self.count, self.power, self.traction = 0, 0.0, 0.0
         return out
+
+
+OUTPUT_FILES = ("timeseries.csv", "soil_motion.csv", "surface_profile.csv",
+                "cross_section.csv", "final_state.npz", "summary.json", "forces.png",
+                "torque_power_energy.png", "soil_motion.png")
+"""The files a run writes in its output folder (besides ``vtk/``)."""
+
+
+def _clear_previous_outputs(out: Path) -> None:
+    """Remove an earlier run's outputs from ``out``: a folder never mixes two runs."""
+    stale = [out / name for name in OUTPUT_FILES]
+    if (out / "vtk").is_dir():
+        stale += list((out / "vtk").glob("*.pvd")) + list((out / "vtk").glob("*.vtu"))
+    for path in stale:
+        path.unlink(missing_ok=True)
 
 
 def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
@@ -79,7 +97,8 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
     setup : TillageSetup
         From :func:`soilbin.tillage.scene.build_tillage`.
     out_dir : path-like or None
-        Output folder; None writes nothing.
+        Output folder, checked writable and cleared of an earlier run's
+        :data:`OUTPUT_FILES` and VTK series before the first step; None writes nothing.
     progress : bool
         Show a progress bar over the time steps (tqdm, stderr).
     plots : bool
@@ -100,9 +119,8 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
     sample_steps = max(1, int(round(run.sample_interval_s / dt)))
     vtk_steps = max(1, int(round(run.vtk_interval_s / dt)))
     vtk_dir = out / "vtk" if (out is not None and run.vtk) else None
-    if vtk_dir is not None and vtk_dir.exists():
-        for old in list(vtk_dir.glob("*.pvd")) + list(vtk_dir.glob("*.vtu")):
-            old.unlink()
+    if out is not None:
+        _clear_previous_outputs(prepare_output_dir(out, what="tillage output folder"))
     first = setup.stages[0]
     state = first.state
     initial = particle_centres(first.model, state).copy()
@@ -287,7 +305,8 @@ def _summarise(setup, series, *, recorder, model, state, initial, final, masses,
         time_step_s=setup.dt, simulated_s=float(state.time), wall_s=wall,
         particle_steps_per_s=spheres * steps / wall if wall > 0 else math.nan,
         average_start_s=setup.average_start, average_end_s=setup.average_end,
-        first_contact_s=recorder.first_contact, disturbed_particles=int(moved.sum()),
+        first_contact_s=recorder.first_contact, blade_touched_soil=recorder.blade_contact,
+        disturbed_particles=int(moved.sum()),
         disturbed_volume_m3=float(masses[moved].sum() / bulk),
         disturbed_cross_section_mm2=area * 1e6, tilled_depth_mm=kin.depth_mm,
         soil_bin=setup.soil_bin.as_dict())

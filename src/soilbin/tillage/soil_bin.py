@@ -558,11 +558,21 @@ def prepare_soil_bin(config: SoilBinConfig, *, cache_dir: str | Path | None,
     """
     from soilbin.dem.restart import state_load, state_save
     from soilbin.labtests.scene import run_until_settled, state_carry_over
+    from soilbin.outdir import prepare_output_dir
 
     key = soil_bin_key(config)
     path = None if cache_dir is None else Path(cache_dir) / f"soil-bin-{key[:24]}.npz"
+    damaged = ""
     if reuse and path is not None and path.is_file():
-        return load_soil_bin(config, path=path, key=key)
+        try:
+            return load_soil_bin(config, path=path, key=key)
+        except InputError as exc:
+            # a cache entry, not the user's data: prepare the bin again and replace it
+            damaged = f"the saved bin could not be reused ({exc}); prepared afresh"
+    if path is not None:
+        # before the settling: a bin that cannot be saved would be lost after it
+        prepare_output_dir(path.parent, what="soil-bin cache folder",
+                           hint="give --cache DIR a folder you can write to, or --no-cache")
 
     t_wall = time.perf_counter()
     fill = _fill(config)
@@ -628,9 +638,11 @@ def prepare_soil_bin(config: SoilBinConfig, *, cache_dir: str | Path | None,
                           json_text({"soil_bin": result.as_dict(),
                                       "config": config.model_dump(mode="json")},
                                      indent=2, sort_keys=True))
-    # check the saved file reads back into the same scene
-    if path is not None:
+        # check the saved file reads back into the same scene
         state_load(path, model2)
+    if damaged:
+        # for this run only: the saved bin is sound
+        result.message = "; ".join(filter(None, [damaged, message]))
     return result
 
 
