@@ -248,12 +248,10 @@ def mesh_load(path: str | Path, *, length_unit: Literal["mm", "m"],
               name: str | None = None) -> TriangleMesh:
     """Load an STL or OBJ file (:func:`read_mesh_file`) as a :class:`TriangleMesh`.
 
+    ``path`` and ``length_unit`` are those of :func:`read_mesh_file`.
+
     Parameters
     ----------
-    path : path-like
-        The mesh file (``.stl`` or ``.obj``).
-    length_unit : {"mm", "m"}
-        Unit of the coordinates in the file; converted to m.
     name : str, optional
         Mesh name (default: the file stem).
 
