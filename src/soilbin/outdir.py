@@ -2,13 +2,15 @@
 
 A run that learns only at its end that it cannot write there loses its results (a
 settled soil bin, hours of tillage). Every command that writes a folder calls
-:func:`prepare_output_dir` on it first.
+:func:`prepare_output_dir` on it first, and :func:`remove_previous_outputs` to clear
+what an earlier run into the same folder left there.
 """
 
 from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 
 from soilbin.errors import InputError
@@ -44,3 +46,29 @@ def prepare_output_dir(path: str | Path, *, what: str,
         raise InputError(f"{what} {path}: cannot write there ({exc.strerror or exc}); "
                          f"{hint}") from None
     return path
+
+
+def remove_previous_outputs(folder: str | Path, *, names: Iterable[str] = (),
+                            patterns: Iterable[str] = ()) -> None:
+    """Remove an earlier run's outputs from ``folder``: a folder never mixes two runs.
+
+    Parameters
+    ----------
+    folder : path-like
+        The output folder (may not exist yet).
+    names : iterable of str
+        Files the run writes, relative to ``folder`` (e.g. ``"summary.json"``).
+    patterns : iterable of str
+        Glob patterns relative to ``folder`` (e.g. ``"vtk/*.vtu"``) for numbered series.
+
+    Only these are removed: anything else the user keeps in the folder stays.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return
+    stale = [folder / name for name in names]
+    for pattern in patterns:
+        stale.extend(folder.glob(pattern))
+    for path in stale:
+        if not path.is_dir():
+            path.unlink(missing_ok=True)

@@ -38,3 +38,18 @@ def test_a_read_only_folder_is_refused_before_any_work(tmp_path):
             pytest.skip("running with permission to write anywhere (root)")
     finally:
         locked.chmod(0o755)
+
+
+def test_remove_previous_outputs_takes_only_the_run_files(tmp_path):
+    from soilbin.outdir import remove_previous_outputs
+
+    (tmp_path / "vtk").mkdir()
+    for name in ("summary.json", "vtk/particles_00003.vtu", "vtk/particles.pvd",
+                 "notes.txt", "vtk/readme.md"):
+        (tmp_path / name).write_text("old")
+    (tmp_path / "plots.png").mkdir()  # a folder of the same name as an output stays
+    remove_previous_outputs(tmp_path, names=("summary.json", "plots.png", "absent.csv"),
+                            patterns=("vtk/*.vtu", "vtk/*.pvd"))
+    left = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*"))
+    assert left == ["notes.txt", "plots.png", "vtk", "vtk/readme.md"]
+    remove_previous_outputs(tmp_path / "missing", names=("summary.json",))  # no folder: no-op

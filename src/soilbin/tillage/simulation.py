@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from soilbin.outdir import prepare_output_dir
+from soilbin.outdir import prepare_output_dir, remove_previous_outputs
 from soilbin.strict_json import json_text
 from soilbin.tables import write_columns_csv
 from soilbin.tillage.metrics import LAYER_NAMES
@@ -79,15 +79,6 @@ OUTPUT_FILES = ("timeseries.csv", "soil_motion.csv", "surface_profile.csv",
 """The files a run writes in its output folder (besides ``vtk/``)."""
 
 
-def _clear_previous_outputs(out: Path) -> None:
-    """Remove an earlier run's outputs from ``out``: a folder never mixes two runs."""
-    stale = [out / name for name in OUTPUT_FILES]
-    if (out / "vtk").is_dir():
-        stale += list((out / "vtk").glob("*.pvd")) + list((out / "vtk").glob("*.vtu"))
-    for path in stale:
-        path.unlink(missing_ok=True)
-
-
 def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
                 plots: bool = True) -> tuple[TillageSummary, TillageSeries]:
     """Advance a tillage scene through its stages and record its outputs.
@@ -120,7 +111,8 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
     vtk_steps = max(1, int(round(run.vtk_interval_s / dt)))
     vtk_dir = out / "vtk" if (out is not None and run.vtk) else None
     if out is not None:
-        _clear_previous_outputs(prepare_output_dir(out, what="tillage output folder"))
+        remove_previous_outputs(prepare_output_dir(out, what="tillage output folder"),
+                                names=OUTPUT_FILES, patterns=("vtk/*.pvd", "vtk/*.vtu"))
     first = setup.stages[0]
     state = first.state
     initial = particle_centres(first.model, state).copy()
