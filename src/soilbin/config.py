@@ -24,9 +24,12 @@ M = TypeVar("M", bound="ConfigModel")
 
 
 class ConfigModel(BaseModel):
-    """Base of every user configuration: frozen, unknown keys refused."""
+    """Base of every user configuration: frozen, unknown keys refused, and every float
+    finite (TOML reads ``nan`` and ``inf``; a NaN offset would pass every range check
+    and run a scene with zero load)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True,
+                              allow_inf_nan=False)
 
 
 def field(default: Any = ..., *, unit: str = "-", description: str = "", **constraints: Any):
@@ -207,13 +210,19 @@ def load_toml(path: str | Path, model: type[M]) -> M:
     Raises
     ------
     InputError
-        If the file is missing, is not valid TOML, or breaks the model's rules.
+        If the file is missing, a folder or unreadable, is not valid TOML, or breaks the
+        model's rules.
     """
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(f"{path}: no such configuration file") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a folder; give the configuration file (.toml)") from None
+    except OSError as exc:  # unreadable: permissions, a device, a broken link
+        raise InputError(f"{path}: cannot read the configuration file "
+                         f"({exc.strerror or exc})") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: not a valid TOML file ({exc})") from None
     return validate(model, data, source=str(path))

@@ -10,7 +10,7 @@ from typing import Annotated, Literal
 import pytest
 from pydantic import Field, ValidationError, field_validator, model_validator
 
-from soilbin.config import ConfigModel, field, input_error, validate
+from soilbin.config import ConfigModel, field, input_error, load_toml, validate
 from soilbin.errors import InputError
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -257,3 +257,36 @@ def test_sph_summary_json_writes_nan_as_null(tmp_path):
     path = write_json(tmp_path / "s.json", {"mean_speed_m_per_s": math.nan, "n": 3})
     assert json.loads(path.read_text(), parse_constant=lambda c: pytest.fail(c)) == {
         "mean_speed_m_per_s": None, "n": 3}
+
+
+@pytest.mark.parametrize("text, words", [
+    ("[blade]\nlateral_offset_mm = nan\n", "field 'blade.lateral_offset_mm' = nan mm: "
+     "Input should be a finite number"),
+    ("[soil]\ncohesion = inf\n", "field 'soil.cohesion' = inf Pa: Input should be a finite"),
+])
+def test_nan_and_inf_in_a_toml_file_are_refused_by_name(tmp_path, text, words):
+    # TOML reads nan and inf: a NaN offset passed every range check and cut no soil
+    from soilbin.sph.scene import CutScene
+
+    path = tmp_path / "scene.toml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(InputError) as info:
+        load_toml(path, CutScene)
+    assert words in str(info.value)
+
+
+def test_a_folder_or_unreadable_file_as_configuration_is_refused(tmp_path, monkeypatch):
+    from soilbin.sph.scene import CutScene
+
+    with pytest.raises(InputError, match="is a folder; give the configuration file"):
+        load_toml(tmp_path, CutScene)
+    path = tmp_path / "scene.toml"
+    path.write_text("", encoding="utf-8")
+
+    def denied(self, *args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(type(path), "read_text", denied)
+    with pytest.raises(InputError, match=r"scene.toml: cannot read the configuration file "
+                       r"\(Permission denied\)"):
+        load_toml(path, CutScene)
