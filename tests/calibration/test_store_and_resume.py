@@ -5,6 +5,7 @@ The virtual test is the analytic stand-in (a test double, not physics).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sqlite3
@@ -305,10 +306,11 @@ def test_ctrl_c_stops_a_campaign_at_once_without_traceback(write_campaign, campa
                                                            tmp_path):
     path = write_campaign(campaign_text(sleep_s=30.0))
     out = tmp_path / "c"
-    proc = subprocess.Popen([sys.executable, "-m", "soilbin.cli", "calibrate", str(path),
-                             "--out", str(out), "--workers", "2", "--no-progress",
-                             "--no-report"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            start_new_session=True)
+    # -X faulthandler: a campaign that does not stop dumps its threads on SIGABRT below
+    proc = subprocess.Popen([sys.executable, "-X", "faulthandler", "-m", "soilbin.cli",
+                             "calibrate", str(path), "--out", str(out), "--workers", "2",
+                             "--no-progress", "--no-report"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, start_new_session=True)
     try:
         deadline = time.time() + 120
         while time.time() < deadline:  # until both workers are in their 30 s runs
@@ -317,9 +319,27 @@ def test_ctrl_c_stops_a_campaign_at_once_without_traceback(write_campaign, campa
                 break
             assert proc.poll() is None, proc.stderr.read().decode()
             time.sleep(0.1)
+        else:
+            pytest.fail("the two workers never started their runs")
         sent = time.time()
         os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C in a terminal: the whole group
-        _, err = proc.communicate(timeout=20)
+        try:
+            _, err = proc.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            alive = proc.poll() is None
+            if alive:  # the campaign process hangs: faulthandler dumps its threads
+                os.kill(proc.pid, signal.SIGABRT)
+            else:  # it exited, but a child still holds its stderr open
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGKILL)
+            try:
+                _, err = proc.communicate(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                _, err = proc.communicate()
+            pytest.fail(f"not stopped 20 s after Ctrl-C (campaign process "
+                        f"{'still running; its threads' if alive else 'gone, a child held on'}"
+                        f"):\n{err.decode()[-6000:]}")
         waited = time.time() - sent
     finally:
         if proc.poll() is None:
