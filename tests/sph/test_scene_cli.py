@@ -63,6 +63,13 @@ def test_sph_cut_tiny_runs_and_reports(tmp_path):
     assert data["blade_work_J"] > 0 and data["plastic_work_J"] > 0
     assert data["mean_blade_force_N"] > 0
     assert data["energy_balance_residual"] < 0.1
+    assert data["energy_balance_reference"] == "blade work"
+    assert data["energy_balance_scale_J"] == pytest.approx(data["blade_work_J"])
+    # the blade enters at ~0.025 s: in contact from then on, at the 5 ms samples
+    assert data["blade_touched_soil"] is True and data["contact_warning"] == ""
+    assert 0.02 <= data["first_contact_s"] <= 0.035
+    assert data["samples"] == 21 and 0 < data["contact_samples"] < data["samples"]
+    assert (out / "sph_cut.png").read_bytes()[:4] == b"\x89PNG"
     from soilbin.tables import read_columns_csv as read_csv
 
     cols = read_csv(data["timeseries_csv"])

@@ -11,7 +11,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(Drucker-Prager or MAT 147 soil, penalty contact with Coulomb friction). Without "
         "SCENE.toml the documented default scene runs (src/soilbin/sph/data/default_scene.toml"
         ": IT245 blade, 10 mm spacing, 100 mm depth, 800 m/h, 110 r/min). Writes "
-        "timeseries.csv, summary.json and a VTK series (ParaView) to --out.")
+        "timeseries.csv, summary.json, scene.json, sph_cut.png and a VTK series (ParaView) to "
+        "--out, after clearing an earlier run's outputs there; a run stopped by Ctrl-C or a "
+        "blow-up keeps its samples and frames so far, without summary.json.")
     p.add_argument("scene", nargs="?", default=None, metavar="SCENE.toml",
                    help="scene file (see docs/sph.md); default: the built-in scene")
     p.add_argument("--scale", choices=("tiny", "default"), default="default",
@@ -23,7 +25,46 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--device", choices=("cpu", "cuda"), default="cpu",
                    help="run on the CPU (default) or an NVIDIA GPU (numba-cuda)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--no-plots", action="store_true",
+                   help="skip sph_cut.png (force, torque and energies against time)")
     p.set_defaults(func=_run)
+
+
+ENERGY_ZERO_J = 1e-6
+"""Energies below this magnitude are printed as 0 J: round-off of the ledger, not work."""
+
+
+def _joules(value: float) -> str:
+    """An energy for the console: 4 significant digits, 0 below :data:`ENERGY_ZERO_J`."""
+    return "0 J" if abs(value) < ENERGY_ZERO_J else f"{value:.4g} J"
+
+
+def _print_summary(summary) -> None:
+    """The console summary of a finished cut."""
+    print(f"soil particles        {summary.particles}")
+    print(f"steps                 {summary.steps} ({summary.simulated_s:.3f} s simulated, "
+          f"{summary.wall_s:.1f} s wall)")
+    print(f"blade work            {_joules(summary.blade_work_J)}")
+    print(f"plastic work          {_joules(summary.plastic_work_J)}")
+    print(f"kinetic energy (end)  {_joules(summary.kinetic_energy_J)}")
+    print(f"blade force           mean {summary.mean_blade_force_N:.4g} N over the "
+          f"{summary.contact_samples} of {summary.samples} samples in contact, peak "
+          f"{summary.peak_blade_force_N:.4g} N")
+    print(f"blade torque          mean {summary.mean_blade_torque_Nm:.4g} N m over those "
+          "samples (soil on blade about the +y axis, right-hand rule: negative when the "
+          "soil brakes the forward rotation)")
+    scale = summary.energy_balance_scale_J
+    if scale < ENERGY_ZERO_J:
+        print("energy balance error  - (no blade or gravity work to compare with)")
+    else:
+        print(f"energy balance error  {100 * summary.energy_balance_residual:.2f} % of the "
+              f"{summary.energy_balance_reference} ({_joules(scale)})")
+    if summary.lost_particles:
+        print(f"lost over the walls   {summary.lost_particles} particles, "
+              f"{_joules(summary.lost_energy_J)}")
+    print(f"time series           {summary.timeseries_csv}")
+    if summary.plot_png:
+        print(f"plot                  {summary.plot_png}")
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -50,26 +91,27 @@ def _run(args: argparse.Namespace) -> int:
         from soilbin.numba_setup import set_thread_count
 
         set_thread_count(scene.run.threads)
-    from soilbin.sph.cutting import run_cut
+    from soilbin.outdir import prepare_output_dir
+    from soilbin.sph.cutting import CutInterrupted, run_cut
+    from soilbin.sph.scene import check_cut
 
-    out = Path(args.out)
+    # the scene and the folder first: nothing is built or run that could not finish
+    plan = check_cut(scene, base=base)
+    out = prepare_output_dir(Path(args.out), what="--out")
+    for warning in plan.warnings:
+        print(f"soilbin sph-cut: warning: {warning}", file=sys.stderr)
     setup = build_cut(scene, base=base, device=args.device)
-    summary, _ = run_cut(setup, scene=scene, out_dir=out,
-                         progress=not args.no_progress and sys.stderr.isatty())
-    data = summary.as_dict()
+    try:
+        summary, _ = run_cut(setup, scene=scene, out_dir=out,
+                             progress=not args.no_progress and sys.stderr.isatty(),
+                             plots=not args.no_plots)
+    except CutInterrupted as exc:
+        print(f"soilbin sph-cut: {exc}", file=sys.stderr)
+        raise  # the command's own handler: "interrupted", exit status 130
     if args.json:
-        print(json_text(data, indent=2, sort_keys=True))
+        print(json_text(summary.as_dict(), indent=2, sort_keys=True))
     else:
-        print(f"soil particles        {summary.particles}")
-        print(f"steps                 {summary.steps} ({summary.simulated_s:.3f} s simulated, "
-              f"{summary.wall_s:.1f} s wall)")
-        print(f"blade work            {summary.blade_work_J:.4g} J")
-        print(f"plastic work          {summary.plastic_work_J:.4g} J")
-        print(f"kinetic energy (end)  {summary.kinetic_energy_J:.4g} J")
-        print(f"mean blade force      {summary.mean_blade_force_N:.4g} N")
-        print(f"energy balance error  {100 * summary.energy_balance_residual:.2f} %")
-        if summary.lost_particles:
-            print(f"lost over the walls   {summary.lost_particles} particles, "
-                  f"{summary.lost_energy_J:.4g} J")
-        print(f"time series           {summary.timeseries_csv}")
+        _print_summary(summary)
+    if summary.contact_warning:
+        print(f"soilbin sph-cut: warning: {summary.contact_warning}", file=sys.stderr)
     return 0

@@ -1,4 +1,11 @@
-"""Run a built cutting scene: step, sample the time series, write VTK, CSV and JSON."""
+"""Run a built cutting scene: step, sample the time series, write VTK, CSV and JSON.
+
+The output folder is checked writable and cleared of an earlier run's
+:data:`OUTPUT_FILES` and VTK series before the first step, so it never mixes two runs.
+A run stopped by Ctrl-C or by a blow-up (:class:`~soilbin.errors.SimulationError`)
+writes the samples and VTK frames it has so far and no ``summary.json``: only a
+finished run has one, so its absence marks the folder incomplete.
+"""
 
 from __future__ import annotations
 
@@ -7,14 +14,35 @@ from pathlib import Path
 
 import numpy as np
 
+from soilbin.errors import SimulationError
+from soilbin.outdir import prepare_output_dir, remove_previous_outputs
 from soilbin.sph.model import KIND_SOIL
 from soilbin.sph.results import LAYERS, CutTimeSeries, SphCutSummary, energy_totals
 from soilbin.sph.scene import CutScene, CutSetup
 from soilbin.tables import write_columns_csv
 
+OUTPUT_FILES = ("timeseries.csv", "summary.json", "scene.json", "sph_cut.png")
+"""The files a run writes in its output folder (besides ``vtk/``)."""
 
-def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: Path | None,
-            progress: bool = False) -> tuple[SphCutSummary, CutTimeSeries]:
+VTK_PATTERNS = ("vtk/*.vtu", "vtk/*.pvd")
+"""The VTK series of a run, relative to its output folder."""
+
+
+class CutInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a cut, after its outputs so far were written; the message says
+    where they are."""
+
+
+def _contact_warning(*, samples: int, duration: float) -> str:
+    return (f"the blade never touched the soil (no load at any of the {samples} samples "
+            f"over {duration:.3g} s): the forces, torque and blade work are zero; check "
+            "kinematics.axis_start_x_mm, depth_mm, tip_start_angle_deg, "
+            "blade.lateral_offset_mm and run.duration")
+
+
+def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: str | Path | None,
+            progress: bool = False, plots: bool = False
+            ) -> tuple[SphCutSummary, CutTimeSeries]:
     """Advance a cutting scene to ``scene.run.duration`` and record its outputs.
 
     Parameters
@@ -23,30 +51,57 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: Path | None,
         From :func:`soilbin.sph.scene.build_cut`.
     scene : CutScene
         The scene (run section: duration, intervals, VTK switch).
-    out_dir : Path or None
+    out_dir : path-like or None
         Folder for ``timeseries.csv``, ``summary.json``, ``scene.json`` (the scene as
-        run) and the VTK series; None writes nothing.
+        run, written first), ``sph_cut.png`` and the VTK series; checked writable and
+        cleared of an earlier run's outputs before the first step. None writes nothing.
     progress : bool
         Show a progress bar (tqdm) on stderr.
+    plots : bool
+        Write ``sph_cut.png`` (force, torque and energies against time; matplotlib).
 
     Returns
     -------
     (SphCutSummary, CutTimeSeries)
+
+    Raises
+    ------
+    CutInterrupted
+        On Ctrl-C, after writing ``timeseries.csv`` and the ``.pvd`` files of the frames
+        so far (no ``summary.json``); the message names them and the time reached.
+    SimulationError
+        On a blow-up, likewise, with the solver's message and what was kept.
     """
     from soilbin.sph import io
 
     solver, state, model = setup.solver, setup.state, setup.model
     run = scene.run
+    out = None if out_dir is None else Path(out_dir)
+    if out is not None:
+        remove_previous_outputs(prepare_output_dir(out, what="--out"), names=OUTPUT_FILES,
+                                patterns=VTK_PATTERNS)
+        # the scene as run (after --scale): a run folder must tell what made it, and
+        # an interrupted one too
+        io.write_json(out / "scene.json", scene.model_dump(mode="json"))
     series = CutTimeSeries()
     solver.start(state)
     initial = energy_totals(solver=solver, state=state)
     pvd_p: list[tuple[float, str]] = []
     pvd_b: list[tuple[float, str]] = []
-    vtk_dir = out_dir / "vtk" if (out_dir is not None and run.vtk) else None
+    vtk_dir = out / "vtk" if (out is not None and run.vtk) else None
 
     def sample() -> None:
         solver.sync(state)  # the device's arrays (a no-op on the CPU)
         tot = energy_totals(solver=solver, state=state)
+        speed = np.sqrt(np.sum(state.v ** 2, axis=1))
+        layers = {}
+        for k in LAYERS:
+            m = setup.layer_masks[k] & (solver.kind == KIND_SOIL)  # not the lost
+            layers[k] = (float(speed[setup.tracked[k]]),
+                         float(speed[m].mean()) if m.any() else 0.0,
+                         float(speed[m].max()) if m.any() else 0.0)
+        # computed first, appended together: a Ctrl-C leaves no half-appended sample
+        # for the time series written on the way out
         series.time.append(state.time)
         series.blade_force.append(np.array(solver.blade_force, float))
         series.blade_torque.append(np.array(solver.blade_torque, float))
@@ -56,12 +111,10 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: Path | None,
         series.blade_work.append(tot.blade_work)
         series.total_energy.append(tot.total_energy(initial=initial))
         series.lost_energy.append(tot.lost_energy)
-        speed = np.sqrt(np.sum(state.v ** 2, axis=1))
-        for k in LAYERS:
-            series.tracked_speed[k].append(float(speed[setup.tracked[k]]))
-            m = setup.layer_masks[k] & (solver.kind == KIND_SOIL)  # not the lost
-            series.layer_mean_speed[k].append(float(speed[m].mean()) if m.any() else 0.0)
-            series.layer_max_speed[k].append(float(speed[m].max()) if m.any() else 0.0)
+        for k, (tracked, mean, largest) in layers.items():
+            series.tracked_speed[k].append(tracked)
+            series.layer_mean_speed[k].append(mean)
+            series.layer_max_speed[k].append(largest)
 
     def write_vtk() -> None:
         solver.sync(state)
@@ -83,40 +136,57 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: Path | None,
         bar = tqdm(total=run.duration, unit="s sim", desc="sph-cut",
                    bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
     t0 = time.perf_counter()
-    sample()
-    if vtk_dir is not None:
-        write_vtk()
-    next_sample = run.sample_interval
-    next_vtk = run.vtk_interval
-    while state.time < run.duration - 1e-12:
-        before = state.time
-        solver.step(state)
-        if bar is not None:
-            bar.update(state.time - before)
-        if state.time >= next_sample - 1e-12:
-            sample()
-            next_sample += run.sample_interval
-        if vtk_dir is not None and state.time >= next_vtk - 1e-12:
+    try:
+        sample()
+        if vtk_dir is not None:
             write_vtk()
-            next_vtk += run.vtk_interval
+        next_sample = run.sample_interval
+        next_vtk = run.vtk_interval
+        while state.time < run.duration - 1e-12:
+            solver.step(state)
+            if bar is not None:
+                # the last step ends past the duration: the bar must not pass its total
+                bar.update(max(min(state.time, run.duration) - bar.n, 0.0))
+            if state.time >= next_sample - 1e-12:
+                sample()
+                next_sample += run.sample_interval
+            if vtk_dir is not None and state.time >= next_vtk - 1e-12:
+                write_vtk()
+                next_vtk += run.vtk_interval
+    except (KeyboardInterrupt, SimulationError) as exc:
+        if bar is not None:
+            bar.close()
+            bar = None
+        kept = _write_partial(out, series=series, vtk_dir=vtk_dir, pvd_p=pvd_p, pvd_b=pvd_b)
+        if isinstance(exc, SimulationError):
+            raise SimulationError(f"{exc}; {kept}") from exc
+        raise CutInterrupted(f"interrupted at t = {state.time:.4g} s (step {state.step}); "
+                             f"{kept}") from None
+    finally:
+        if bar is not None:
+            bar.close()
     wall = time.perf_counter() - t0
-    if bar is not None:
-        bar.close()
     solver.sync(state)
     final = energy_totals(solver=solver, state=state)
     forces = np.array(series.blade_force).reshape(-1, 3)
     mag = np.linalg.norm(forces, axis=1)
     torque_axis = np.array(series.blade_torque).reshape(-1, 3) @ setup.blade.axis
     contact = mag > 0
-    paths = {"timeseries_csv": "", "summary_json": "", "pvd_particles": "", "pvd_blade": ""}
-    if out_dir is not None:
-        paths["timeseries_csv"] = str(write_columns_csv(out_dir / "timeseries.csv",
+    touched = bool(contact.any())
+    paths = {"timeseries_csv": "", "summary_json": "", "pvd_particles": "", "pvd_blade": "",
+             "plot_png": ""}
+    if out is not None:
+        paths["timeseries_csv"] = str(write_columns_csv(out / "timeseries.csv",
                                                       series.columns()))
         if vtk_dir is not None:
             paths["pvd_particles"] = str(io.write_pvd(vtk_dir / "particles.pvd",
                                                       entries=pvd_p))
             paths["pvd_blade"] = str(io.write_pvd(vtk_dir / "blade.pvd", entries=pvd_b))
-        paths["summary_json"] = str(out_dir / "summary.json")
+        if plots:
+            paths["plot_png"] = str(io.write_cut_plot(out / "sph_cut.png", series,
+                                                      axis=setup.blade.axis))
+        paths["summary_json"] = str(out / "summary.json")
+    reference, scale = final.balance_scale(initial=initial)
     summary = SphCutSummary(
         blade_work_J=final.blade_work, plastic_work_J=final.plastic_work,
         kinetic_energy_J=final.kinetic, elastic_energy_J=final.elastic,
@@ -126,9 +196,34 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: Path | None,
         peak_blade_force_N=float(mag.max()) if len(mag) else 0.0,
         mean_blade_torque_Nm=float(torque_axis[contact].mean()) if contact.any() else 0.0,
         particles=model.soil_count, steps=state.step, simulated_s=state.time, wall_s=wall,
-        lost_particles=solver.lost_count, lost_energy_J=final.lost_energy, **paths)
-    if out_dir is not None:
-        io.write_json(out_dir / "summary.json", summary.as_dict())
-        # the scene as run (after --scale): a run folder must tell what made it
-        io.write_json(out_dir / "scene.json", scene.model_dump(mode="json"))
+        lost_particles=solver.lost_count, lost_energy_J=final.lost_energy,
+        energy_balance_reference=reference, energy_balance_scale_J=scale,
+        samples=len(mag), contact_samples=int(contact.sum()), blade_touched_soil=touched,
+        first_contact_s=float(np.asarray(series.time)[contact][0]) if touched else None,
+        contact_warning="" if touched else _contact_warning(samples=len(mag),
+                                                            duration=state.time),
+        **paths)
+    if out is not None:
+        io.write_json(out / "summary.json", summary.as_dict())
     return summary, series
+
+
+def _write_partial(out: Path | None, *, series: CutTimeSeries, vtk_dir: Path | None,
+                   pvd_p: list, pvd_b: list) -> str:
+    """Write the time series and the VTK collections of a stopped run; say what was kept
+    (for the message)."""
+    from soilbin.sph import io
+
+    if out is None:
+        return "nothing was written (no output folder)"
+    kept = []
+    if series.time:
+        kept.append(f"the {len(series.time)} samples so far are in "
+                    f"{write_columns_csv(out / 'timeseries.csv', series.columns())}")
+    if vtk_dir is not None and pvd_p:
+        io.write_pvd(vtk_dir / "particles.pvd", entries=pvd_p)
+        io.write_pvd(vtk_dir / "blade.pvd", entries=pvd_b)
+        kept.append(f"the {len(pvd_p)} VTK frames in {vtk_dir / 'particles.pvd'} and "
+                    "blade.pvd")
+    kept.append(f"the scene in {out / 'scene.json'}")
+    return (", ".join(kept) + "; no summary.json: the run is incomplete")

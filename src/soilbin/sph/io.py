@@ -6,7 +6,8 @@ half-written file. Particles go to ``.vtu`` files (vertex cells) with point data
 positive) [Pa], ``plastic_strain`` [-], ``velocity`` [m/s], ``density`` [kg/m^3] and
 ``kind`` (0 soil, 1 wall, 2 soil lost over a wall); the blade goes to ``.vtu`` files
 (triangles). A ``.pvd`` collection per series lets ParaView play them against the
-simulated time.
+simulated time. :func:`write_cut_plot` draws the forces, torque and energies of a cut
+(PNG, matplotlib Agg).
 """
 
 from __future__ import annotations
@@ -75,3 +76,54 @@ def write_json(path: str | Path, data: dict) -> Path:
     from soilbin.strict_json import json_text
 
     return write_text_atomic(path, json_text(data, indent=2, sort_keys=True) + "\n")
+
+
+def write_cut_plot(path: str | Path, series, *, axis: np.ndarray) -> Path:
+    """Plot a cut's time series: blade force, torque about the axis, energies (PNG).
+
+    Parameters
+    ----------
+    path : path-like
+        Target ``.png`` file (written atomically).
+    series : CutTimeSeries
+        The samples (:mod:`soilbin.sph.results`).
+    axis : ndarray of shape (3,)
+        Unit rotation axis of the blade; the torque is plotted about it (right-hand rule:
+        negative when the soil brakes the forward rotation) [-].
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.asarray(series.time, float)
+    f = np.asarray(series.blade_force, float).reshape(-1, 3)
+    torque = np.asarray(series.blade_torque, float).reshape(-1, 3) @ np.asarray(axis, float)
+    fig, axes = plt.subplots(3, 1, figsize=(7.0, 8.0), sharex=True)
+    ax = axes[0]
+    ax.plot(t, np.linalg.norm(f, axis=1), "k-", lw=1.0, label="|F|")
+    for j, (name, colour) in enumerate((("$F_x$", "C3"), ("$F_y$", "C1"), ("$F_z$", "C2"))):
+        ax.plot(t, f[:, j], color=colour, lw=0.8, label=name)
+    ax.axhline(0.0, color="0.6", lw=0.5)
+    ax.set_ylabel("force of the soil on the blade [N]")
+    ax.legend(fontsize=7, ncol=4)
+    ax = axes[1]
+    ax.plot(t, torque, "C0-", lw=0.9)
+    ax.axhline(0.0, color="0.6", lw=0.5)
+    ax.set_ylabel("torque about the axis [N m]\n(negative: soil brakes)")
+    ax = axes[2]
+    for values, label, colour in ((series.blade_work, "blade work", "C0"),
+                                  (series.plastic_work, "plastic work", "C1"),
+                                  (series.kinetic_energy, "kinetic energy", "C4"),
+                                  (series.elastic_energy, "elastic energy", "C2"),
+                                  (series.total_energy, "total (balance)", "k")):
+        ax.plot(t, np.asarray(values, float), color=colour, lw=0.9, label=label,
+                ls="--" if label.startswith("total") else "-")
+    ax.set_ylabel("energy [J]")
+    ax.set_xlabel("time [s]")
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    try:
+        return write_atomic(path, lambda p: fig.savefig(p, dpi=100, format="png"))
+    finally:
+        plt.close(fig)

@@ -100,8 +100,16 @@ class EnergyTotals:
         work_in = (d.contact_work_on_soil + d.gravity_work + d.wall_work + d.viscous_work
                    + d.artificial_stress_work + d.damping_work)
         stored = d.kinetic + d.elastic + d.plastic_work + d.lost_energy
-        scale = abs(d.blade_work) if abs(d.blade_work) > 0 else abs(d.gravity_work)
+        _, scale = self.balance_scale(initial=initial)
         return abs(work_in - stored) / max(scale, 1e-300)
+
+    def balance_scale(self, *, initial: EnergyTotals) -> tuple[str, float]:
+        """What :meth:`balance_residual` is relative to: ``("blade work", |W_blade|)``,
+        or ``("gravity work", |W_gravity|)`` while the blade has done no work [J]."""
+        d = self.minus(initial)
+        if abs(d.blade_work) > 0:
+            return "blade work", abs(d.blade_work)
+        return "gravity work", abs(d.gravity_work)
 
 
 def energy_totals(*, solver, state) -> EnergyTotals:
@@ -188,13 +196,19 @@ class SphCutSummary:
     total_energy_J : float
         Final total energy (see :meth:`EnergyTotals.total_energy`) [J].
     energy_balance_residual : float
-        Relative energy-balance error [-].
+        Relative energy-balance error [-], relative to ``energy_balance_reference``.
+    energy_balance_reference : str
+        "blade work", or "gravity work" for a run in which the blade did no work.
+    energy_balance_scale_J : float
+        Its magnitude [J].
     mean_blade_force_N : float
         Time-mean magnitude of the blade force over the samples with contact [N].
     peak_blade_force_N : float
         Largest blade force magnitude [N].
     mean_blade_torque_Nm : float
-        Time-mean torque about the rotation axis over the samples with contact [N m].
+        Time-mean torque of the soil on the blade about the rotation axis (+y, right-hand
+        rule: negative when the soil brakes the forward rotation) over the samples with
+        contact [N m].
     particles : int
         Soil particles.
     steps : int
@@ -207,6 +221,19 @@ class SphCutSummary:
         Soil particles that left the bin (thrown over a wall and fallen below the floor).
     lost_energy_J : float
         Kinetic and elastic energy they carried out of the bin [J].
+    samples, contact_samples : int
+        Samples of the time series, and those with a load on the blade.
+    blade_touched_soil : bool
+        Whether the blade had a load at any sample.
+    first_contact_s : float or None
+        Time of the first sample with a load [s] (None: never).
+    contact_warning : str
+        Why the loads mean nothing, for the user ("" when the blade touched the soil).
+    plot_png : str
+        Path of the plot of forces, torque and energies ("" when not written).
+
+    Only a finished run writes ``summary.json``: a run stopped by Ctrl-C or a blow-up
+    keeps its time series and VTK frames so far, without it.
     """
 
     blade_work_J: float
@@ -228,6 +255,14 @@ class SphCutSummary:
     pvd_blade: str = ""
     lost_particles: int = 0
     lost_energy_J: float = 0.0
+    energy_balance_reference: str = "blade work"
+    energy_balance_scale_J: float = 0.0
+    samples: int = 0
+    contact_samples: int = 0
+    blade_touched_soil: bool = True
+    first_contact_s: float | None = None
+    contact_warning: str = ""
+    plot_png: str = ""
 
     def as_dict(self) -> dict:
         """JSON-ready dictionary."""

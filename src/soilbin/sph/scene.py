@@ -67,7 +67,8 @@ class BladeSection(ConfigModel):
     stl_path: str = field("", description="STL file for type = 'stl' (blade frame: rotation "
                           "axis y through the origin)")
     stl_unit: Literal["mm", "m"] = field("mm", description="length unit of the STL")
-    lateral_offset_mm: float = field(70.0, unit="mm", description="y of the blade frame")
+    lateral_offset_mm: float = field(70.0, unit="mm", ge=-10000, le=10000,
+                                     description="y of the blade frame")
 
 
 class KinematicsSection(ConfigModel):
@@ -78,7 +79,8 @@ class KinematicsSection(ConfigModel):
     rotation_rpm: float = field(110.0, unit="r/min", ge=0, le=2000,
                                 description="forward (down-cut) rotation speed")
     depth_mm: float = field(100.0, unit="mm", gt=0, le=500, description="working depth")
-    axis_start_x_mm: float = field(250.0, unit="mm", description="x of the axis at t = 0")
+    axis_start_x_mm: float = field(250.0, unit="mm", ge=-10000, le=10000,
+                                   description="x of the axis at t = 0")
     tip_start_angle_deg: float = field(-20.0, unit="deg", ge=-90, le=90,
                                        description="polar angle of the blade tip at t = 0 "
                                        "(0: horizontal, ahead of the axis; negative: below)")
@@ -112,8 +114,10 @@ class RunSection(ConfigModel):
     """Duration and outputs."""
 
     duration: float = field(0.6, unit="s", gt=0, le=20, description="simulated time")
-    sample_interval: float = field(0.002, unit="s", gt=0, description="time-series interval")
-    vtk_interval: float = field(0.02, unit="s", gt=0, description="VTK output interval")
+    sample_interval: float = field(0.002, unit="s", gt=0,
+                                   description="time-series interval (<= duration)")
+    vtk_interval: float = field(0.02, unit="s", gt=0,
+                                description="VTK output interval (<= duration)")
     vtk: bool = field(True, description="write VTK files")
     threads: int | None = field(None, description="Numba threads (None: all cores)")
 
@@ -135,17 +139,269 @@ SCALES = ("tiny", "default")
 
 def scaled_scene(scene: CutScene, *, scale: str) -> CutScene:
     """``scene`` at ``scale``: ``default`` unchanged; ``tiny`` coarsens the spacing to
-    20 mm, shortens the run to 0.25 s and writes VTK every 0.05 s (a test-sized run)."""
+    20 mm, shortens the run to 0.25 s, samples at least every 5 ms and writes VTK every
+    0.05 s (a test-sized run); neither interval exceeds the (shortened) duration."""
     if scale == "default":
         return scene
     if scale != "tiny":
         raise InputError(f"scale = {scale!r}: must be one of {', '.join(SCALES)}")
+    run = scene.run
+    duration = min(run.duration, 0.25)
+
+    def coarser(interval: float, floor: float) -> float:
+        # not beyond the shortened run (one sample or frame would be all); an interval
+        # the file itself sets beyond its duration stays, for check_cut to refuse
+        return min(max(interval, floor), duration) if interval <= run.duration else interval
+
     return scene.model_copy(update={
         "bin": scene.bin.model_copy(update={"spacing_mm": max(scene.bin.spacing_mm, 20.0)}),
-        "run": scene.run.model_copy(update={"duration": min(scene.run.duration, 0.25),
-                                            "vtk_interval": max(scene.run.vtk_interval, 0.05),
-                                            "sample_interval": max(scene.run.sample_interval,
-                                                                   0.005)})})
+        "run": run.model_copy(update={
+            "duration": duration, "vtk_interval": coarser(run.vtk_interval, 0.05),
+            "sample_interval": coarser(run.sample_interval, 0.005)})})
+
+
+BYTES_PER_PARTICLE = 2000
+"""Memory of a running cut per particle, soil and wall [B]. Measured 2026-12-24 (peak
+RSS of ``sph-cut`` on the default bin, 10 mm against 6 mm spacing, 27 456 against 106 088
+particles, a few steps): 1.6 kB per particle (arrays, neighbour rows, blade grid), rounded
+up for the neighbour rows of compacted soil and the copies a VTK frame makes."""
+
+MEMORY_FRACTION = 0.5
+"""Largest share of the machine's physical memory a run may be estimated to need [-]."""
+
+VTK_FRAMES_MAX = 10_000
+"""Most VTK frames a run may write (each is a file of every particle) [-]."""
+
+CONTACT_REACH_SPACINGS = 0.75
+"""The blade contact's reach inside the blade, in particle spacings: a particle centre
+deeper than 0.75 dx gets no force, so a blade must be thinner than 1.5 dx (docs/sph.md
+section 5) [-]."""
+
+
+def _axis_cells(extent: float, spacing: float) -> int:
+    """Lattice points along ``extent`` [m] at ``spacing`` [m], as build_soil_box lays
+    them (cell-centred, rounded)."""
+    return max(int(round(extent / spacing)), 0)
+
+
+def estimated_particle_count(section: BinSection, *, smoothing_ratio: float) -> int:
+    """Soil and wall particles of the bin, as :func:`~soilbin.sph.boundaries.build_soil_box`
+    will make them, computed without making them [-]."""
+    from soilbin.sph.boundaries import SUPPORT_RADIUS_FACTOR
+
+    dx = mm_to_m(section.spacing_mm)
+    length, width, height = (mm_to_m(section.length_mm), mm_to_m(section.width_mm),
+                             mm_to_m(section.height_mm))
+    layers = int(math.ceil(SUPPORT_RADIUS_FACTOR * smoothing_ratio - 0.5 - 1e-9))
+    wall = layers * dx
+    nx, ny, nz = (_axis_cells(e, dx) for e in (length, width, height))
+    # the walls: the whole lattice of bin + walls (up to 2 wall thicknesses above the
+    # soil) less its inside
+    outer = (_axis_cells(length + 2 * wall, dx) * _axis_cells(width + 2 * wall, dx)
+             * _axis_cells(height + 3 * wall, dx))
+    inside = nx * ny * _axis_cells(height + 2 * wall, dx)
+    return nx * ny * nz + max(outer - inside, 0)
+
+
+def physical_memory() -> int | None:
+    """The machine's physical memory [B], or None where the system does not tell."""
+    import os
+
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+@dataclass(frozen=True)
+class CutPlan:
+    """What :func:`check_cut` found out about a scene before any particle exists.
+
+    Attributes
+    ----------
+    soil : SoilParameters
+        The soil constants (SI).
+    mesh : trimesh.Trimesh
+        The blade mesh in the blade frame [m].
+    blade_name : str
+        How messages name the blade.
+    tip_radius : float
+        Largest distance of a blade vertex from the rotation axis [m].
+    tip_speed : float
+        Fastest blade point, ``omega * tip_radius + forward speed`` [m/s].
+    particle_count : int
+        Estimated soil and wall particles [-].
+    warnings : tuple of str
+        Things the run may get wrong, for the user (not errors).
+    """
+
+    soil: object
+    mesh: object
+    blade_name: str
+    tip_radius: float
+    tip_speed: float
+    particle_count: int
+    warnings: tuple = ()
+
+
+def _soil_parameters(s: SoilSection):
+    from soilbin.sph.constitutive import (
+        LODE_MOHR_COULOMB,
+        LODE_WILLAM_WARNKE,
+        MODEL_DRUCKER_PRAGER,
+        MODEL_MAT147,
+    )
+    from soilbin.sph.model import SoilParameters
+
+    if s.dilatancy_angle_deg > s.friction_angle_deg:
+        raise InputError(f"soil.dilatancy_angle_deg = {s.dilatancy_angle_deg} deg: must not "
+                         f"exceed soil.friction_angle_deg = {s.friction_angle_deg} deg")
+    return SoilParameters(
+        density=s.density, youngs_modulus=s.youngs_modulus, poisson_ratio=s.poisson_ratio,
+        friction_angle=deg_to_rad(s.friction_angle_deg), cohesion=s.cohesion,
+        dilatancy_angle=deg_to_rad(s.dilatancy_angle_deg), ahyp=s.ahyp,
+        tension_cutoff=s.tension_cutoff,
+        yield_model=MODEL_MAT147 if s.yield_model == "mat147" else MODEL_DRUCKER_PRAGER,
+        lode_id=LODE_WILLAM_WARNKE if s.lode == "willam_warnke" else LODE_MOHR_COULOMB,
+        dp_match=s.dp_match)
+
+
+def _check_run(run: RunSection) -> None:
+    for name, value in (("sample_interval", run.sample_interval),
+                        ("vtk_interval", run.vtk_interval if run.vtk else 0.0)):
+        if value > run.duration:
+            raise InputError(f"run.{name} = {value:g} s: must not exceed run.duration = "
+                             f"{run.duration:g} s (the run would have one sample at t = 0)")
+    if run.vtk and run.duration / run.vtk_interval > VTK_FRAMES_MAX:
+        raise InputError(f"run.vtk_interval = {run.vtk_interval:g} s: {run.duration:g} s "
+                         f"would write {run.duration / run.vtk_interval:.3g} VTK frames, "
+                         f"more than {VTK_FRAMES_MAX}; use at least "
+                         f"{run.duration / VTK_FRAMES_MAX:.3g} s or run.vtk = false")
+
+
+def _check_memory(scene: CutScene) -> int:
+    b = scene.bin
+    count = estimated_particle_count(b, smoothing_ratio=scene.numerics.smoothing_ratio)
+    total = physical_memory()
+    need = count * BYTES_PER_PARTICLE
+    if total is not None and need > MEMORY_FRACTION * total:
+        raise InputError(
+            f"bin.spacing_mm = {b.spacing_mm:g} mm: the {b.length_mm:g} x {b.width_mm:g} x "
+            f"{b.height_mm:g} mm bin would hold about {count:.3g} particles needing about "
+            f"{need / 2**30:.3g} GiB, more than {MEMORY_FRACTION:.0%} of this machine's "
+            f"{total / 2**30:.3g} GiB; use a coarser spacing or a smaller bin")
+    return count
+
+
+def _blade_thickness(section: BladeSection) -> float | None:
+    """Plate thickness of a parametric blade [m]; None for an STL (not known)."""
+    if section.type == "stl":
+        return None
+    from soilbin.tillage.blades import rotary_blade_dimensions
+
+    return rotary_blade_dimensions(section.type).thickness
+
+
+def check_cut(scene: CutScene, *, base: Path | None = None) -> CutPlan:
+    """Check a cutting scene before anything is allocated; refuse what cannot run well.
+
+    Cheap (the blade mesh is loaded, no particle is made): ``sph-cut`` and
+    ``compare-cut --run`` call it before the run starts. :func:`build_cut` calls it too.
+
+    Parameters
+    ----------
+    scene : CutScene
+        The validated (and scaled) scene.
+    base : Path or None
+        Folder against which a relative ``blade.stl_path`` is resolved.
+
+    Returns
+    -------
+    CutPlan
+        With the warnings the user should see (a spacing finer than the blade contact
+        is checked for).
+
+    Raises
+    ------
+    InputError
+        Output intervals longer than the run; a bin too large for the machine's memory
+        at its spacing; a blade that is too short for the depth, starts in the soil,
+        passes beside or beyond the bin, or whose fastest point would outrun half the
+        soil's elastic wave speed (the solver's blow-up limit).
+    """
+    _check_run(scene.run)
+    soil = _soil_parameters(scene.soil)
+    b, kin = scene.bin, scene.kinematics
+    dx = mm_to_m(b.spacing_mm)
+    height = mm_to_m(b.height_mm)
+    depth = mm_to_m(kin.depth_mm)
+    if depth >= height:
+        raise InputError(f"kinematics.depth_mm = {kin.depth_mm} mm: must be less than the "
+                         f"soil height bin.height_mm = {b.height_mm} mm")
+    count = _check_memory(scene)
+    mesh, blade_name = _blade_mesh(scene.blade, base=base)
+    verts = np.asarray(mesh.vertices, float)
+    radial = np.hypot(verts[:, 0], verts[:, 2])
+    tip_radius = float(radial.max())
+    if tip_radius <= depth:
+        raise InputError(f"{blade_name}: tip radius {tip_radius * 1000:.1f} mm is not larger "
+                         f"than the depth kinematics.depth_mm = {kin.depth_mm} mm")
+    # a blade beside the bin would run the whole scene with zero load
+    offset = scene.blade.lateral_offset_mm
+    y_lo = verts[:, 1].min() + mm_to_m(offset)
+    y_hi = verts[:, 1].max() + mm_to_m(offset)
+    if y_hi <= 0.0 or y_lo >= mm_to_m(b.width_mm):
+        raise InputError(f"{blade_name} at blade.lateral_offset_mm = {offset} mm spans y = "
+                         f"{y_lo * 1e3:.0f} .. {y_hi * 1e3:.0f} mm, outside the bin (0 .. "
+                         f"{b.width_mm} mm): it would never touch the soil")
+    # ... and so would one whose path over the run stays before or beyond the bin
+    speed = m_per_h_to_m_per_s(kin.forward_speed_m_per_h)
+    x0 = mm_to_m(kin.axis_start_x_mm)
+    x1 = x0 + speed * scene.run.duration
+    if x1 + tip_radius <= 0.0 or x0 - tip_radius >= mm_to_m(b.length_mm):
+        raise InputError(
+            f"kinematics.axis_start_x_mm = {kin.axis_start_x_mm:g} mm: over run.duration = "
+            f"{scene.run.duration:g} s at {kin.forward_speed_m_per_h:g} m/h the blade (tip "
+            f"radius {tip_radius * 1e3:.0f} mm) sweeps x = {(x0 - tip_radius) * 1e3:.0f} .. "
+            f"{(x1 + tip_radius) * 1e3:.0f} mm, outside the bin (0 .. {b.length_mm:g} mm): "
+            "it would never touch the soil")
+    # the solver stops a run with a particle faster than c / 2 (solver._check); soil at
+    # the blade moves at least as fast as the blade, so such a run cannot finish
+    omega = rpm_to_rad_per_s(kin.rotation_rpm)
+    tip_speed = omega * tip_radius + speed
+    c = soil.wave_speed
+    if tip_speed > 0.5 * c:
+        raise InputError(
+            f"kinematics.rotation_rpm = {kin.rotation_rpm:g} r/min and "
+            f"kinematics.forward_speed_m_per_h = {kin.forward_speed_m_per_h:g} m/h move the "
+            f"blade tip (radius {tip_radius * 1e3:.0f} mm) at up to {tip_speed:.3g} m/s, more "
+            f"than half the soil's elastic wave speed c = {c:.3g} m/s (soil.youngs_modulus = "
+            f"{scene.soil.youngs_modulus:g} Pa, soil.density = {scene.soil.density:g} kg/m^3,"
+            f" soil.poisson_ratio = {scene.soil.poisson_ratio:g}): the run would blow up; "
+            f"slow the blade to at most {0.5 * c:.3g} m/s or stiffen the soil "
+            "(c = sqrt((K + 4G/3) / density))")
+    tip = int(np.argmax(radial))
+    theta0 = math.atan2(verts[tip, 2], verts[tip, 0]) - deg_to_rad(kin.tip_start_angle_deg)
+    # refuse a start with the blade already in the soil
+    from soilbin.sph.blade_contact import rotation_matrix
+
+    lowest = float((verts @ rotation_matrix(np.array([0.0, 1.0, 0.0]), theta0).T)[:, 2].min()
+                   + height - depth + tip_radius)
+    if lowest < height + 0.5 * dx:
+        raise InputError(f"kinematics.tip_start_angle_deg = {kin.tip_start_angle_deg} deg "
+                         "puts the blade into the soil at t = 0; raise it (towards 0)")
+    warnings = []
+    thickness = _blade_thickness(scene.blade)
+    if thickness is not None and thickness >= 2 * CONTACT_REACH_SPACINGS * dx:
+        warnings.append(
+            f"bin.spacing_mm = {b.spacing_mm:g} mm is too fine for the "
+            f"{thickness * 1e3:g} mm thick {scene.blade.type} blade: the contact reaches "
+            f"{CONTACT_REACH_SPACINGS:g} dx into the blade, so it must be thinner than 1.5 "
+            f"dx, i.e. dx > {thickness / (2 * CONTACT_REACH_SPACINGS) * 1e3:.2f} mm "
+            "(docs/sph.md, section 5); soil pressed deeper into the blade gets no force "
+            "and the loads may be too low")
+    return CutPlan(soil=soil, mesh=mesh, blade_name=blade_name, tip_radius=tip_radius,
+                   tip_speed=tip_speed, particle_count=count, warnings=tuple(warnings))
 
 
 @dataclass
@@ -164,6 +420,8 @@ class CutSetup:
         Soil particles of each layer (by initial depth).
     depth, surface : float
         Working depth and soil surface height [m].
+    warnings : tuple of str
+        The warnings of :func:`check_cut`.
     """
 
     model: object
@@ -175,6 +433,7 @@ class CutSetup:
     layer_masks: dict
     depth: float
     surface: float
+    warnings: tuple = ()
 
 
 def _blade_mesh(section: BladeSection, *, base: Path | None):
@@ -207,34 +466,23 @@ def build_cut(scene: CutScene, *, base: Path | None = None,
         :class:`~soilbin.sph.solver.SolverSPH` or, on an NVIDIA GPU,
         :class:`~soilbin.sph.solver_cuda.SolverSPHCuda`
         (:class:`~soilbin.errors.DeviceError` without one).
+
+    Raises
+    ------
+    InputError
+        What :func:`check_cut` refuses (called first, before any particle is made).
     """
     if device not in ("cpu", "cuda"):
         raise InputError(f"device = {device!r}: must be 'cpu' or 'cuda'")
+    plan = check_cut(scene, base=base)
     from soilbin.sph.blade_contact import BladeContact, rotation_matrix
     from soilbin.sph.boundaries import build_soil_box
-    from soilbin.sph.constitutive import (
-        LODE_MOHR_COULOMB,
-        LODE_WILLAM_WARNKE,
-        MODEL_DRUCKER_PRAGER,
-        MODEL_MAT147,
-    )
     from soilbin.sph.kernels import KERNEL_NAMES
-    from soilbin.sph.model import KIND_SOIL, NumericalParameters, SoilParameters
+    from soilbin.sph.model import KIND_SOIL, NumericalParameters
     from soilbin.sph.solver import SolverSPH
 
-    s = scene.soil
-    phi = deg_to_rad(s.friction_angle_deg)
-    if s.dilatancy_angle_deg > s.friction_angle_deg:
-        raise InputError(f"soil.dilatancy_angle_deg = {s.dilatancy_angle_deg} deg: must not "
-                         f"exceed soil.friction_angle_deg = {s.friction_angle_deg} deg")
-    soil = SoilParameters(
-        density=s.density, youngs_modulus=s.youngs_modulus, poisson_ratio=s.poisson_ratio,
-        friction_angle=phi, cohesion=s.cohesion,
-        dilatancy_angle=deg_to_rad(s.dilatancy_angle_deg), ahyp=s.ahyp,
-        tension_cutoff=s.tension_cutoff,
-        yield_model=MODEL_MAT147 if s.yield_model == "mat147" else MODEL_DRUCKER_PRAGER,
-        lode_id=LODE_WILLAM_WARNKE if s.lode == "willam_warnke" else LODE_MOHR_COULOMB,
-        dp_match=s.dp_match)
+    soil = plan.soil
+    phi = soil.friction_angle
     n = scene.numerics
     numerics = NumericalParameters(kernel_id=KERNEL_NAMES[n.kernel],
                                    smoothing_ratio=n.smoothing_ratio, cfl=n.cfl,
@@ -250,25 +498,11 @@ def build_cut(scene: CutScene, *, base: Path | None = None,
                                   soil=soil, numerics=numerics, k0=k0)
     kin = scene.kinematics
     depth = mm_to_m(kin.depth_mm)
-    if depth >= height:
-        raise InputError(f"kinematics.depth_mm = {kin.depth_mm} mm: must be less than the "
-                         f"soil height bin.height_mm = {b.height_mm} mm")
-    mesh, blade_name = _blade_mesh(scene.blade, base=base)
+    mesh = plan.mesh
     verts = np.asarray(mesh.vertices, float)
     radial = np.hypot(verts[:, 0], verts[:, 2])
     tip = int(np.argmax(radial))
-    tip_radius = float(radial[tip])
-    if tip_radius <= depth:
-        raise InputError(f"{blade_name}: tip radius {tip_radius * 1000:.1f} mm is not larger "
-                         f"than the depth kinematics.depth_mm = {kin.depth_mm} mm")
-    # a blade beside the bin would run the whole scene with zero load
-    y_lo = verts[:, 1].min() + mm_to_m(scene.blade.lateral_offset_mm)
-    y_hi = verts[:, 1].max() + mm_to_m(scene.blade.lateral_offset_mm)
-    if y_hi <= 0.0 or y_lo >= mm_to_m(b.width_mm):
-        raise InputError(f"{blade_name} at blade.lateral_offset_mm = "
-                         f"{scene.blade.lateral_offset_mm} mm spans y = {y_lo * 1e3:.0f} .. "
-                         f"{y_hi * 1e3:.0f} mm, outside the bin (0 .. {b.width_mm} mm): it "
-                         "would never touch the soil")
+    tip_radius = plan.tip_radius
     tip_angle_local = math.atan2(verts[tip, 2], verts[tip, 0])
     # a rotation by +theta about +y lowers the polar angle atan2(z, x) by theta
     theta0 = tip_angle_local - deg_to_rad(kin.tip_start_angle_deg)
@@ -276,11 +510,7 @@ def build_cut(scene: CutScene, *, base: Path | None = None,
     speed = m_per_h_to_m_per_s(kin.forward_speed_m_per_h)
     centre = np.array([mm_to_m(kin.axis_start_x_mm), mm_to_m(scene.blade.lateral_offset_mm),
                        height - depth + tip_radius])
-    # refuse a start with the blade already in the soil
     start = verts @ rotation_matrix(np.array([0.0, 1.0, 0.0]), theta0).T + centre
-    if start[:, 2].min() < height + 0.5 * dx:
-        raise InputError(f"kinematics.tip_start_angle_deg = {kin.tip_start_angle_deg} deg "
-                         "puts the blade into the soil at t = 0; raise it (towards 0)")
     c = scene.contact
     blade = BladeContact(vertices=verts, faces=np.asarray(mesh.faces), centre=centre,
                          velocity=(speed, 0.0, 0.0), axis=(0.0, 1.0, 0.0),
@@ -317,4 +547,4 @@ def build_cut(scene: CutScene, *, base: Path | None = None,
         tracked[name] = int(soil_idx[int(np.argmin(score))])
     return CutSetup(model=model, state=state, solver=solver, blade=blade,
                     mesh_faces=np.asarray(mesh.faces), tracked=tracked, layer_masks=masks,
-                    depth=depth, surface=height)
+                    depth=depth, surface=height, warnings=plan.warnings)
