@@ -22,6 +22,7 @@ neither run's samples: linear (and the piecewise-linear hats) must come back exa
 """
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -361,3 +362,125 @@ def test_run_mode_names_a_missing_scene(tmp_path):
                 "--out", tmp_path / "o")
     assert proc.returncode == 2
     assert "nope_dem.toml" in proc.stderr
+
+
+# -- the output folder, --interval, warnings and --run (review 2026-12-24) ----------------
+
+def test_out_that_is_a_file_is_refused_at_once(folders, tmp_path):
+    afile = tmp_path / "afile"
+    afile.write_text("not a folder")
+    proc = _cli(*folders, "--out", afile)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert f"--out {afile}: is a file, not a folder" in proc.stderr
+    assert afile.read_text() == "not a folder"
+
+
+def test_rerun_removes_the_earlier_comparisons_files(folders, tmp_path):
+    out = tmp_path / "o"
+    assert _cli(*folders, "--out", out).returncode == 0
+    assert (out / "cut_comparison.png").is_file()
+    (out / "notes.txt").write_text("mine")
+    proc = _cli(*folders, "--out", out, "--no-plot")
+    assert proc.returncode == 0, proc.stderr
+    assert not (out / "cut_comparison.png").exists()  # not left from the first run
+    assert (out / "cut_comparison.csv").is_file() and (out / "notes.txt").read_text() == "mine"
+
+
+@pytest.mark.parametrize("interval, message", [
+    (0.0, "--interval = 0.0 s: must be a positive, finite number of seconds"),
+    (-0.01, "--interval = -0.01 s: must be a positive, finite number of seconds"),
+    (math.nan, "--interval = nan s: must be a positive, finite number of seconds"),
+    (math.inf, "--interval = inf s: must be a positive, finite number of seconds"),
+    (1.0, "--interval = 1 s: longer than the span the runs share (0.002 .. 0.399 s"),
+    (1e-9, "--interval = 1e-09 s: 0.397 s would give 3.97e+08 samples, more than "
+           "1,000,000; give at least 3.97e-07 s"),
+])
+def test_interval_refused_with_a_clear_message(folders, interval, message):
+    dem, sph = cc.read_dem_run(folders[0]), cc.read_sph_run(folders[1])
+    with pytest.raises(InputError) as exc:
+        cc.common_time_base([dem, sph], interval=interval)
+    assert message in str(exc.value)
+
+
+def test_interval_on_the_command_line(folders, tmp_path):
+    for value, text in (("inf", "must be a positive, finite number"),
+                        ("0", "must be a positive, finite number"),
+                        ("1e-9", "more than 1,000,000")):
+        proc = _cli(*folders, "--out", tmp_path / "o", "--interval", value)
+        assert proc.returncode == 2 and text in proc.stderr and "Traceback" not in proc.stderr
+    proc = _cli(*folders, "--out", tmp_path / "o", "--interval", "0.01", "--json", "--no-plot")
+    assert proc.returncode == 0, proc.stderr
+    tb = json.loads(proc.stdout)["time_base"]
+    assert tb["interval_s"] == pytest.approx(0.01) and tb["samples"] == 40
+
+
+def _with_summary(folder, tmp_path, name, **update):
+    import shutil
+
+    copy = tmp_path / name
+    shutil.copytree(folder, copy)
+    data = json.loads((copy / "summary.json").read_text())
+    data.update(update)
+    (copy / "summary.json").write_text(json.dumps(data))
+    return copy
+
+
+def test_warnings_name_what_differs(folders, tmp_path):
+    dem = _with_summary(folders[0], tmp_path, "dem", simulated_s=0.45,
+                        forward_speed_m_per_h=800.0, rotation_rpm=120.0, depth_mm=100.0,
+                        soil_bin={"surface_height_mm": 120.0})
+    sph = tmp_path / "sph"
+    write_sph_folder(sph)
+    from soilbin.sph import io
+    from soilbin.sph.scene import CutScene
+
+    io.write_json(sph / "scene.json", CutScene().model_dump(mode="json"))
+    result = cc.compare_cut_folders(dem, sph, out_dir=None)
+    assert result.warnings == [
+        "the runs differ in kinematics rotation_rpm: DEM 120 r/min, SPH 110 r/min",
+        "the soil heights differ: DEM settled surface 120 mm, SPH block bin.height_mm = "
+        "150 mm"]
+    # the synthetic pair as written: 0.4 s against 0.45 s
+    plain = cc.compare_cut_folders(*folders, out_dir=None)
+    assert plain.warnings == ["the runs simulate different durations: DEM 0.4 s, SPH 0.45 s "
+                              "(only the shared span is compared)"]
+
+
+def test_warns_when_a_blade_never_touched_the_soil(folders, tmp_path):
+    sph = _with_summary(folders[1], tmp_path, "sph", blade_touched_soil=False,
+                        simulated_s=DEM_END)
+    proc = _cli(folders[0], sph, "--out", tmp_path / "o", "--no-plot")
+    assert proc.returncode == 0, proc.stderr
+    assert (f"soilbin compare-cut: warning: the SPH run's blade never touched the soil "
+            f"({sph})") in proc.stderr
+    assert "DEM run's blade" not in proc.stderr
+
+
+def test_run_checks_the_sph_scene_before_the_dem_run(tmp_path):
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    dem_scene = os.path.join(root, "examples", "comparison", "single_blade_dem.toml")
+    sph_scene = tmp_path / "fast.toml"
+    sph_scene.write_text("[kinematics]\nrotation_rpm = 2000.0\n", encoding="utf-8")
+    out = tmp_path / "o"
+    proc = _cli("--run", dem_scene, sph_scene, "--out", out)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "kinematics.rotation_rpm = 2000 r/min" in proc.stderr
+    assert not (out / "dem").exists()  # refused before the DEM run started
+
+
+def test_run_keeps_the_progress_bars_on_a_terminal(monkeypatch, tmp_path):
+    import argparse
+
+    import soilbin.cli
+    from soilbin.reports import cli as reports_cli
+
+    calls = []
+    monkeypatch.setattr(reports_cli, "_check_scenes", lambda args: None)
+    monkeypatch.setattr(soilbin.cli, "main", lambda argv: calls.append(argv) or 0)
+    args = argparse.Namespace(dem="d.toml", sph="s.toml", out=str(tmp_path), json=False)
+    for tty in (True, False):
+        monkeypatch.setattr(sys.stderr, "isatty", lambda tty=tty: tty)
+        calls.clear()
+        reports_cli._run_scenes(args)
+        assert [argv[0] for argv in calls] == ["till", "sph-cut"]
+        assert all(("--no-progress" in argv) is (not tty) for argv in calls), calls

@@ -18,7 +18,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "drive torque, blade work, each method's own energies (DEM drive energy, SPH "
         "plastic work and kinetic energy), layer peak speeds and decay times, per method, "
         "with the ratio DEM/SPH where both have the quantity), the resampled series and a "
-        "JSON summary. With --run the two arguments are scene files, run first. Scenes: "
+        "JSON summary (an earlier comparison's files in --out are replaced). With --run the two "
+        "arguments are scene files, both checked, then run. Warns when a blade never touched "
+        "the soil or the runs' durations, kinematics or soil heights differ. Scenes: "
         "examples/comparison/; docs/comparison.md.")
     p.add_argument("dem", metavar="DEM_OUT_DIR",
                    help="output folder of `soilbin till` (with --run: its scene .toml)")
@@ -28,8 +30,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="output folder (default: ./compare-cut-out)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--interval", type=float, default=None, metavar="SECONDS",
-                   help="spacing of the common time base [s] (default: the coarser "
-                   "sampling of the two runs)")
+                   help="spacing of the common time base [s], positive and at most the "
+                   "span the runs share (default: the coarser sampling of the two runs)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
     p.add_argument("--run", action="store_true",
                    help="DEM_OUT_DIR and SPH_OUT_DIR are scene files: run `soilbin till` "
@@ -37,23 +39,49 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run)
 
 
+def _check_scenes(args: argparse.Namespace) -> None:
+    """Load and check both scene files before either runs: a mistake in the SPH scene
+    must not surface after the DEM run's minutes."""
+    from pathlib import Path
+
+    from soilbin.config import load_toml
+    from soilbin.errors import InputError
+    from soilbin.sph.scene import CutScene, check_cut
+    from soilbin.sph.scene import scaled_scene as sph_scaled
+    from soilbin.tillage.scene import load_scene
+    from soilbin.tillage.scene import scaled_scene as till_scaled
+    from soilbin.tillage.soil_bin import resolve_calibrated
+
+    for command, scene in (("till", args.dem), ("sph-cut", args.sph)):
+        if not Path(scene).is_file():
+            raise InputError(f"--run: scene file {scene!r} for `soilbin {command}` does not "
+                             "exist")
+    dem, base = load_scene(args.dem)
+    dem = till_scaled(dem, scale="default")
+    resolve_calibrated(dem.bin, base=base)
+    # the inner sph-cut prints these warnings itself
+    check_cut(sph_scaled(load_toml(args.sph, CutScene), scale="default"),
+              base=Path(args.sph).resolve().parent)
+
+
 def _run_scenes(args: argparse.Namespace) -> tuple[str, str]:
     """Run both scenes through their own commands; return their output folders."""
     import contextlib
     import io
+    import sys
     from pathlib import Path
 
     from soilbin.cli import main
     from soilbin.errors import InputError
 
+    _check_scenes(args)
     out = Path(args.out)
     dem_out, sph_out = str(out / "dem"), str(out / "sph")
     for command, scene, folder in (("till", args.dem, dem_out),
                                    ("sph-cut", args.sph, sph_out)):
-        if not Path(scene).is_file():
-            raise InputError(f"--run: scene file {scene!r} for `soilbin {command}` does not "
-                             "exist")
-        argv = [command, scene, "--out", folder, "--no-progress"]
+        argv = [command, scene, "--out", folder]
+        if not sys.stderr.isatty():
+            argv.append("--no-progress")  # a bar into a log file is noise
         sink = io.StringIO()
         with contextlib.redirect_stdout(sink) if args.json else contextlib.nullcontext():
             status = main(argv)
@@ -64,12 +92,19 @@ def _run_scenes(args: argparse.Namespace) -> tuple[str, str]:
 
 
 def _run(args: argparse.Namespace) -> int:
+    import sys
+
+    from soilbin.outdir import prepare_output_dir
     from soilbin.reports.cut_comparison import compare_cut_folders
     from soilbin.strict_json import json_text
 
+    # before the runs (--run) and the reading: a folder that cannot take the results
+    prepare_output_dir(args.out, what="--out")
     dem_dir, sph_dir = (args.dem, args.sph) if not args.run else _run_scenes(args)
     result = compare_cut_folders(dem_dir, sph_dir, out_dir=args.out, interval=args.interval,
                                  figure=not args.no_plot)
+    for warning in result.warnings:
+        print(f"soilbin compare-cut: warning: {warning}", file=sys.stderr)
     if args.json:
         print(json_text(result.as_dict(), indent=2, sort_keys=True))
         return 0

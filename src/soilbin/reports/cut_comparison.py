@@ -89,6 +89,8 @@ class CutRun:
         Per layer (top, middle, deep) [m/s].
     summary : dict
         The run's ``summary.json``.
+    scene : dict
+        The run's ``scene.json`` where it wrote one (``sph-cut``), else empty.
     """
 
     method: str
@@ -103,6 +105,7 @@ class CutRun:
     layer_max_speed: dict
     tracked_speed: dict
     summary: dict
+    scene: dict = field(default_factory=dict)
 
     @property
     def cutting_resistance(self) -> np.ndarray:
@@ -222,6 +225,9 @@ def read_sph_run(folder: str | Path) -> CutRun:
     path = _folder(folder, command="sph-cut")
     cols = _read_table(path / "timeseries.csv", command="sph-cut", required=SPH_COLUMNS)
     summary = _read_summary(path / "summary.json", command="sph-cut")
+    # the scene as run: older folders have none, and the comparison does without
+    scene = (_read_summary(path / "scene.json", command="sph-cut")
+             if (path / "scene.json").is_file() else {})
     t = cols["time_s"]
     return CutRun(
         method="SPH", folder=str(path), load_time=t,
@@ -235,10 +241,15 @@ def read_sph_run(folder: str | Path) -> CutRun:
         layer_mean_speed={k: cols[f"layer_mean_speed_{k}_m_per_s"] for k in LAYERS},
         layer_max_speed={k: cols[f"layer_max_speed_{k}_m_per_s"] for k in LAYERS},
         tracked_speed={k: cols[f"tracked_speed_{k}_m_per_s"] for k in LAYERS},
-        summary=summary)
+        summary=summary, scene=scene)
 
 
 # -- one time base --------------------------------------------------------------------------
+
+MAX_SAMPLES = 1_000_000
+"""Most samples of the common time base (a finer --interval would only exhaust the
+memory: the runs' own samples are far coarser) [-]."""
+
 
 def common_time_base(runs: list[CutRun], *, interval: float | None = None) -> np.ndarray:
     """A uniform time base inside every run's load and soil sample times.
@@ -255,16 +266,38 @@ def common_time_base(runs: list[CutRun], *, interval: float | None = None) -> np
     ndarray of shape (n,)
         ``t0 + k * interval`` for ``t0`` the latest first sample and up to the earliest
         last sample of all the runs' series [s].
+
+    Raises
+    ------
+    InputError
+        The runs share no time span; ``interval`` (``--interval``) is not a positive,
+        finite number, is longer than the shared span, or gives more than
+        :data:`MAX_SAMPLES` samples.
     """
     t0 = max(max(r.load_time[0], r.time[0]) for r in runs)
     t1 = min(min(r.load_time[-1], r.time[-1]) for r in runs)
-    if interval is None:
+    if not t1 > t0:
+        raise InputError(f"the runs share no time span (the latest first sample is at "
+                         f"{t0:.4g} s, the earliest last sample at {t1:.4g} s): compare runs "
+                         "of the same scene")
+    span = t1 - t0
+    if interval is not None:
+        if not (math.isfinite(interval) and interval > 0):
+            raise InputError(f"--interval = {interval} s: must be a positive, finite number "
+                             "of seconds")
+        if interval > span:
+            raise InputError(f"--interval = {interval:g} s: longer than the span the runs "
+                             f"share ({t0:.4g} .. {t1:.4g} s, {span:.4g} s); give at most "
+                             f"{span:.4g} s")
+        if span / interval + 1 > MAX_SAMPLES:
+            raise InputError(f"--interval = {interval:g} s: {span:.4g} s would give "
+                             f"{span / interval:.3g} samples, more than {MAX_SAMPLES:,}; "
+                             f"give at least {span / (MAX_SAMPLES - 1):.3g} s")
+    else:
         interval = max(max(float(np.median(np.diff(r.time))),
                            float(np.median(np.diff(r.load_time)))) for r in runs)
-    if not interval > 0 or t1 <= t0:
-        raise InputError(f"the runs share no time span (from {t0:.4g} s to {t1:.4g} s at "
-                         f"{interval:.3g} s): compare runs of the same scene")
-    count = int(math.floor((t1 - t0) / interval + 1e-9)) + 1
+        interval = min(interval, span)  # both runs' samples coarser than their overlap
+    count = int(math.floor(span / interval + 1e-9)) + 1
     return t0 + interval * np.arange(count)
 
 
@@ -317,6 +350,69 @@ def resampled_columns(run: CutRun, base: np.ndarray) -> dict[str, np.ndarray]:
         cols[f"{k}_max_speed_m_per_s"] = resample(run.time, run.layer_max_speed[k], base)
         cols[f"{k}_tracked_speed_m_per_s"] = resample(run.time, run.tracked_speed[k], base)
     return cols
+
+
+# -- what makes the two runs hard to compare ------------------------------------------------
+
+DURATION_TOLERANCE = 0.02
+"""Relative difference of the simulated durations above which the runs are reported
+as different [-] (the example scenes: 0.5555 against 0.556 s)."""
+
+KINEMATICS_TOLERANCE = 1e-3
+"""Relative difference of a kinematic setting (speed, rotation, depth) above which the
+runs are reported as different [-]."""
+
+SOIL_HEIGHT_TOLERANCE = 0.05
+"""Relative difference of the DEM's settled surface height and the SPH block height
+above which the runs are reported as different [-] (the DEM bed settles a little)."""
+
+
+def _blade_touched(run: CutRun) -> bool:
+    """Whether the run's blade had a load: its summary's ``blade_touched_soil`` where it
+    has one (both rooms write it), else any nonzero force sample."""
+    flag = run.summary.get("blade_touched_soil")
+    if isinstance(flag, bool):
+        return flag
+    return bool(np.any(run.force_magnitude > 0))
+
+
+def _differs(a, b, *, rel: float) -> bool:
+    if not all(isinstance(v, int | float) and math.isfinite(v) for v in (a, b)):
+        return False  # not recorded by one of the runs: nothing to compare
+    return abs(a - b) > rel * max(abs(a), abs(b), 1e-12)
+
+
+def comparison_warnings(dem: CutRun, sph: CutRun) -> list[str]:
+    """Why a comparison of ``dem`` and ``sph`` may mislead, one sentence each.
+
+    A blade that never touched the soil; simulated durations more than
+    :data:`DURATION_TOLERANCE` apart; a forward speed, rotation speed or working depth
+    that differs (the DEM ``summary.json`` against the SPH ``scene.json``); a DEM settled
+    surface more than :data:`SOIL_HEIGHT_TOLERANCE` off the SPH block height. The DEM
+    folder records no bin length or width, so those are not compared.
+    """
+    out = []
+    for run in (dem, sph):
+        if not _blade_touched(run):
+            out.append(f"the {run.method} run's blade never touched the soil ({run.folder}): "
+                       "its loads and works are zero")
+    a, b = dem.summary.get("simulated_s"), sph.summary.get("simulated_s")
+    if _differs(a, b, rel=DURATION_TOLERANCE):
+        out.append(f"the runs simulate different durations: DEM {a:.4g} s, SPH {b:.4g} s "
+                   "(only the shared span is compared)")
+    kin = sph.scene.get("kinematics", {})
+    for key, unit in (("forward_speed_m_per_h", "m/h"), ("rotation_rpm", "r/min"),
+                      ("depth_mm", "mm")):
+        a, b = dem.summary.get(key), kin.get(key)
+        if _differs(a, b, rel=KINEMATICS_TOLERANCE):
+            out.append(f"the runs differ in kinematics {key}: DEM {a:g} {unit}, SPH {b:g} "
+                       f"{unit}")
+    a = dem.summary.get("soil_bin", {}).get("surface_height_mm")
+    b = sph.scene.get("bin", {}).get("height_mm")
+    if _differs(a, b, rel=SOIL_HEIGHT_TOLERANCE):
+        out.append(f"the soil heights differ: DEM settled surface {a:.4g} mm, SPH block "
+                   f"bin.height_mm = {b:g} mm")
+    return out
 
 
 # -- the figures of the table ---------------------------------------------------------------
@@ -455,6 +551,8 @@ class CutComparison:
         summary.
     figure_png, table_csv, table_md, timeseries_csv, summary_json : str
         Paths of the outputs ("" when not written).
+    warnings : list of str
+        What may make the comparison mislead (:func:`comparison_warnings`).
     """
 
     dem_dir: str
@@ -467,6 +565,7 @@ class CutComparison:
     table_md: str = ""
     timeseries_csv: str = ""
     summary_json: str = ""
+    warnings: list = field(default_factory=list)
     series: dict = field(default_factory=dict, repr=False)
 
     def as_dict(self) -> dict:
@@ -479,6 +578,11 @@ def _ratio(a: float, b: float) -> float:
     if not (math.isfinite(a) and math.isfinite(b)) or b == 0:
         return math.nan
     return a / b
+
+
+OUTPUT_FILES = ("cut_comparison.png", "cut_comparison.csv", "cut_comparison.md",
+                "cut_comparison_timeseries.csv", "cut_comparison.json")
+"""The files :func:`compare_runs` writes in its output folder."""
 
 
 def compare_runs(dem: CutRun, sph: CutRun, *, interval: float | None = None,
@@ -494,7 +598,8 @@ def compare_runs(dem: CutRun, sph: CutRun, *, interval: float | None = None,
     out_dir : path-like or None
         Folder for ``cut_comparison.png``, ``cut_comparison.csv`` (table),
         ``cut_comparison.md``, ``cut_comparison_timeseries.csv`` and
-        ``cut_comparison.json`` (all atomic); None writes nothing.
+        ``cut_comparison.json`` (all atomic; :data:`OUTPUT_FILES`), checked writable and
+        cleared of an earlier comparison's files first; None writes nothing.
     figure : bool
         Write the PNG (matplotlib, Agg).
 
@@ -502,6 +607,11 @@ def compare_runs(dem: CutRun, sph: CutRun, *, interval: float | None = None,
     -------
     CutComparison
     """
+    if out_dir is not None:
+        from soilbin.outdir import prepare_output_dir, remove_previous_outputs
+
+        out = prepare_output_dir(out_dir, what="--out")
+        remove_previous_outputs(out, names=OUTPUT_FILES)
     base = common_time_base([dem, sph], interval=interval)
     series = {"DEM": resampled_columns(dem, base), "SPH": resampled_columns(sph, base)}
     figures = {m: run_figures(base, series[m]) for m in METHODS}
@@ -522,13 +632,12 @@ def compare_runs(dem: CutRun, sph: CutRun, *, interval: float | None = None,
     paths = {"figure_png": "", "table_csv": "", "table_md": "", "timeseries_csv": "",
              "summary_json": ""}
     result = CutComparison(dem_dir=dem.folder, sph_dir=sph.folder, time_base=time_base,
-                           metrics=metrics, runs=runs, series={"time_s": base, **series})
+                           metrics=metrics, runs=runs, warnings=comparison_warnings(dem, sph),
+                           series={"time_s": base, **series})
     if out_dir is None:
         return result
     from soilbin.atomic import write_text_atomic
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     paths["table_csv"] = str(write_text_atomic(out / "cut_comparison.csv",
                                                table_csv(result)))
     paths["table_md"] = str(write_text_atomic(out / "cut_comparison.md",
