@@ -33,14 +33,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         p.add_argument("--json", action="store_true", help="print the result as JSON")
         p.add_argument("--out", default=None, metavar="DIR",
                        help="write the results here (default: nothing written): "
+                       "result.json (the --json record), "
                        + ("the settled heap (heap.vtu, for ParaView), its profile (CSV) and "
                           "side view (PNG)" if name == "repose" else
-                          "the slid-fraction curve (CSV) and its plot (PNG)"))
+                          "the slid-fraction curve (CSV) and its plot (PNG)")
+                       + "; an earlier run's files there are replaced")
+        p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
         p.set_defaults(func=_run, labtest=name)
     parser.set_defaults(func=lambda args: (parser.print_help(), 0)[1])
 
 
 def _run(args: argparse.Namespace) -> int:
+    import sys
+
     from soilbin.strict_json import json_text
 
     if args.labtest == "repose":
@@ -59,8 +64,21 @@ def _run(args: argparse.Namespace) -> int:
         config = config.model_copy(update={"scale": args.scale})
     if args.device is not None:
         config = config.model_copy(update={"device": args.device})
-    result = runner(config, out_dir=args.out, progress=not args.json)
+    if args.out is not None:
+        from soilbin.outdir import prepare_output_dir, remove_previous_outputs
+
+        # before the run: a folder that cannot take the results would lose them after it
+        remove_previous_outputs(prepare_output_dir(args.out, what="--out"),
+                                names=("result.json",))
+    progress = not args.no_progress and sys.stderr.isatty()  # stderr: --json stays clean
+    result = runner(config, out_dir=args.out, progress=progress)
     record = result.as_json()
+    if args.out is not None:
+        from pathlib import Path
+
+        from soilbin.atomic import write_text_atomic
+
+        write_text_atomic(Path(args.out) / "result.json", json_text(record, indent=2))
     if args.json:
         print(json_text(record, indent=2))
         # the same exit status as the text output: 1 when not settled / not reached
@@ -77,13 +95,21 @@ def _run(args: argparse.Namespace) -> int:
         if not record["settled"]:
             print(f"NOT SETTLED: {record['message']}")
             return 1
+        if record["message"]:
+            print(f"soilbin labtest repose: warning: {record['message']}", file=sys.stderr)
     else:
         if record["reached"]:
-            print(f"sliding friction angle: {record['angle_deg']:.2f} deg (tan = "
+            # the particles roll as well as slide: tan(angle) is not the static friction
+            print(f"slip angle: {record['angle_deg']:.2f} deg (tan = "
                   f"{record['friction_coefficient']:.3f}), {record['particle_count']} particles")
+            print(f"  the plate angle at which {record['slide_fraction']:.0%} of them had slid "
+                  "or rolled: compare it with a physical slip test, not with atan(static "
+                  "friction) (docs/validation.md)")
         else:
+            final = record["fraction_curve"]["plate_angle_deg"][-1]
             print(f"the slid fraction never exceeded {record['slide_fraction']:g} (at most "
-                  f"{record['max_fraction']:.2f}) up to the final plate angle")
+                  f"{record['max_fraction']:.2f}) up to the final plate angle {final:.1f} deg "
+                  f"(max_angle_deg = {config.max_angle_deg:g})")
         print(f"simulated {record['simulated_time_s']:.2f} s, wall {record['wall_time_s']:.0f} s")
         if not record["reached"]:
             return 1

@@ -64,6 +64,18 @@ from soilbin.labtests.scene import (
 LOOSE_SOLID_FRACTION = 0.20
 """Solid fraction assumed when sizing the fill column (the factory reaches ~0.25) [-]."""
 
+DENSEST_SOLID_FRACTION = 0.74
+"""Solid fraction of the densest packing of equal spheres [-]: no settled bed is denser,
+so a bed's height estimated with it is a lower bound (a count that cannot fit is refused
+before the fill)."""
+
+OUTPUT_FILES = ("heap.vtu", "heap_profile.csv", "heap_side_view.png")
+"""The files a repose test writes in its output folder."""
+
+PLATE_EDGE_FRACTION = 0.95
+"""A heap whose base radius reaches this fraction of the plate's radius is cut by the
+plate's edge [-]: the measurement keeps only the particles on the plate."""
+
 FILL_GAP = 5e-4
 """Gap between the containers' walls and the fill region [m]."""
 
@@ -81,14 +93,38 @@ class _Heap:
     message: str
 
 
-def _column_height(config: ReposeTestConfig, *, count: int, radius: float) -> float:
-    """Height of the loose fill column of ``count`` particles in a cylinder [m]."""
+def _column_height(config: ReposeTestConfig, *, count: int, radius: float,
+                   solid_fraction: float = LOOSE_SOLID_FRACTION) -> float:
+    """Height of ``count`` particles packed at ``solid_fraction`` [-] in a cylinder of
+    ``radius`` [m], in m: the loose fill column by default."""
     from soilbin.dem.clumps import clump_mass_properties
 
     volumes = [clump_mass_properties(t).volume for t in scene_templates(config)]
     shares = np.asarray(config.mix.fractions, float)
     mean_volume = float(np.dot(shares / shares.sum(), volumes))
-    return count * mean_volume / (LOOSE_SOLID_FRACTION * math.pi * radius**2)
+    return count * mean_volume / (solid_fraction * math.pi * radius**2)
+
+
+def _check_cylinder_fits(config: ReposeTestConfig, *, count: int, radius: float,
+                         height: float, lift_height: float) -> None:
+    """Refuse, before the fill, a count the cylinder cannot hold or a lift too slow to
+    clear the bed within ``settle.max_time`` (lengths [m], as scaled)."""
+    bed = _column_height(config, count=count, radius=radius,
+                         solid_fraction=DENSEST_SOLID_FRACTION)  # a lower bound
+    if bed > height:
+        raise InputError(
+            f"particle_count = {count}: packed as densely as spheres can be (solid fraction "
+            f"{DENSEST_SOLID_FRACTION}) they would stand at least {bed * 1e3:.4g} mm high, "
+            f"above the cylinder's height {height * 1e3:.4g} mm (inner diameter "
+            f"{2e3 * radius:.4g} mm); lower particle_count or enlarge the cylinder")
+    cyl = config.cylinder
+    clear = min(lift_height, bed)  # the lift ends when it has cleared the bed
+    if clear / cyl.lift_speed >= config.settle.max_time:
+        raise InputError(
+            f"cylinder.lift_speed_mm_per_s = {cyl.lift_speed_mm_per_s:g} mm/s takes at least "
+            f"{clear / cyl.lift_speed:.4g} s to lift the cylinder clear of the bed "
+            f"({clear * 1e3:.3g} mm), not less than settle.max_time = "
+            f"{config.settle.max_time:g} s; raise the lift speed or settle.max_time")
 
 
 def _fill_column(config, *, count: int, radius: float, base_z: float):
@@ -121,6 +157,8 @@ def _lifting_cylinder(config: ReposeTestConfig, *, progress: bool,
     height = config.cylinder.height * factor
     lift_height = config.cylinder.lift_height * factor
     count = config.resolved_particle_count
+    _check_cylinder_fits(config, count=count, radius=radius, height=height,
+                         lift_height=lift_height)
     fill, column = _fill_column(config, count=count, radius=radius, base_z=0.0)
     templates = scene_templates(config)
 
@@ -217,7 +255,9 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
     out_dir : str or Path, optional
         Folder for ``heap.vtu`` (the settled heap's spheres, for ParaView; written also
         when the heap is refused), ``heap_profile.csv`` (every profile point) and
-        ``heap_side_view.png`` (the rendered side view with the fitted flank lines).
+        ``heap_side_view.png`` (the rendered side view with the fitted flank lines);
+        created and checked writable, and an earlier run's :data:`OUTPUT_FILES` removed,
+        before the fill.
     progress : bool
         Show progress bars.
     time_step : float, optional
@@ -233,14 +273,19 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
     Raises
     ------
     InputError
-        The particles do not fit the cylinder.
+        The particles do not fit the cylinder, the lift cannot clear the bed within
+        ``settle.max_time``, or ``out_dir`` cannot be written.
     SimulationError
         A blow-up, or a heap that cannot be measured (too flat, too few particles).
     """
     from soilbin.labtests.heap_profile import measure_heap_profile
     from soilbin.labtests.heap_render import measure_rendered_heap
+    from soilbin.outdir import prepare_output_dir, remove_previous_outputs
 
     wall_start = time.perf_counter()
+    if out_dir is not None:
+        remove_previous_outputs(prepare_output_dir(out_dir, what="repose output folder"),
+                                names=OUTPUT_FILES)
     if config.setup == "lifting_cylinder":
         heap = _lifting_cylinder(config, progress=progress, time_step=time_step)
         plate_radius = 0.5 * config.plate_diameter * setup_length_factor(
@@ -265,6 +310,11 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
             hint = (" The funnel is not scaled: its heap of the tiny scale's "
                     f"{heap.particle_count} particles lies flat; use scale default, or the "
                     "lifting cylinder.")
+        off = 1.0 - float(np.mean(on_plate)) if len(on_plate) else 0.0
+        if off > 1.0 - PLATE_EDGE_FRACTION:
+            hint += (f" {off:.0%} of the particles lie beyond the plate (radius "
+                     f"{plate_radius * 1e3:.4g} mm, plate_diameter_mm as scaled): the heap "
+                     "is cut at its edge; enlarge the plate.")
         where = f" The settled heap: {heap_file}." if heap_file is not None else ""
         raise SimulationError(f"repose test ({config.setup}): the heap cannot be measured: "
                               f"{exc}.{hint}{where} {heap.message}".strip()) from exc
@@ -274,7 +324,15 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
         setup=config.setup, profile=profile, image=image, particle_count=heap.particle_count,
         simulated_time=heap.simulated_time, settle_time=heap.outcome.settle_time,
         settled=heap.outcome.settled, wall_time=time.perf_counter() - wall_start)
-    result = replace(result, message=heap.message)
+    message = heap.message
+    if result.base_radius >= PLATE_EDGE_FRACTION * plate_radius:
+        # the plate's edge, not the heap's toe, ends the profile: the angle depends on
+        # the plate size (the DEM plate is an infinite plane; only the measurement crops)
+        message = "; ".join(filter(None, [message, (
+            f"the heap reaches the plate's edge (base radius {result.base_radius * 1e3:.4g} "
+            f"mm, plate radius {plate_radius * 1e3:.4g} mm): the measured angle depends on "
+            "the plate; enlarge plate_diameter_mm")]))
+    result = replace(result, message=message)
     if out_dir is not None:
         write_repose_outputs(profile=profile, image=image, out_dir=out_dir)
     return result

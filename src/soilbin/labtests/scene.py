@@ -279,13 +279,18 @@ def run_until_settled(solver, state, *, criteria: SettleCriteria, end_time: floa
 
         bar = tqdm(total=round(end_time - state.time, 3), desc=description, unit="s sim",
                    mininterval=0.5, bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s sim "
-                   "[{elapsed}<{remaining}]")
+                   "[{elapsed}<{remaining}{postfix}]")
+        # the first chunk compiles the kernels on a new install (minutes, no progress)
+        bar.set_postfix_str("compiling on first use")
     try:
         while state.time < end_time - 0.5 * solver.dt:
             t0 = state.time
             solver.run(state, steps=steps)
             if bar is not None:
-                bar.update(round(state.time - t0, 6))
+                # the last chunk may run past end_time: the bar stops at its total
+                bar.update(max(0.0, min(round(state.time - t0, 6), bar.total - bar.n)))
+                if bar.postfix:
+                    bar.set_postfix_str("")
             now = particle_centres(model, state)
             if criteria.kinetic_energy == "total":
                 energy = state.kinetic_energy(model) / count

@@ -65,6 +65,9 @@ TRAY_GAP = 0.2
 FILL_GAP = 5e-4
 """Gap between the plate and the bottom of the fill box [m]."""
 
+OUTPUT_FILES = ("slip_fraction_curve.csv", "slip_fraction_curve.png")
+"""The files a slip test writes in its output folder."""
+
 
 
 def slip_plate_size(config: SlipTestConfig) -> tuple[float, float]:
@@ -86,7 +89,8 @@ def run_slip_test(config: SlipTestConfig, *, out_dir: str | Path | None = None,
     config : SlipTestConfig
         Particles, plate, contacts, tilt, slide definition and settle criteria.
     out_dir : str or Path, optional
-        Folder for ``slip_fraction_curve.csv`` and ``slip_fraction_curve.png``.
+        Folder for ``slip_fraction_curve.csv`` and ``slip_fraction_curve.png``; created
+        and checked writable, and an earlier run's files removed, before the fill.
     progress : bool
         Show progress bars.
     time_step : float, optional
@@ -117,8 +121,12 @@ def run_slip_test(config: SlipTestConfig, *, out_dir: str | Path | None = None,
         positions_in_plate_frame,
         slide_fraction_curve,
     )
+    from soilbin.outdir import prepare_output_dir, remove_previous_outputs
 
     wall_start = time.perf_counter()
+    if out_dir is not None:
+        remove_previous_outputs(prepare_output_dir(out_dir, what="slip output folder"),
+                                names=OUTPUT_FILES)
     length, width = slip_plate_size(config)
     margin = max(t.bounding_radius for t in scene_templates(config))
     if config.layer_height <= 2.0 * margin + FILL_GAP:
