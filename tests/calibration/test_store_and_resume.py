@@ -252,6 +252,13 @@ def test_a_bad_scheduler_address_is_a_clear_error():
         _connect_scheduler(Client, "notaurl")
 
 
+def _default_ctrl_c() -> None:
+    """In the child before exec: SIGINT's default action. A shell starts background jobs
+    (a CI script's ``cmd &``) with SIGINT ignored, Python then never raises
+    KeyboardInterrupt, and a Ctrl-C test would test nothing, or hang."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 _ORPHAN_SCRIPT = """
 import multiprocessing, os, sys, time
 from soilbin.calibration.executor import single_threaded_worker
@@ -275,7 +282,7 @@ def test_a_worker_ignores_ctrl_c_and_exits_when_the_campaign_process_is_killed(t
     script.write_text(_ORPHAN_SCRIPT)
     pid_file = tmp_path / "child.pid"
     parent = subprocess.Popen([sys.executable, str(script), str(pid_file)],
-                              start_new_session=True)
+                              start_new_session=True, preexec_fn=_default_ctrl_c)
     try:
         deadline = time.time() + 60
         while not (pid_file.exists() and pid_file.read_text()) and time.time() < deadline:
@@ -310,7 +317,8 @@ def test_ctrl_c_stops_a_campaign_at_once_without_traceback(write_campaign, campa
     proc = subprocess.Popen([sys.executable, "-X", "faulthandler", "-m", "soilbin.cli",
                              "calibrate", str(path), "--out", str(out), "--workers", "2",
                              "--no-progress", "--no-report"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, start_new_session=True)
+                            stderr=subprocess.PIPE, start_new_session=True,
+                            preexec_fn=_default_ctrl_c)
     try:
         deadline = time.time() + 120
         while time.time() < deadline:  # until both workers are in their 30 s runs
