@@ -440,6 +440,14 @@ def test_warnings_name_what_differs(folders, tmp_path):
         "the runs differ in kinematics rotation_rpm: DEM 120 r/min, SPH 110 r/min",
         "the soil heights differ: DEM settled surface 120 mm, SPH block bin.height_mm = "
         "150 mm"]
+    # the DEM folder's scene.json (till writes it): the bins' sizes are compared too
+    from soilbin.tillage.scene import TillageScene
+
+    dem_scene = TillageScene().model_dump(mode="json")
+    dem_scene["bin"].update(length_mm=600.0, width_mm=150.0)
+    (dem / "scene.json").write_text(json.dumps(dem_scene))
+    result = cc.compare_cut_folders(dem, sph, out_dir=None)
+    assert result.warnings[2:] == ["the bins differ in bin.width_mm: DEM 150 mm, SPH 200 mm"]
     # the synthetic pair as written: 0.4 s against 0.45 s
     plain = cc.compare_cut_folders(*folders, out_dir=None)
     assert plain.warnings == ["the runs simulate different durations: DEM 0.4 s, SPH 0.45 s "

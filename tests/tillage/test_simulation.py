@@ -182,6 +182,9 @@ def test_a_run_where_no_blade_reaches_the_soil_says_so(tiny_scene, tiny_bin, tmp
     assert not summary.blade_touched_soil and summary.first_contact_s is None
     assert "no blade touched the soil" in summary.contact_warning
     assert json.loads((tmp_path / "summary.json").read_text())["blade_touched_soil"] is False
+    # the scene as run, for a reader of the folder (compare-cut compares the bins)
+    assert json.loads((tmp_path / "scene.json").read_text()) == json.loads(json.dumps(
+        setup.scene.model_dump(mode="json")))
 
 
 def test_tiny_run_with_an_stl_blade(tiny_scene, tiny_bin, tmp_path):

@@ -90,7 +90,7 @@ class CutRun:
     summary : dict
         The run's ``summary.json``.
     scene : dict
-        The run's ``scene.json`` where it wrote one (``sph-cut``), else empty.
+        The run's ``scene.json`` (the scene as run) where it wrote one, else empty.
     """
 
     method: str
@@ -191,6 +191,9 @@ def read_dem_run(folder: str | Path) -> CutRun:
     loads = _read_table(path / "timeseries.csv", command="till", required=DEM_LOAD_COLUMNS)
     soil = _read_table(path / "soil_motion.csv", command="till", required=DEM_SOIL_COLUMNS)
     summary = _read_summary(path / "summary.json", command="till")
+    # the scene as run: folders of older versions have none, and the comparison does without
+    scene = (_read_summary(path / "scene.json", command="till")
+             if (path / "scene.json").is_file() else {})
     t = loads["time_s"]
     interval = np.diff(np.concatenate([[0.0], t]))
     force = np.column_stack([-loads["cutting_resistance_N"], loads["lateral_force_N"],
@@ -209,7 +212,7 @@ def read_dem_run(folder: str | Path) -> CutRun:
         layer_mean_speed={k: soil[f"{k}_mean_speed_m_per_s"] for k in LAYERS},
         layer_max_speed={k: soil[f"{k}_max_speed_m_per_s"] for k in LAYERS},
         tracked_speed={k: soil[f"{k}_tracked_speed_m_per_s"] for k in LAYERS},
-        summary=summary)
+        summary=summary, scene=scene)
 
 
 def read_sph_run(folder: str | Path) -> CutRun:
@@ -388,8 +391,9 @@ def comparison_warnings(dem: CutRun, sph: CutRun) -> list[str]:
     A blade that never touched the soil; simulated durations more than
     :data:`DURATION_TOLERANCE` apart; a forward speed, rotation speed or working depth
     that differs (the DEM ``summary.json`` against the SPH ``scene.json``); a DEM settled
-    surface more than :data:`SOIL_HEIGHT_TOLERANCE` off the SPH block height. The DEM
-    folder records no bin length or width, so those are not compared.
+    surface more than :data:`SOIL_HEIGHT_TOLERANCE` off the SPH block height; a bin
+    length or width that differs by as much (both ``scene.json``; a DEM folder of an
+    older version has none, and then they are not compared).
     """
     out = []
     for run in (dem, sph):
@@ -412,6 +416,10 @@ def comparison_warnings(dem: CutRun, sph: CutRun) -> list[str]:
     if _differs(a, b, rel=SOIL_HEIGHT_TOLERANCE):
         out.append(f"the soil heights differ: DEM settled surface {a:.4g} mm, SPH block "
                    f"bin.height_mm = {b:g} mm")
+    for key in ("length_mm", "width_mm"):
+        a, b = dem.scene.get("bin", {}).get(key), sph.scene.get("bin", {}).get(key)
+        if _differs(a, b, rel=SOIL_HEIGHT_TOLERANCE):
+            out.append(f"the bins differ in bin.{key}: DEM {a:g} mm, SPH {b:g} mm")
     return out
 
 

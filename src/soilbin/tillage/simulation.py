@@ -73,7 +73,7 @@ class _StepLoads:
         return out
 
 
-OUTPUT_FILES = ("timeseries.csv", "soil_motion.csv", "surface_profile.csv",
+OUTPUT_FILES = ("scene.json", "timeseries.csv", "soil_motion.csv", "surface_profile.csv",
                 "cross_section.csv", "final_state.npz", "summary.json", "forces.png",
                 "torque_power_energy.png", "soil_motion.png")
 """The files a run writes in its output folder (besides ``vtk/``)."""
@@ -89,7 +89,8 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
         From :func:`soilbin.tillage.scene.build_tillage`.
     out_dir : path-like or None
         Output folder, checked writable and cleared of an earlier run's
-        :data:`OUTPUT_FILES` and VTK series before the first step; None writes nothing.
+        :data:`OUTPUT_FILES` and VTK series before the first step, when ``scene.json``
+        (the scene as run) is written; None writes nothing.
     progress : bool
         Show a progress bar over the time steps (tqdm, stderr).
     plots : bool
@@ -113,6 +114,12 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
     if out is not None:
         remove_previous_outputs(prepare_output_dir(out, what="tillage output folder"),
                                 names=OUTPUT_FILES, patterns=("vtk/*.pvd", "vtk/*.vtu"))
+        # the scene as run (after --scale, the calibration file resolved), first: a run
+        # folder, an interrupted one too, must tell what made it
+        from soilbin.atomic import write_text_atomic
+
+        write_text_atomic(out / "scene.json",
+                          json_text(scene.model_dump(mode="json"), indent=2, sort_keys=True))
     first = setup.stages[0]
     state = first.state
     initial = particle_centres(first.model, state).copy()
