@@ -66,8 +66,10 @@ def main(argv: list[str] | None = None) -> int:
     except SoilbinError as exc:
         print(f"soilbin {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"soilbin {args.command}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        # a command may say what it kept (sph-cut: "interrupted at t = ...; the samples
+        # so far are in ..."); a bare Ctrl-C has no message
+        print(f"soilbin {args.command}: {str(exc) or 'interrupted'}", file=sys.stderr)
         return 130
     except BrokenPipeError:
         # the reader went away (``soilbin ... | head``): stop quietly, as Unix tools do;

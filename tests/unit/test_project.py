@@ -290,3 +290,21 @@ def test_a_folder_or_unreadable_file_as_configuration_is_refused(tmp_path, monke
     with pytest.raises(InputError, match=r"scene.toml: cannot read the configuration file "
                        r"\(Permission denied\)"):
         load_toml(path, CutScene)
+
+
+@pytest.mark.parametrize("interrupt, line", [
+    (KeyboardInterrupt(), "soilbin demo: interrupted"),
+    (KeyboardInterrupt("interrupted at t = 0.1 s; the samples so far are in out/"),
+     "soilbin demo: interrupted at t = 0.1 s; the samples so far are in out/"),
+])
+def test_ctrl_c_is_one_line_with_what_the_command_kept(monkeypatch, capsys, interrupt, line):
+    import soilbin.cli as cli
+
+    def stopped(args):
+        raise interrupt
+
+    parser = cli.build_parser()
+    monkeypatch.setattr(cli, "build_parser", lambda: parser)
+    parser._subparsers._group_actions[0].choices["demo"].set_defaults(func=stopped)
+    assert cli.main(["demo"]) == 130
+    assert capsys.readouterr().err.splitlines() == [line]

@@ -92,7 +92,7 @@ def _run(args: argparse.Namespace) -> int:
 
         set_thread_count(scene.run.threads)
     from soilbin.outdir import prepare_output_dir
-    from soilbin.sph.cutting import CutInterrupted, run_cut
+    from soilbin.sph.cutting import run_cut
     from soilbin.sph.scene import check_cut
 
     # the scene and the folder first: nothing is built or run that could not finish
@@ -101,13 +101,11 @@ def _run(args: argparse.Namespace) -> int:
     for warning in plan.warnings:
         print(f"soilbin sph-cut: warning: {warning}", file=sys.stderr)
     setup = build_cut(scene, base=base, device=args.device)
-    try:
-        summary, _ = run_cut(setup, scene=scene, out_dir=out,
-                             progress=not args.no_progress and sys.stderr.isatty(),
-                             plots=not args.no_plots)
-    except CutInterrupted as exc:
-        print(f"soilbin sph-cut: {exc}", file=sys.stderr)
-        raise  # the command's own handler: "interrupted", exit status 130
+    # a Ctrl-C raises CutInterrupted, whose message (what was kept) the command's
+    # handler prints, with exit status 130
+    summary, _ = run_cut(setup, scene=scene, out_dir=out,
+                         progress=not args.no_progress and sys.stderr.isatty(),
+                         plots=not args.no_plots)
     if args.json:
         print(json_text(summary.as_dict(), indent=2, sort_keys=True))
     else:
