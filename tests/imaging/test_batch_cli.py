@@ -68,8 +68,11 @@ def test_folders_report_image_files_they_skip(photo_dir, tmp_path, capsys):
     folder = tmp_path / "phone"
     folder.mkdir()
     (folder / "heap.png").write_bytes((photo_dir / "heap0.png").read_bytes())
-    for name in ("IMG_0001.HEIC", "raw.CR2", "._IMG_0001.HEIC", "angles.csv", "run.json"):
+    for name in ("IMG_0001.HEIC", "raw.CR2", "._IMG_0001.HEIC", "._heap.png", "angles.csv",
+                 "run.json"):
         (folder / name).write_bytes(b"x")
+    # the Mac's side file of heap.png is no photo: one photo, no unreadable one
+    assert collect_photo_paths([folder]) == [folder / "heap.png"]
     # the Mac's hidden side file and the tool's own outputs are not photos: not listed
     assert skipped_image_files([folder]) == [folder / "IMG_0001.HEIC", folder / "raw.CR2"]
     note = (f"skipped 2 files: {folder / 'IMG_0001.HEIC'}, {folder / 'raw.CR2'} (HEIC, CR2 "

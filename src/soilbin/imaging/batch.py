@@ -120,14 +120,20 @@ _NOTE_NAME_COUNT = 5  # skipped files named in a note; the rest are counted
 
 
 def _folder_files(folder: Path) -> tuple[list[Path], list[Path]]:
-    """Photos of a folder, and its image files in a format that is not read."""
+    """Photos of a folder, and its image files in a format that is not read.
+
+    Hidden files are neither: a Mac writes a ``._`` side file of metadata beside every
+    photo on a USB stick (``._IMG_0001.JPG``), which would be measured as a broken photo.
+    """
     photos, unread = [], []
     for path in sorted(p for p in folder.iterdir() if p.is_file()):
         suffix = path.suffix.lower()
+        if path.name.startswith("."):
+            continue
         if suffix in PHOTO_SUFFIXES:
             photos.append(path)
-        elif suffix in UNREAD_IMAGE_SUFFIXES and not path.name.startswith("."):
-            unread.append(path)  # hidden ones are a Mac's ._ side files, not photos
+        elif suffix in UNREAD_IMAGE_SUFFIXES:
+            unread.append(path)
     return photos, unread
 
 
