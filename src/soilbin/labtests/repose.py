@@ -65,9 +65,9 @@ LOOSE_SOLID_FRACTION = 0.20
 """Solid fraction assumed when sizing the fill column (the factory reaches ~0.25) [-]."""
 
 DENSEST_SOLID_FRACTION = 0.74
-"""Solid fraction of the densest packing of equal spheres [-]. The lab-test mixes of
-near-equal clumps settle far looser (about 0.6), so a bed's height estimated with it is
-a lower bound: a count that cannot fit even so is refused before the fill."""
+"""Solid fraction of the densest packing of equal spheres [-]. Poured beds of near-equal
+particles are random packings, 0.55-0.64 for spheres, so a bed's height estimated with it
+is a lower bound: a count that cannot fit even so is refused before the fill."""
 
 OUTPUT_FILES = ("heap.vtu", "heap_profile.csv", "heap_side_view.png")
 """The files a repose test writes in its output folder."""
