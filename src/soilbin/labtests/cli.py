@@ -20,13 +20,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "fraction slid over the plate angle")):
         p = tests.add_parser(name, help=text, description=text)
         p.add_argument("config", metavar="CONFIG.toml", help="test configuration (TOML)")
-        scales = ("tiny: a pipeline check in seconds (300 particles; the repose heap floor "
-                  "lowered to 2 diameters, and only the lifting cylinder forms a heap), "
-                  if name == "repose" else "tiny: a pipeline check in seconds (30 "
-                  "particles), ")
+        scales = ("tiny: a pipeline check, about a minute (300 particles; the repose heap "
+                  "floor lowered to 2 diameters, and only the lifting cylinder forms a "
+                  "heap), " if name == "repose" else "tiny: a pipeline check, about a "
+                  "minute (30 particles), ")
         p.add_argument("--scale", choices=("tiny", "default", "full"), default=None,
                        help="size preset (overrides the file's scale): " + scales
-                       + "default (minutes on 2 cores), full")
+                       + "default (minutes on 2 cores), full; the first run of a new "
+                       "install also compiles the kernels (a few minutes)")
         p.add_argument("--device", choices=("cpu", "cuda"), default=None,
                        help="DEM device (overrides the file's device): cpu, or cuda for an "
                        "NVIDIA GPU")
