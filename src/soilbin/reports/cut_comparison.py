@@ -191,9 +191,7 @@ def read_dem_run(folder: str | Path) -> CutRun:
     loads = _read_table(path / "timeseries.csv", command="till", required=DEM_LOAD_COLUMNS)
     soil = _read_table(path / "soil_motion.csv", command="till", required=DEM_SOIL_COLUMNS)
     summary = _read_summary(path / "summary.json", command="till")
-    # the scene as run: folders of older versions have none, and the comparison does without
-    scene = (_read_summary(path / "scene.json", command="till")
-             if (path / "scene.json").is_file() else {})
+    scene = _read_scene(path, command="till")
     t = loads["time_s"]
     interval = np.diff(np.concatenate([[0.0], t]))
     force = np.column_stack([-loads["cutting_resistance_N"], loads["lateral_force_N"],
@@ -215,6 +213,13 @@ def read_dem_run(folder: str | Path) -> CutRun:
         summary=summary, scene=scene)
 
 
+def _read_scene(path: Path, *, command: str) -> dict:
+    """A run folder's ``scene.json`` (the scene as run), or ``{}``: folders of older
+    versions have none, and the comparison does without."""
+    scene = path / "scene.json"
+    return _read_summary(scene, command=command) if scene.is_file() else {}
+
+
 def read_sph_run(folder: str | Path) -> CutRun:
     """Read the output folder of ``soilbin sph-cut`` (``timeseries.csv``,
     ``summary.json``).
@@ -228,9 +233,7 @@ def read_sph_run(folder: str | Path) -> CutRun:
     path = _folder(folder, command="sph-cut")
     cols = _read_table(path / "timeseries.csv", command="sph-cut", required=SPH_COLUMNS)
     summary = _read_summary(path / "summary.json", command="sph-cut")
-    # the scene as run: older folders have none, and the comparison does without
-    scene = (_read_summary(path / "scene.json", command="sph-cut")
-             if (path / "scene.json").is_file() else {})
+    scene = _read_scene(path, command="sph-cut")
     t = cols["time_s"]
     return CutRun(
         method="SPH", folder=str(path), load_time=t,
