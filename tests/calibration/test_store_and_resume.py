@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import signal
 import sqlite3
 import subprocess
@@ -219,6 +220,41 @@ def test_a_second_campaign_in_a_running_folder_is_refused(tmp_path):
     finally:
         first.close()
     CampaignStore.open(tmp_path, fingerprint="abc").close()  # free once the first closes
+
+
+def test_a_folder_with_campaign_outputs_but_no_store_is_refused_and_left_alone(
+        write_campaign, campaign_text, tmp_path, capsys):
+    from soilbin.cli import main
+
+    (tmp_path / "calibrated.toml").write_text("# the user's own parameters\n")
+    (tmp_path / "report").mkdir()
+    (tmp_path / "report" / "report.html").write_text("<p>last year's report</p>")
+    (tmp_path / "notes.txt").write_text("kept")
+    path = write_campaign(campaign_text(), "study.toml")
+    before = {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
+    assert main(["calibrate", str(path), "--out", str(tmp_path), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert ("holds report, calibrated.toml but no campaign.sqlite" in err
+            and "--out" in err and "Traceback" not in err)
+    assert {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()} == before
+    # files a campaign does not write are no reason to refuse a folder
+    (tmp_path / "calibrated.toml").unlink()
+    shutil.rmtree(tmp_path / "report")
+    CampaignStore.open(tmp_path, fingerprint="abc").close()
+    assert (tmp_path / "notes.txt").read_text() == "kept"
+
+
+def test_a_campaign_file_inside_its_own_folder_is_refused_untouched(write_campaign,
+                                                                    campaign_text, tmp_path,
+                                                                    capsys):
+    from soilbin.cli import main
+
+    path = write_campaign("# my comments\n" + campaign_text())  # tmp_path/campaign.toml
+    before = path.read_bytes()
+    assert main(["calibrate", str(path), "--out", str(tmp_path), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "is the campaign folder's own campaign.toml" in err and "Traceback" not in err
+    assert path.read_bytes() == before and not (tmp_path / "campaign.sqlite").exists()
 
 
 def test_staging_left_by_a_kill_is_cleared_when_the_campaign_resumes(tmp_path):

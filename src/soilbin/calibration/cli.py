@@ -78,6 +78,12 @@ def _calibrate(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers = {args.workers}: must be >= 1")
     out = Path(args.out) if args.out else Path.cwd() / campaign.name
+    if args.campaign is not None and (Path(args.campaign).resolve()
+                                      == (out / "campaign.toml").resolve()):
+        # the folder keeps the campaign as run, normalised: the user's comments would go
+        raise InputError(f"{args.campaign}: is the campaign folder's own campaign.toml, "
+                         "which a campaign rewrites; keep the campaign file outside --out "
+                         "(or name it differently)")
     executor = "dask" if args.scheduler else args.executor
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -46,6 +46,11 @@ from soilbin.errors import InputError
 
 DATABASE_NAME = "campaign.sqlite"
 LOCK_NAME = "campaign.lock"
+CAMPAIGN_OUTPUTS = ("campaign.toml", "runs", "analysis", "report", "calibrated.toml",
+                    "calibrated.json")
+"""What a campaign writes in its folder besides the store: ``--new`` moves them aside, and
+a new campaign is not started in a folder that holds them without a store (they would be
+another program's files, or a campaign's whose store was lost, and would be overwritten)."""
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -180,6 +185,8 @@ class CampaignStore:
             else:
                 _check_writable(db, path)
                 return cls(directory, db, lock)
+        else:
+            _refuse_foreign_outputs(directory)
         db = _connect(path)
         with db:
             db.execute("INSERT OR REPLACE INTO meta VALUES ('fingerprint', ?)", (fingerprint,))
@@ -433,6 +440,22 @@ def _changed_sections(stored: str | None, current: dict | None) -> str:
     return ", ".join(names) or "unknown"
 
 
+def _refuse_foreign_outputs(directory: Path) -> None:
+    """Refuse to start a campaign where it would overwrite files that no store accounts for.
+
+    Raises
+    ------
+    InputError
+        ``directory`` has no campaign store but holds some of :data:`CAMPAIGN_OUTPUTS`.
+    """
+    clashes = [name for name in CAMPAIGN_OUTPUTS if (directory / name).exists()]
+    if clashes:
+        raise InputError(
+            f"{directory}: holds {', '.join(clashes)} but no {DATABASE_NAME}, so not a "
+            "campaign soilbin can resume; a new campaign would overwrite them. Give an "
+            "empty or new --out folder, or move those files away")
+
+
 def _move_previous(directory: Path) -> Path:
     """Move the store and artifacts of an old campaign into ``previous-<time>/``."""
     stamp = time.strftime("previous-%Y%m%d-%H%M%S")
@@ -442,8 +465,7 @@ def _move_previous(directory: Path) -> Path:
         target = directory / f"{stamp}-{n}"
     target.mkdir()
     for name in (DATABASE_NAME, f"{DATABASE_NAME}-wal", f"{DATABASE_NAME}-shm",
-                 "campaign.toml", "runs", "analysis", "report", "calibrated.toml",
-                 "calibrated.json"):
+                 *CAMPAIGN_OUTPUTS):
         source = directory / name
         if source.exists():
             shutil.move(str(source), str(target / name))
