@@ -25,11 +25,11 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 @pytest.fixture(scope="module")
-def dask_campaign(tmp_path_factory):
+def dask_campaign(tmp_path_factory, standin_factors):
     """A stand-in campaign run on a Dask LocalCluster of 2 workers (threads), with report."""
     root = tmp_path_factory.mktemp("dask")
     campaign_file = root / "campaign.toml"
-    campaign_file.write_text(_CAMPAIGN, encoding="utf-8")
+    campaign_file.write_text(_CAMPAIGN + standin_factors, encoding="utf-8")
     campaign = load_campaign(campaign_file)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -53,18 +53,6 @@ sd_deg = 1.0
 surface = "repose"
 noise_sd_deg = 0.3
 fail_first_attempt = [2]
-[[test.factor]]
-name = "restitution"
-low = 0.35
-high = 0.75
-[[test.factor]]
-name = "rolling_friction"
-low = 0.05
-high = 0.15
-[[test.factor]]
-name = "static_friction"
-low = 0.3
-high = 0.7
 """
 
 
