@@ -81,6 +81,16 @@ def main(argv: list[str] | None = None) -> int:
         except (OSError, ValueError, AttributeError):  # stdout not a real file
             pass
         return 141
+    except OSError as exc:
+        # a path the user gave that the system refused (a folder where a file is to be
+        # written, a file where a folder is, no permission, a full disk): one clear line;
+        # an OSError that names no path is a defect and keeps its traceback
+        if exc.filename is None:
+            raise
+        where = exc.filename if exc.filename2 is None else f"{exc.filename} -> {exc.filename2}"
+        print(f"soilbin {args.command}: error: {where}: {exc.strerror or exc}",
+              file=sys.stderr)
+        return 2
     return int(status or 0)
 
 
