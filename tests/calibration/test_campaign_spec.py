@@ -167,3 +167,27 @@ def test_suggested_ranges_when_no_factors(write_campaign, campaign_text):
     assert abs(angle - 34.98) < 1e-2, angle
     lo, hi = suggest_slip_ranges(target_deg=26.98)["static_friction"]
     assert lo < 0.5089 < hi   # tan(26.98 deg) = 0.5089
+
+
+def test_box_behnken_of_two_factors_is_refused(write_campaign, tmp_path, capsys,
+                                               campaign_text):
+    text = campaign_text().replace('[[test.factor]]\nname = "static_friction"\nlow = 0.3\n'
+                                   'high = 0.7\n', "")
+    assert "static_friction" not in text
+    msg = _refused(write_campaign, tmp_path, capsys, text)
+    assert "box_behnken needs 3 or more factors, got 2" in msg
+
+
+def test_a_design_the_doe_refuses_leaves_no_campaign_folder(write_campaign, tmp_path,
+                                                            campaign_text, monkeypatch):
+    import soilbin.calibration.campaign as campaign_module
+
+    def refused(campaign, test):
+        raise InputError(f"test '{test.key}': no such design")
+
+    campaign = load_campaign(write_campaign(campaign_text()))
+    monkeypatch.setattr(campaign_module, "build_design", refused)
+    out = tmp_path / "out"
+    with pytest.raises(InputError, match="no such design"):
+        campaign_module.run_campaign(campaign, out_dir=out, workers=1, progress=False)
+    assert not out.exists()

@@ -109,6 +109,9 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
     from soilbin.calibration.verification_runs import verification_rows, verification_stats
 
     out_dir = Path(out_dir)
+    # every design first: one the DoE refuses (a Box-Behnken of 2 factors) must leave no
+    # campaign folder behind, whose fingerprint would then refuse the corrected campaign
+    rows = {t.key: design_rows(campaign, t) for t in campaign.test}
     store = CampaignStore.open(out_dir, fingerprint=fingerprint(campaign),
                                campaign_text=campaign_toml_text(campaign),
                                fingerprint_data=fingerprint_data(campaign), new=new)
@@ -123,7 +126,7 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
         targets = {t.key: resolve_target(t, base_dir=Path(base_dir)) for t in campaign.test}
         store.set_meta("targets", json.dumps(targets))
         for t in campaign.test:
-            store.add_runs(design_rows(campaign, t))
+            store.add_runs(rows[t.key])
         run_options = {"executor": executor, "workers": workers, "scheduler": scheduler,
                        "dask_processes": dask_processes, "timeout_s": campaign.timeout_s,
                        "retries": campaign.retries, "base_seed": campaign.seed,

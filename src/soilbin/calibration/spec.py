@@ -159,6 +159,9 @@ class VirtualTestSpec(ConfigModel):
                 raise ValueError(f"factor names {names}: each parameter at most once")
             if len(names) < 2 and self.design != "latin_hypercube":
                 raise ValueError(f"{self.design} needs at least 2 factors, got {len(names)}")
+            if len(names) < 3 and self.design == "box_behnken":
+                raise ValueError(f"box_behnken needs 3 or more factors, got {len(names)} "
+                                 "(for 2, use central_composite)")
         if self.design == "latin_hypercube" and self.samples is None:
             raise ValueError("design = 'latin_hypercube' needs samples")
         return self
