@@ -36,6 +36,14 @@ def _settle(args: argparse.Namespace) -> int:
         raise InputError(f"--particles {args.particles} / --steps {args.steps}: need at least 14 "
                          "particles and 2 steps")
     nx = lattice_side_for(args.particles)
+    if args.compare_liggghts:
+        import numba
+
+        from soilbin.benchcases.liggghts import require_liggghts
+
+        # as many ranks as soilbin will have threads; said before soilbin's own run
+        planned = 1 if args.device == "cuda" else (args.threads or numba.get_num_threads())
+        require_liggghts(ranks=planned)
     ours = run_settling(nx, args.steps, threads=args.threads, progress=not args.json,
                         device=args.device)
     out = ours.as_dict()

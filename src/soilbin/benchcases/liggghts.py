@@ -77,6 +77,26 @@ def liggghts_available() -> bool:
     return shutil.which("liggghts") is not None
 
 
+def require_liggghts(*, ranks: int = 1) -> None:
+    """Check that LIGGGHTS (and ``mpirun`` for more than one rank) can be started.
+
+    Called before soilbin's own run too, so that a missing reference is said at once
+    rather than after minutes of benchmark.
+
+    Raises
+    ------
+    SoilbinError
+        ``liggghts`` (or, for ``ranks`` > 1, ``mpirun``) is not on the PATH.
+    """
+    if not liggghts_available():
+        raise SoilbinError("LIGGGHTS is not installed (apt-get install -y "
+                           "--no-install-recommends liggghts); it is only needed for "
+                           "--compare-liggghts")
+    if ranks > 1 and shutil.which("mpirun") is None:
+        raise SoilbinError(f"mpirun is not on the PATH: LIGGGHTS on {ranks} ranks needs it "
+                           "(apt-get install -y openmpi-bin), or use --threads 1")
+
+
 def write_data_file(path: Path, nx: int) -> None:
     """Write the lattice as a LIGGGHTS ``atom_style granular`` data file."""
     positions = case.lattice_positions(nx, nx)
@@ -97,10 +117,7 @@ def run_liggghts(nx: int, steps: int = 4000, *, ranks: int = 1) -> LiggghtsResul
     SoilbinError
         If LIGGGHTS is not installed or its run fails.
     """
-    if not liggghts_available():
-        raise SoilbinError("LIGGGHTS is not installed (apt-get install -y "
-                           "--no-install-recommends liggghts); it is only needed for "
-                           "--compare-liggghts")
+    require_liggghts(ranks=ranks)
     lx = nx * case.SPACING
     with tempfile.TemporaryDirectory(prefix="soilbin-liggghts-") as tmp:
         work = Path(tmp)

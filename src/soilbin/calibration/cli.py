@@ -43,7 +43,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-report", action="store_true",
                    help="skip the HTML report (write it later with soilbin report DIR)")
     p.add_argument("--json", action="store_true",
-                   help="print calibrated, verification, solutions_count and report as JSON")
+                   help="print the results as one JSON object: calibrated, verification, "
+                   "solutions_count, on_boundary, reachability, warnings, report, "
+                   "calibrated_toml, campaign_dir, runs")
     p.set_defaults(func=_calibrate)
 
     r = subparsers.add_parser(
