@@ -196,3 +196,18 @@ def test_verification_checks_pass(check):
     result = check()
     assert result.passed, result.describe()
     assert result.name == check.check_name
+
+
+def test_cli_scale_adds_height_and_base_width_in_mm_to_the_table(photo_dir, capsys):
+    photo = str(photo_dir / "heap0.png")
+    assert main(["repose-image", photo, "--px-per-mm", "3", "--json"]) == 0
+    record = json.loads(capsys.readouterr().out)["images"][0]
+    assert main(["repose-image", photo, "--px-per-mm", "3"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    header = next(line for line in lines if "photo" in line and "status" in line)
+    assert "height mm" in header and "base mm" in header
+    row = next(line for line in lines if "heap0.png" in line)
+    assert f"{record['height_mm']:.1f}" in row and f"{record['base_width_mm']:.1f}" in row
+    # without a scale there is nothing in mm to show
+    assert main(["repose-image", photo]) == 0
+    assert "height mm" not in capsys.readouterr().out

@@ -59,7 +59,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="two points on the horizontal base line (photo pixels): levels "
                    "a tilted photo and ignores everything below the line")
     p.add_argument("--px-per-mm", type=float, metavar="SCALE", default=None,
-                   help="image scale [px/mm]: reports heap height and base width in mm")
+                   help="image scale [px/mm]: adds the heap height and base width in mm to "
+                   "the table (columns 'height mm', 'base mm'), the JSON and the CSV")
     p.add_argument("--threshold", choices=("otsu", "adaptive"), default=None,
                    help="binarisation (default otsu)")
     p.add_argument("--polarity", choices=("auto", "dark-heap", "light-heap"), default=None,
@@ -115,11 +116,13 @@ LOG_WIDTH = 120
 """Line width of the report when standard output is not a terminal [characters]."""
 
 
-def print_report(records: list[dict], summary, skipped_note: str | None = None) -> None:
+def print_report(records: list[dict], summary, skipped_note: str | None = None, *,
+                 lengths_mm: bool = False) -> None:
     """Print the per-photo table, the reasons and warnings, and the batch statistics.
 
     ``skipped_note`` (the image files of the folders that were not read) is printed after
-    the notes of the photos.
+    the notes of the photos. ``lengths_mm`` (an image scale was given) adds the columns
+    ``height mm`` and ``base mm`` (heap height and base width).
     """
     import sys
     from pathlib import Path
@@ -129,18 +132,21 @@ def print_report(records: list[dict], summary, skipped_note: str | None = None) 
     from rich.table import Table
 
     table = Table(title="soilbin repose-image")
-    for col in ("#", "photo", "left°", "right°", "mean°", "R² L", "R² R", "points",
-                "status"):
+    columns = ["#", "photo", "left°", "right°", "mean°", "R² L", "R² R", "points"]
+    columns += ["height mm", "base mm"] if lengths_mm else []
+    for col in columns + ["status"]:
         table.add_column(col, justify="left" if col in ("photo", "status") else "right",
                          overflow="fold", min_width=10 if col == "photo" else None)
     notes = []
     for i, r in enumerate(records, start=1):
         colour = {"ok": "green", "excluded": "yellow"}.get(r["status"], "red")
-        table.add_row(str(i), escape(Path(r["file"]).name), _format(r["left_deg"]),
-                      _format(r["right_deg"]), _format(r["mean_deg"]),
-                      _format(r["r2_left"], 4), _format(r["r2_right"], 4),
-                      f"{r.get('points_left') or 0}/{r.get('points_right') or 0}",
-                      f"[{colour}]{r['status']}[/{colour}]")
+        cells = [str(i), escape(Path(r["file"]).name), _format(r["left_deg"]),
+                 _format(r["right_deg"]), _format(r["mean_deg"]), _format(r["r2_left"], 4),
+                 _format(r["r2_right"], 4),
+                 f"{r.get('points_left') or 0}/{r.get('points_right') or 0}"]
+        if lengths_mm:
+            cells += [_format(r.get("height_mm"), 1), _format(r.get("base_width_mm"), 1)]
+        table.add_row(*cells, f"[{colour}]{r['status']}[/{colour}]")
         # each note names its photo, so a grep of a log finds it
         photo = f"#{i} {escape(r['file'])}"
         if r["status"] != "ok":
@@ -197,5 +203,5 @@ def _run(args: argparse.Namespace) -> int:
         if note:  # standard output stays one JSON object
             print(f"soilbin repose-image: {note}", file=sys.stderr)
     else:
-        print_report(records, summary, note)
+        print_report(records, summary, note, lengths_mm=options.px_per_mm is not None)
     return 0 if all(r["status"] == "ok" for r in records) else 1
