@@ -85,7 +85,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        description="Fit a linear, 2FI or quadratic model (coded units) to a "
                        "results table and print the ANOVA, fit statistics, coefficients and "
                        "equations. Factor columns holding only -1/0/+1 are read as coded; "
-                       "otherwise give a factors file.")
+                       "otherwise give a factors file. When both readings fit (values "
+                       "-1/0/+1 inside the factors' ranges) give --coded or --actual.")
     _add_table_arguments(p)
     p.add_argument("--reduce", action="store_true",
                    help="backward elimination of terms with p > --alpha-out (hierarchical)")
@@ -136,8 +137,15 @@ def _add_table_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--factors", default=None, metavar="A,B,C|FILE.toml",
                    help="factor columns (comma-separated), or a factors file whose names are "
                    "the columns (needed for actual values)")
-    p.add_argument("--coded", action="store_true",
-                   help="read the factor columns as coded even if not only -1/0/+1")
+    reading = p.add_mutually_exclusive_group()
+    reading.add_argument("--coded", action="store_true",
+                         help="read the factor columns as coded (also values such as "
+                         "±1.682 that are not only -1/0/+1)")
+    reading.add_argument("--actual", action="store_true",
+                         help="read the factor columns as actual values in the factors "
+                         "file's units (needs --factors FILE.toml). Default: coded when "
+                         "they hold only -1/0/+1, else actual; refused as ambiguous when "
+                         "such values also lie inside the factors' ranges")
     p.add_argument("--model", choices=("linear", "2fi", "quadratic"), default="quadratic",
                    help="polynomial fitted in coded units: linear, 2fi (linear plus "
                    "two-factor interactions) or quadratic (2fi plus squares) "
@@ -226,14 +234,24 @@ def _table(header: list[str], rows: list[list[str]], *, left: tuple[int, ...] = 
     return [line(header)] + (["-" * max(map(len, [line(header), *body]))] if rule else []) + body
 
 
+def _coded_option(args) -> bool | None:
+    """``coded=`` of :func:`results_table` from ``--coded`` / ``--actual`` (None: neither)."""
+    return True if args.coded else False if args.actual else None
+
+
 def _read(args):
     from soilbin.doe.analysis import analyze
     from soilbin.doe.results import read_results_csv
 
     columns, factors = _factor_option(args.factors)
+    if args.actual and factors is None:
+        from soilbin.errors import InputError
+
+        raise InputError("--actual needs a factors file (--factors FILE.toml) to code the "
+                         "actual values")
     frame = read_results_csv(args.results)
     return analyze(frame, response=args.response, factor_columns=columns, factors=factors,
-                   coded=True if args.coded else None, model=args.model,
+                   coded=_coded_option(args), model=args.model,
                    reduce=getattr(args, "reduce", False),
                    alpha_out=_given(getattr(args, "alpha_out", None), ALPHA_OUT),
                    hierarchy=not getattr(args, "no_hierarchy", False))
@@ -524,7 +542,7 @@ def _optimize(args: argparse.Namespace) -> int:
                 continue
             cols = columns if columns is not None else list(main.surface.factor_names)
             surfaces.append(analyze(frame, response=g.response, factor_columns=cols,
-                                    factors=factors, coded=True if args.coded else None,
+                                    factors=factors, coded=_coded_option(args),
                                     model=args.model).surface)
     result = optimize(surfaces, goals, starts=args.starts, seed=args.seed,
                       max_solutions=args.solutions)

@@ -6,7 +6,9 @@ columns, such as ``std_order`` or ``run_order``, are ignored). It comes from a C
 
 Factor columns are read as **coded** values when every one of them holds only −1, 0 and +1
 (pass ``coded=True`` for other coded values such as a rotatable design's ±1.682); otherwise
-they are **actual** values, and the factors (a factors file) are needed to code them.
+they are **actual** values, and the factors (a factors file) are needed to code them. When
+the factors are given and the −1/0/+1 values also lie inside their actual ranges (a factor
+ranging 0..1 run at 0 and 1), the table is refused as ambiguous unless ``coded`` says which.
 
 Every problem a user can cause (a missing response, a non-numeric cell, a missing column,
 actual values without factors) raises :class:`~soilbin.errors.InputError` naming the
@@ -122,6 +124,15 @@ def _cell_value(text: object, *, where: str, what: str) -> float:
     return value
 
 
+def _inside_ranges(factors: Sequence[Factor], settings: np.ndarray) -> bool:
+    """Whether every column of ``settings`` lies within its factor's low..high range."""
+    for j, f in enumerate(factors):
+        tol = 1e-9 * (f.high - f.low)
+        if np.any(settings[:, j] < f.low - tol) or np.any(settings[:, j] > f.high + tol):
+            return False
+    return True
+
+
 def _default_factor_columns(columns: Sequence[str], response: str) -> list[str]:
     return [c for c in columns if c != response and c.strip().lower() not in ORDER_COLUMNS]
 
@@ -144,8 +155,11 @@ def results_table(frame, *, response: str, factor_columns: Sequence[str] | None 
     factors : sequence of Factor, optional
         The factors of the factor columns (same order), needed for actual values.
     coded : bool, optional
-        Force reading the factor columns as coded (``True``) or actual (``False``); by
-        default coded exactly when they hold only −1, 0, +1.
+        Read the factor columns as coded (``True``) or actual (``False``). By default
+        (``None``) they are coded when they hold only −1, 0, +1, and actual otherwise;
+        when ``factors`` are given and such −1/0/+1 values also lie inside every factor's
+        low..high range (factors ranging 0..1, say), both readings are possible and the
+        table is refused until ``coded`` is given.
     source : str, optional
         Name of the table for messages; default ``frame.attrs["source"]`` or ``"table"``.
 
@@ -157,7 +171,8 @@ def results_table(frame, *, response: str, factor_columns: Sequence[str] | None 
     ------
     InputError
         A missing column, a missing response, a non-numeric cell (with its row and column),
-        or actual values without factors.
+        actual values without factors, or values that read as coded and as actual alike
+        (``coded`` not given).
     """
     source = source or frame.attrs.get("source", "table")
     columns = [str(c) for c in frame.columns]
@@ -200,12 +215,27 @@ def results_table(frame, *, response: str, factor_columns: Sequence[str] | None 
     off_level = np.min(np.abs(settings[..., None] - np.array([-1.0, 0.0, 1.0])),
                        axis=-1) > _CODED_ATOL
     looks_coded = not bool(np.any(off_level))
-    is_coded = looks_coded if coded is None else bool(coded)
+    if coded is not None:
+        is_coded = bool(coded)
+    elif looks_coded and factors is not None and _inside_ranges(factors, settings):
+        # 0/1 settings of a factor ranging 0..1 are coded -1/0/+1 and actual values alike;
+        # guessing either way gives a silently wrong model, so ask.
+        ranges = ", ".join(f"{f.name} {f.low:g}..{f.high:g}" for f in factors)
+        raise InputError(
+            f"{source}: the factor columns hold only -1/0/+1, which are also actual values "
+            f"inside the factors' ranges ({ranges}), so they can be read either way; say "
+            "which: --coded (coded=True) if they are coded levels, --actual (coded=False) "
+            "if they are in the factors' units")
+    else:
+        is_coded = looks_coded
     if is_coded:
         coded_values = np.round(settings, 12) if looks_coded else settings
     else:
+        if factors is None and looks_coded:
+            raise InputError(f"{source}: actual values (--actual, coded=False) need the "
+                             "factors (a factors file) to code them")
         if factors is None:
-            i, j = (int(v) for v in np.argwhere(off_level)[0]) if not looks_coded else (0, 0)
+            i, j = (int(v) for v in np.argwhere(off_level)[0])
             raise InputError(
                 f"{source}: factor column {factor_columns[j]!r} holds actual values (e.g. "
                 f"{settings[i, j]:g} in row {i + 1}), not only -1/0/+1: give the factors "
