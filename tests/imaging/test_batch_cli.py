@@ -211,3 +211,32 @@ def test_cli_scale_adds_height_and_base_width_in_mm_to_the_table(photo_dir, caps
     # without a scale there is nothing in mm to show
     assert main(["repose-image", photo]) == 0
     assert "height mm" not in capsys.readouterr().out
+
+
+def test_cli_refuses_unwritable_outputs_before_measuring(photo_dir, tmp_path, capsys,
+                                                         monkeypatch):
+    import soilbin.imaging.batch as batch
+
+    def no_measuring(*args, **kwargs):
+        raise AssertionError("photos measured before the outputs were checked")
+
+    monkeypatch.setattr(batch, "measure_photo_batch", no_measuring)
+    photo = str(photo_dir / "heap0.png")
+    a_file = tmp_path / "a_file"
+    a_file.write_text("x")
+    cases = [(["--csv", str(tmp_path)], f"--csv {tmp_path}: is a folder"),
+             (["--csv", str(a_file / "angles.csv")], f"--csv {a_file / 'angles.csv'}: its "
+              f"folder {a_file}: is a file"),
+             (["--overlay-dir", str(a_file)], f"--overlay-dir {a_file}: is a file")]
+    for extra, message in cases:
+        assert main(["repose-image", photo, *extra]) == 2, extra
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1, err
+    assert a_file.read_text() == "x"
+
+
+def test_batch_refuses_an_overlay_folder_that_is_a_file(photo_dir, tmp_path):
+    a_file = tmp_path / "overlays"
+    a_file.write_text("x")
+    with pytest.raises(InputError, match=f"overlay folder {a_file}: is a file"):
+        measure_photo_batch([photo_dir / "heap0.png"], overlay_dir=a_file, jobs=1)

@@ -25,6 +25,7 @@ from pathlib import Path
 from soilbin.errors import InputError, SoilbinError
 from soilbin.imaging.options import ReposeImageOptions
 from soilbin.imaging.photo import PHOTO_SUFFIXES
+from soilbin.outdir import prepare_output_dir
 
 RECORD_KEYS = ("file", "status", "reason", "left_deg", "right_deg", "mean_deg", "r2_left",
                "r2_right", "points_left", "points_right", "height_px", "base_width_px",
@@ -316,8 +317,9 @@ def measure_photo_batch(paths: Sequence[str | Path], *,
     Raises
     ------
     InputError
-        If a path does not exist, no photo is found, or ``jobs`` is below 1. An unreadable
-        or unmeasurable photo does not raise: its record says why.
+        If a path does not exist, no photo is found, ``jobs`` is below 1, or ``overlay_dir``
+        is a file or cannot be written to (checked before any photo is measured). An
+        unreadable or unmeasurable photo does not raise: its record says why.
     """
     options = options if options is not None else ReposeImageOptions()
     files = collect_photo_paths(paths)
@@ -325,8 +327,8 @@ def measure_photo_batch(paths: Sequence[str | Path], *,
     if jobs < 1:
         raise InputError(f"jobs = {jobs}: at least 1 worker process is needed")
     out_dir = Path(overlay_dir) if overlay_dir is not None else None
-    if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
+    if out_dir is not None:  # a file or an unwritable place fails now, not after the work
+        prepare_output_dir(out_dir, what="overlay folder")
     overlays = _overlay_paths(files, out_dir)
     tasks = [(str(f), options.model_dump_json(), str(o) if o else None)
              for f, o in zip(files, overlays, strict=True)]

@@ -179,18 +179,46 @@ def print_report(records: list[dict], summary, skipped_note: str | None = None, 
     console.print(line, soft_wrap=True)
 
 
+def check_csv_target(path) -> None:
+    """Refuse a ``--csv`` path that cannot be written, before any photo is measured.
+
+    Raises
+    ------
+    InputError
+        ``path`` is a folder, or its folder is a file or cannot be made or written to.
+    """
+    from pathlib import Path
+
+    from soilbin.errors import InputError
+    from soilbin.outdir import prepare_output_dir
+
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"--csv {path}: is a folder; give a file path for the CSV table")
+    prepare_output_dir(path.parent, what=f"--csv {path}: its folder",
+                       hint="give a CSV path in a folder you can write to")
+
+
 def _run(args: argparse.Namespace) -> int:
     import sys
 
     from soilbin.atomic import write_text_atomic
     from soilbin.imaging.batch import (
+        collect_photo_paths,
         measure_photo_batch,
         skipped_files_note,
         skipped_image_files,
     )
+    from soilbin.outdir import prepare_output_dir
     from soilbin.strict_json import json_text
 
     options = options_from_args(args)
+    collect_photo_paths(args.photos)  # a missing photo stops the command before any output
+    # the outputs are checked before the batch is measured, not after
+    if args.csv:
+        check_csv_target(args.csv)
+    if args.overlay_dir:
+        prepare_output_dir(args.overlay_dir, what="--overlay-dir")
     records, summary = measure_photo_batch(args.photos, options=options,
                                            overlay_dir=args.overlay_dir, jobs=args.jobs)
     skipped = skipped_image_files(args.photos)
