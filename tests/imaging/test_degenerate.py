@@ -54,17 +54,41 @@ def test_heap_cut_by_left_frame_edge_is_measured_with_warning():
     photo = render_heap_photo(SyntheticHeap(center_fraction=0.15, seed=2))
     result = measure_repose_angle(photo.image)
     assert result.ok, result.reason
-    assert any("cut by the left frame edge" in w for w in result.warnings), result.warnings
+    assert any("cut by the left frame edge" in w and w.endswith(
+        "the left flank is fitted on its visible part") for w in result.warnings), \
+        result.warnings
     assert abs(result.left_deg - 35.0) <= 0.5 and abs(result.right_deg - 35.0) <= 0.5
 
 
-def test_heap_mostly_outside_the_frame_is_excluded():
-    photo = render_heap_photo(SyntheticHeap(center_fraction=0.95, seed=2))
+def test_heap_whose_band_is_mostly_outside_the_frame_is_excluded():
+    # the right flank leaves the frame at 74 % of the height: 17 points left in its band
+    photo = render_heap_photo(SyntheticHeap(center_fraction=0.9))
     result = measure_repose_angle(photo.image)
     assert result.status == "excluded"
-    assert "right flank: only" in result.reason
+    assert result.reason.startswith("right flank: only"), result.reason
     assert any("cut by the right frame edge" in w for w in result.warnings)
+    # the right flank was not fitted: no warning may say it was
+    assert not any("fitted on its visible part" in w for w in result.warnings), result.warnings
+    assert any("could not be fitted" in w for w in result.warnings)
     assert abs(result.left_deg - 35.0) <= 0.5  # the visible flank is still reported
+
+
+@pytest.mark.parametrize("center", [0.95, 0.97, 1.0, 1.05, 1.2, -0.2])
+def test_heap_with_its_top_at_a_side_edge_has_its_apex_cut_off(center):
+    # the hidden flank leaves the frame above its band (or is not in the frame at all)
+    photo = render_heap_photo(SyntheticHeap(center_fraction=center, seed=2))
+    result = measure_repose_angle(photo.image)
+    assert result.status == "excluded"
+    assert result.reason.startswith("apex cut off: the top of the heap lies at a side edge"), \
+        result.reason
+    hidden, visible = ("left", "right") if center < 0.5 else ("right", "left")
+    assert f"the {hidden} flank" in result.reason
+    assert not any("fitted on its visible part" in w for w in result.warnings), result.warnings
+    # the visible flank is still fitted and reported, the hidden one has nothing to fit
+    visible_fit, hidden_fit = ((result.left, result.right) if visible == "left"
+                               else (result.right, result.left))
+    assert visible_fit.valid and abs(visible_fit.angle_deg - 35.0) <= 0.5
+    assert hidden_fit.point_count == 0 and not hidden_fit.valid
 
 
 def test_heap_wider_than_the_frame_warns_that_the_base_is_hidden():

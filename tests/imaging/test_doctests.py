@@ -5,7 +5,7 @@ import importlib
 
 import pytest
 
-MODULES = ["soilbin.imaging.measure", "soilbin.imaging.batch"]
+MODULES = ["soilbin.imaging.measure", "soilbin.imaging.batch", "soilbin.imaging.profile"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -31,7 +31,7 @@ import numpy as np
 from soilbin.imaging.linefit import FlankFit, fit_flank
 from soilbin.imaging.options import ReposeImageOptions
 from soilbin.imaging.preprocess import WorkingFrame, prepare_working_image
-from soilbin.imaging.profile import HeapProfile, extract_profile
+from soilbin.imaging.profile import HeapProfile, cut_flank_warning, extract_profile
 from soilbin.imaging.segmentation import segment_heap
 
 
@@ -162,6 +162,19 @@ def _line_col_at_row(fit: FlankFit, row: float) -> float:
     return c0 + (row - r0) * dc / dr
 
 
+def _warnings(profile: HeapProfile | None, left: FlankFit | None, right: FlankFit | None
+              ) -> tuple[str, ...]:
+    """The profile's warnings, then those of its cut flanks, each saying whether that flank
+    was fitted."""
+    if profile is None:
+        return ()
+    fits = {"left": left, "right": right}
+    return profile.warnings + tuple(
+        cut_flank_warning(side, cut, band_cut,
+                          fitted=fits[side] is not None and fits[side].valid)
+        for side, cut, band_cut in profile.cut_flanks)
+
+
 def measure_repose_angle(image: np.ndarray, *, options: ReposeImageOptions | None = None
                          ) -> ReposeImageResult:
     """Measure the angle of repose of the heap in an image.
@@ -203,10 +216,11 @@ def measure_repose_angle(image: np.ndarray, *, options: ReposeImageOptions | Non
     def excluded(reason: str, profile: HeapProfile | None = None,
                  left: FlankFit | None = None, right: FlankFit | None = None
                  ) -> ReposeImageResult:
-        warnings = profile.warnings if profile is not None else ()
+        warnings = _warnings(profile, left, right)
         apex = frame.to_photo(*profile.apex) if profile is not None and not profile.reason \
             else nan2
-        height = profile.height_px * frame.scale if profile is not None else math.nan
+        height = profile.height_px * frame.scale if profile is not None \
+            and not profile.reason else math.nan
         return ReposeImageResult("excluded", reason, warnings, left, right, apex, height,
                                  math.nan, options.px_per_mm, segmentation.polarity, frame,
                                  grey, segmentation.mask, profile)
@@ -217,7 +231,7 @@ def measure_repose_angle(image: np.ndarray, *, options: ReposeImageOptions | Non
                               toe_fraction=options.toe_fraction,
                               apex_fraction=options.apex_fraction,
                               min_height_px=options.min_height_px)
-    if profile.reason:
+    if profile.reason and not (profile.left_points.size or profile.right_points.size):
         return excluded(profile.reason, profile)
     fits = [fit_flank(points, side=side, base_row=profile.base_row,
                       method=options.fit_method, min_points=options.min_points,
@@ -226,12 +240,14 @@ def measure_repose_angle(image: np.ndarray, *, options: ReposeImageOptions | Non
             for side, points in (("left", profile.left_points),
                                  ("right", profile.right_points))]
     left, right = fits
+    if profile.reason:  # the apex is cut off at a side: the visible flank is still shown
+        return excluded(profile.reason, profile, left, right)
     failed = [fit.reason for fit in fits if not fit.valid]
     if failed:
         return excluded("; ".join(failed), profile, left, right)
     base_width = (_line_col_at_row(right, profile.base_row)
                   - _line_col_at_row(left, profile.base_row)) * frame.scale
-    return ReposeImageResult("ok", "", profile.warnings, left, right,
+    return ReposeImageResult("ok", "", _warnings(profile, left, right), left, right,
                              frame.to_photo(*profile.apex), profile.height_px * frame.scale,
                              base_width, options.px_per_mm, segmentation.polarity, frame, grey,
                              segmentation.mask, profile)

@@ -53,7 +53,13 @@ class HeapProfile:
     band_px : tuple of float
         Lowest and highest height above the base of the fitting band [working px].
     warnings : tuple of str
-        Soft problems (for example a heap cut by a side of the frame).
+        Soft problems other than a cut flank (a base hidden on both sides).
+    cut_flanks : tuple of (str, float, bool)
+        ``(side, cut, band_cut)`` for each flank that leaves the frame while still
+        descending, higher than :data:`CUT_WARNING_FRACTION` of the height: ``cut`` is the
+        height above the base where it leaves [fraction of ``height_px``], ``band_cut``
+        whether that is inside the fitting band (else only the toe is cut). Its warning
+        (:func:`cut_flank_warning`) depends on whether the flank could still be fitted.
     reason : str
         Empty when a profile was found; otherwise why the photo is excluded.
     """
@@ -67,6 +73,31 @@ class HeapProfile:
     band_px: tuple[float, float]
     warnings: tuple[str, ...] = field(default=())
     reason: str = ""
+    cut_flanks: tuple[tuple[str, float, bool], ...] = field(default=())
+
+
+def cut_flank_warning(side: str, cut: float, band_cut: bool, *, fitted: bool) -> str:
+    """The warning of a flank cut by a side of the frame (see ``HeapProfile.cut_flanks``).
+
+    ``fitted``: whether the flank's visible part gave a valid fit; only then does the
+    warning say so.
+
+    Examples
+    --------
+    >>> cut_flank_warning("left", 0.6, True, fitted=True)[:58]
+    'heap cut by the left frame edge up to 60 % of its height: '
+    >>> cut_flank_warning("left", 0.6, True, fitted=True).endswith("fitted on its visible part")
+    True
+    >>> cut_flank_warning("left", 0.6, True, fitted=False).endswith("could not be fitted (see "
+    ...                                                             "the reason)")
+    True
+    """
+    part = "its fitting band is" if band_cut else "its toe is"
+    head = (f"heap cut by the {side} frame edge up to {100 * cut:.0f} % of its height: "
+            f"{part} partly outside the image; ")
+    if fitted:
+        return head + f"the {side} flank is fitted on its visible part"
+    return head + "its visible part could not be fitted (see the reason)"
 
 
 def _empty_profile(reason: str, *, warnings: tuple[str, ...] = ()) -> HeapProfile:
@@ -125,6 +156,9 @@ def extract_profile(mask: np.ndarray, *, canny_sigma_px: float, toe_fraction: fl
     -------
     HeapProfile
         With ``reason`` set when the apex is cut off by the frame or the heap is too low.
+        A heap whose top lies at a side edge (one flank leaves the frame above its fitting
+        band, or is not in the frame) keeps its outline and flank points with the reason,
+        so the visible flank can still be fitted and shown.
     """
     from skimage.feature import canny
 
@@ -176,6 +210,27 @@ def extract_profile(mask: np.ndarray, *, canny_sigma_px: float, toe_fraction: fl
         return _empty_profile("apex cut off: the highest point of the heap lies at a side edge "
                               "of the image (or of the region of interest)")
 
+    low, high = toe_fraction * height, (1.0 - apex_fraction) * height
+    # A flank that leaves the frame above its fitting band (or is not in the frame at all)
+    # has its top at the side edge: nothing of it can be fitted. The outline and the other
+    # flank's points are kept, so the other flank is still fitted and shown.
+    reason, apex_cut_side = "", None
+    for side in ("left", "right"):
+        foot_row, at_border = feet[side]
+        if not at_border or (math.isfinite(foot_row) and base_row - foot_row < high):
+            continue
+        where = ("apex cut off: the top of the heap lies at a side edge of the image (or of "
+                 "the region of interest): ")
+        if not math.isfinite(foot_row):
+            reason = where + f"there is no {side} flank inside the frame"
+        else:
+            reason = (where + f"the {side} flank leaves the frame at "
+                      f"{100 * (base_row - foot_row) / height:.0f} % of the heap height, "
+                      f"above its fitting band ({100 * toe_fraction:.0f}-"
+                      f"{100 * high / height:.0f} %)")
+        apex_cut_side = side
+        break
+
     split = int(math.floor(apex_col))
     left_first = _first_true(edges[:, : split + 1])
     right_last_rev = _first_true(edges[:, split + 1:][:, ::-1])
@@ -190,18 +245,15 @@ def extract_profile(mask: np.ndarray, *, canny_sigma_px: float, toe_fraction: fl
     points = np.column_stack([outline_cols, outline_rows]).astype(np.float64)
 
     z = base_row - points[:, 1]
-    low, high = toe_fraction * height, (1.0 - apex_fraction) * height
     in_band = (z >= low) & (z <= high)
     left = points[in_band & (points[:, 0] < apex_col)]
     right = points[in_band & (points[:, 0] > apex_col)]
 
+    cut_flanks = []
     for side in ("left", "right"):
         foot_row, at_border = feet[side]
         cut = base_row - foot_row if at_border else -math.inf
-        if cut > max(3.0, CUT_WARNING_FRACTION * height):
-            part = "its fitting band is" if cut >= low else "its toe is"
-            warnings.append(f"heap cut by the {side} frame edge up to {100 * cut / height:.0f} % "
-                            f"of its height: {part} partly outside the image; the {side} "
-                            "flank is fitted on its visible part")
+        if side != apex_cut_side and cut > max(3.0, CUT_WARNING_FRACTION * height):
+            cut_flanks.append((side, cut / height, bool(cut >= low)))
     return HeapProfile(points, base_row, (apex_col, apex_row), height, left, right,
-                       (low, high), tuple(warnings))
+                       (low, high), tuple(warnings), reason, tuple(cut_flanks))
