@@ -12,6 +12,7 @@ from soilbin.imaging import (
     render_heap_photo,
 )
 from soilbin.imaging.linefit import fit_flank
+from soilbin.imaging.measure import ASYMMETRY_WARNING_DEG
 from soilbin.imaging.overlay import render_overlay
 from soilbin.imaging.preprocess import WorkingFrame
 
@@ -204,3 +205,18 @@ def test_overlay_notes_fit_a_small_image():
     assert np.any(overlay[:band] != 0)  # the notes are drawn in the band
     plain = render_overlay(measure_repose_angle(np.full((600, 800), 0.5)))
     assert plain.shape == (600, 800, 3)  # a large image keeps its size
+
+
+def test_tilted_photo_is_measured_with_an_asymmetry_warning():
+    # R² does not show the tilt: the photo is accepted, so a warning must say it
+    photo = render_heap_photo(SyntheticHeap(tilt_deg=4.0))
+    result = measure_repose_angle(photo.image)
+    assert result.ok, result.reason
+    assert abs(result.left_deg - result.right_deg) > ASYMMETRY_WARNING_DEG
+    tilt = [w for w in result.warnings if w.startswith("the flanks differ by")]
+    assert len(tilt) == 1 and "--base-line" in tilt[0], result.warnings
+    levelled = measure_repose_angle(photo.image,
+                                    options=ReposeImageOptions(base_line_px=photo.base_line_px))
+    assert levelled.ok and not levelled.warnings, levelled.warnings
+    # an ordinary heap, flanks within a fraction of a degree, gets no warning
+    assert measure_repose_angle(render_heap_photo(SyntheticHeap()).image).warnings == ()

@@ -175,6 +175,32 @@ def _warnings(profile: HeapProfile | None, left: FlankFit | None, right: FlankFi
         for side, cut, band_cut in profile.cut_flanks)
 
 
+ASYMMETRY_WARNING_DEG = 5.0
+"""Flank angles differing by more than this get a warning (a tilted photo?) [deg].
+
+A camera tilt of t degrees steepens one flank by about t and flattens the other by as much
+(a difference of 2 t), and it need not lower R² below ``min_r2``: the synthetic 35 deg
+heap (``SyntheticHeap(tilt_deg=4.0)``) measured 26.79 / 39.04 deg, mean 32.92 deg, with
+R² 0.958 and 0.99995, accepted. Flanks of a real heap differ by a few degrees; 5 deg lies above that
+and flags a tilt of about 2.5 deg or more (the synthetic heap tilted 2 deg: 32.98 / 37.04,
+mean 35.01 deg, almost unbiased, as the two changes cancel in the mean)."""
+
+
+def _asymmetry_warnings(left: FlankFit, right: FlankFit, options: ReposeImageOptions
+                        ) -> tuple[str, ...]:
+    """A warning when the two fitted flanks differ by more than ASYMMETRY_WARNING_DEG."""
+    difference = abs(left.angle_deg - right.angle_deg)
+    if not difference > ASYMMETRY_WARNING_DEG:
+        return ()
+    head = (f"the flanks differ by {difference:.1f} deg (left {left.angle_deg:.2f}, right "
+            f"{right.angle_deg:.2f}; more than {ASYMMETRY_WARNING_DEG:g} deg): ")
+    if options.base_line_px is None:
+        return (head + "a tilted photo or a lopsided heap (R² does not reveal a tilt); level "
+                "the photo with --base-line (base_line_px) and check the overlay",)
+    return (head + "the photo is levelled by base_line_px, so the heap is lopsided or the "
+            "base line is off; check the overlay",)
+
+
 def measure_repose_angle(image: np.ndarray, *, options: ReposeImageOptions | None = None
                          ) -> ReposeImageResult:
     """Measure the angle of repose of the heap in an image.
@@ -245,9 +271,10 @@ def measure_repose_angle(image: np.ndarray, *, options: ReposeImageOptions | Non
     failed = [fit.reason for fit in fits if not fit.valid]
     if failed:
         return excluded("; ".join(failed), profile, left, right)
+    warnings = _warnings(profile, left, right) + _asymmetry_warnings(left, right, options)
     base_width = (_line_col_at_row(right, profile.base_row)
                   - _line_col_at_row(left, profile.base_row)) * frame.scale
-    return ReposeImageResult("ok", "", _warnings(profile, left, right), left, right,
+    return ReposeImageResult("ok", "", warnings, left, right,
                              frame.to_photo(*profile.apex), profile.height_px * frame.scale,
                              base_width, options.px_per_mm, segmentation.polarity, frame, grey,
                              segmentation.mask, profile)

@@ -98,7 +98,7 @@ def render_overlay(result: ReposeImageResult) -> np.ndarray:
         lines.append((f"angle of repose {result.mean_deg:.2f} deg", _TEXT_OK))
     else:
         lines.append((f"excluded: {result.reason}".replace("²", "2"), _TEXT_BAD))
-    lines += [(f"warning: {w}", (255, 160, 0)) for w in result.warnings]
+    lines += [(f"warning: {w}".replace("²", "2"), (255, 160, 0)) for w in result.warnings]
     # wrapped to the image's width; a small image gets a band above it for the notes
     # rather than having them over the heap
     wrapped = [(part, colour) for text, colour in lines
