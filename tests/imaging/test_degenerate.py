@@ -173,3 +173,15 @@ def test_options_name_field_value_and_unit():
 def test_side_view_rejects_bad_pixel_size():
     with pytest.raises(InputError, match="pixel_size"):
         measure_repose_side_view(np.zeros((50, 50), bool), pixel_size=-1.0)
+
+
+def test_options_built_in_python_raise_input_error_naming_field_value_and_unit():
+    # the Python API promises the same message as the command line, not a raw pydantic error
+    with pytest.raises(InputError, match="unknown key 'toe_fractoin'.*'toe_fraction'"):
+        ReposeImageOptions(toe_fractoin=0.1)
+    with pytest.raises(InputError) as info:
+        ReposeImageOptions(denoise_sigma_px=-1)
+    assert "field 'denoise_sigma_px' = -1 px" in str(info.value)
+    with pytest.raises(InputError, match="toe_fraction \\+ apex_fraction"):
+        ReposeImageOptions(toe_fraction=0.5, apex_fraction=0.45)
+    assert issubclass(InputError, ValueError)

@@ -14,9 +14,9 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import model_validator
+from pydantic import ValidationError, model_validator
 
-from soilbin.config import ConfigModel, field
+from soilbin.config import ConfigModel, field, input_error
 
 ThresholdMethod = Literal["otsu", "adaptive"]
 Polarity = Literal["auto", "dark-heap", "light-heap"]
@@ -29,7 +29,17 @@ class ReposeImageOptions(ConfigModel):
     The defaults suit a side photograph of a heap that fills a good part of the frame, with
     the heap's base at the bottom of the photo or on a plate visible below it. See
     ``docs/imaging.md`` for the reasons behind each default.
+
+    Constructed directly (``ReposeImageOptions(toe_fraction=0.2)``), a misspelt key or a
+    value out of range raises :class:`~soilbin.errors.InputError` (a ``ValueError``)
+    naming the field, the value, the unit and the rule, as the command line does.
     """
+
+    def __init__(self, **data) -> None:
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            raise input_error(exc, type(self), "ReposeImageOptions") from None
 
     threshold: ThresholdMethod = field(
         "otsu", description="binarisation: 'otsu' (one global Otsu threshold) or 'adaptive' "
