@@ -240,3 +240,22 @@ def test_batch_refuses_an_overlay_folder_that_is_a_file(photo_dir, tmp_path):
     a_file.write_text("x")
     with pytest.raises(InputError, match=f"overlay folder {a_file}: is a file"):
         measure_photo_batch([photo_dir / "heap0.png"], overlay_dir=a_file, jobs=1)
+
+
+def test_json_has_null_for_values_that_do_not_exist(photo_dir, tmp_path, capsys):
+    csv_path = tmp_path / "angles.csv"
+    files = [photo_dir / n for n in ("heap0.png", "blank.png", "broken.jpg")]
+    assert main(["repose-image", *map(str, files), "--json", "--csv", str(csv_path),
+                 "--jobs", "1"]) == 1
+    ok, blank, broken = json.loads(capsys.readouterr().out)["images"]
+    assert ok["status"] == "ok" and ok["reason"] is None  # not ""
+    assert ok["points_left"] > 0 and ok["points_right"] > 0
+    assert blank["status"] == "excluded" and blank["reason"].startswith("blank image")
+    assert blank["points_left"] is None and blank["points_right"] is None  # never counted
+    assert broken["status"] == "error"
+    assert broken["points_left"] is None and broken["points_right"] is None  # not 0
+    rows = list(csv.DictReader(csv_path.open()))  # the CSV keeps empty cells for them
+    assert rows[0]["reason"] == "" and rows[2]["points_left"] == "" and rows[0]["points_left"]
+    assert main(["repose-image", *map(str, files), "--jobs", "1"]) == 1
+    table = capsys.readouterr().out
+    assert next(x for x in table.splitlines() if "broken.jpg" in x).count(" -/- ") == 1

@@ -245,7 +245,7 @@ def measure_photo_file(path: Path, options: ReposeImageOptions, overlay: Path | 
     from soilbin.imaging.overlay import write_overlay
 
     record = dict.fromkeys(RECORD_KEYS)
-    record.update(file=str(path), warnings=[], points_left=0, points_right=0)
+    record.update(file=str(path), warnings=[])  # an unreadable file has no points: None
     try:
         result = measure_repose_photo(path, options=options)
     except SoilbinError as exc:

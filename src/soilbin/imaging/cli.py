@@ -96,6 +96,10 @@ def _format(value, digits: int = 2) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
 
+def _count(value: int | None) -> str:
+    return "-" if value is None else str(value)
+
+
 def _csv_text(records: list[dict]) -> str:
     import csv
     import io
@@ -143,7 +147,7 @@ def print_report(records: list[dict], summary, skipped_note: str | None = None, 
         cells = [str(i), escape(Path(r["file"]).name), _format(r["left_deg"]),
                  _format(r["right_deg"]), _format(r["mean_deg"]), _format(r["r2_left"], 4),
                  _format(r["r2_right"], 4),
-                 f"{r.get('points_left') or 0}/{r.get('points_right') or 0}"]
+                 f"{_count(r.get('points_left'))}/{_count(r.get('points_right'))}"]
         if lengths_mm:
             cells += [_format(r.get("height_mm"), 1), _format(r.get("base_width_mm"), 1)]
         table.add_row(*cells, f"[{colour}]{r['status']}[/{colour}]")
@@ -151,7 +155,7 @@ def print_report(records: list[dict], summary, skipped_note: str | None = None, 
         photo = f"#{i} {escape(r['file'])}"
         if r["status"] != "ok":
             # a read error names the file already
-            reason = r["reason"].removeprefix(f"{r['file']}: ")
+            reason = (r["reason"] or "").removeprefix(f"{r['file']}: ")
             notes.append(f"{photo}: [{colour}]{r['status']}[/{colour}]: {escape(reason)}")
         notes += [f"{photo}: [yellow]warning[/yellow]: {escape(w)}"
                   for w in r.get("warnings") or []]

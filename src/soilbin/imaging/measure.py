@@ -128,22 +128,24 @@ class ReposeImageResult:
         Keys: ``status``, ``reason``, ``warnings``, ``left_deg``, ``right_deg``,
         ``mean_deg``, ``r2_left``, ``r2_right``, ``points_left``, ``points_right``,
         ``height_px``, ``base_width_px``, ``height_mm``, ``base_width_mm``,
-        ``apex_col_px``, ``apex_row_px``, ``polarity``, ``working_scale``.
+        ``apex_col_px``, ``apex_row_px``, ``polarity``, ``working_scale``. A value that
+        does not exist is None: ``reason`` of a measured image, the angles, R² and point
+        counts of a flank that was not fitted (a blank image, an apex cut off).
         """
         def number(value: float | None) -> float | None:
             return None if value is None or not math.isfinite(value) else float(value)
 
         return {
             "status": self.status,
-            "reason": self.reason,
+            "reason": self.reason or None,
             "warnings": list(self.warnings),
             "left_deg": number(self.left_deg),
             "right_deg": number(self.right_deg),
             "mean_deg": number(self.mean_deg),
             "r2_left": number(self.left.r2) if self.left else None,
             "r2_right": number(self.right.r2) if self.right else None,
-            "points_left": self.left.point_count if self.left else 0,
-            "points_right": self.right.point_count if self.right else 0,
+            "points_left": self.left.point_count if self.left else None,
+            "points_right": self.right.point_count if self.right else None,
             "height_px": number(self.height_px),
             "base_width_px": number(self.base_width_px),
             "height_mm": number(self.height * 1e3),
