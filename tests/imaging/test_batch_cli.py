@@ -259,3 +259,24 @@ def test_json_has_null_for_values_that_do_not_exist(photo_dir, tmp_path, capsys)
     assert main(["repose-image", *map(str, files), "--jobs", "1"]) == 1
     table = capsys.readouterr().out
     assert next(x for x in table.splitlines() if "broken.jpg" in x).count(" -/- ") == 1
+
+
+def test_overlays_of_clashing_names_are_numbered_as_the_report(photo_dir, tmp_path, capsys):
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "heap0.png").write_bytes((photo_dir / "heap1.png").read_bytes())
+    overlays = tmp_path / "ov"
+    assert main(["repose-image", str(photo_dir / "heap0.png"), str(other / "heap0.png"),
+                 "--overlay-dir", str(overlays), "--jobs", "1"]) == 0
+    assert sorted(p.name for p in overlays.iterdir()) == ["001-heap0-overlay.png",
+                                                          "002-heap0-overlay.png"]
+
+
+def test_a_photo_given_twice_is_measured_once_with_a_note(photo_dir, capsys):
+    photo = photo_dir / "heap0.png"
+    assert main(["repose-image", str(photo), str(photo), "--json"]) == 0
+    captured = capsys.readouterr()
+    assert len(json.loads(captured.out)["images"]) == 1
+    assert f"note: {photo} is given 2 times; it is measured once" in captured.err
+    assert main(["repose-image", str(photo)]) == 0
+    assert "given" not in capsys.readouterr().err

@@ -175,6 +175,41 @@ def skipped_files_note(skipped: Sequence[Path]) -> str:
             f"({', '.join(kinds)} {verb} not supported; export JPEG, PNG or TIFF)")
 
 
+def _given_photo_paths(paths: Sequence[str | Path]) -> list[Path]:
+    """The photo files of ``paths``, folders expanded, repeats kept."""
+    found: list[Path] = []
+    for entry in paths:
+        path = Path(entry)
+        if path.is_dir():
+            found += _folder_files(path)[0]
+        elif path.exists():
+            found.append(path)
+        else:
+            raise InputError(f"{path}: no such photo file or folder")
+    return found
+
+
+def repeated_photo_paths(paths: Sequence[str | Path]) -> dict[Path, int]:
+    """Photos that ``paths`` give more than once (folders expanded), and how often.
+
+    :func:`collect_photo_paths` keeps each only once; the command says so. Paths are
+    compared as written (``photos/a.png`` and ``./photos/a.png`` are the same, a link or
+    an absolute path to the same file is not).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> (folder / "a.png").write_bytes(b"")
+    0
+    >>> repeated_photo_paths([folder, folder / "a.png"]) == {folder / "a.png": 2}
+    True
+    """
+    found = _given_photo_paths(paths)
+    counts = {p: found.count(p) for p in dict.fromkeys(found)}
+    return {p: n for p, n in counts.items() if n > 1}
+
+
 def collect_photo_paths(paths: Sequence[str | Path]) -> list[Path]:
     """Expand folders into their photo files (not recursive), keep files as given.
 
@@ -196,15 +231,7 @@ def collect_photo_paths(paths: Sequence[str | Path]) -> list[Path]:
         If a path does not exist, or no photo is found at all (the message names the image
         files skipped for their format).
     """
-    found: list[Path] = []
-    for entry in paths:
-        path = Path(entry)
-        if path.is_dir():
-            found += _folder_files(path)[0]
-        elif path.exists():
-            found.append(path)
-        else:
-            raise InputError(f"{path}: no such photo file or folder")
+    found = _given_photo_paths(paths)
     unique = list(dict.fromkeys(found))
     if not unique:
         skipped = skipped_image_files(paths)
@@ -219,8 +246,9 @@ def _overlay_paths(paths: Sequence[Path], overlay_dir: Path | None) -> list[Path
         return [None] * len(paths)
     stems = [p.stem for p in paths]
     clash = {s for s in stems if stems.count(s) > 1}
+    # numbered from 1, as the photos are in the report (#1, #2, ...)
     return [overlay_dir / (f"{i:03d}-{p.stem}-overlay.png" if p.stem in clash
-                           else f"{p.stem}-overlay.png") for i, p in enumerate(paths)]
+                           else f"{p.stem}-overlay.png") for i, p in enumerate(paths, start=1)]
 
 
 def measure_photo_file(path: Path, options: ReposeImageOptions, overlay: Path | None) -> dict:
@@ -302,7 +330,7 @@ def measure_photo_batch(paths: Sequence[str | Path], *,
         Settings for every photo.
     overlay_dir : path-like, optional
         Folder for the overlays, ``<photo stem>-overlay.png`` each (prefixed with the
-        photo's index when two photos share a stem).
+        photo's number, ``001-`` for the first, when two photos share a stem).
     jobs : int, optional
         Worker processes; one per core (at most one per photo) by default. 1 runs in this
         process.

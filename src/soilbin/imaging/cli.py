@@ -210,6 +210,7 @@ def _run(args: argparse.Namespace) -> int:
     from soilbin.imaging.batch import (
         collect_photo_paths,
         measure_photo_batch,
+        repeated_photo_paths,
         skipped_files_note,
         skipped_image_files,
     )
@@ -218,6 +219,9 @@ def _run(args: argparse.Namespace) -> int:
 
     options = options_from_args(args)
     collect_photo_paths(args.photos)  # a missing photo stops the command before any output
+    for path, times in repeated_photo_paths(args.photos).items():
+        print(f"soilbin repose-image: note: {path} is given {times} times; it is measured "
+              "once", file=sys.stderr)
     # the outputs are checked before the batch is measured, not after
     if args.csv:
         check_csv_target(args.csv)
