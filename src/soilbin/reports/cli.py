@@ -41,14 +41,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _check_scenes(args: argparse.Namespace) -> None:
     """Load and check both scene files before either runs: a mistake in the SPH scene
-    must not surface after the DEM run's minutes."""
+    must not surface after the DEM run's minutes, nor one in the DEM scene (its roller,
+    travel, placement: :func:`soilbin.tillage.scene.check_scene`) after its settling."""
     from pathlib import Path
 
     from soilbin.config import load_toml
     from soilbin.errors import InputError
     from soilbin.sph.scene import CutScene, check_cut
     from soilbin.sph.scene import scaled_scene as sph_scaled
-    from soilbin.tillage.scene import load_scene
+    from soilbin.tillage.scene import check_scene, load_scene
     from soilbin.tillage.scene import scaled_scene as till_scaled
     from soilbin.tillage.soil_bin import resolve_calibrated
 
@@ -58,7 +59,10 @@ def _check_scenes(args: argparse.Namespace) -> None:
                              "exist")
     dem, base = load_scene(args.dem)
     dem = till_scaled(dem, scale="default")
-    resolve_calibrated(dem.bin, base=base)
+    dem = dem.model_copy(update={"bin": resolve_calibrated(dem.bin, base=base)})
+    # the roller, the travel and the placement, as `soilbin till` checks them before
+    # it settles the bin (the inner till prints the warnings itself)
+    check_scene(dem)
     # the inner sph-cut prints these warnings itself
     check_cut(sph_scaled(load_toml(args.sph, CutScene), scale="default"),
               base=Path(args.sph).resolve().parent)

@@ -86,10 +86,17 @@ def _run(args: argparse.Namespace) -> int:
         from soilbin.dem.solver_cuda import require_cuda
 
         require_cuda()
+    # the roller, the travel and the placement on the nominal bin: a mistake in the
+    # scene is refused here, not after the minutes (hours at full scale) of settling
+    from soilbin.tillage.scene import check_scene
+
+    plan = check_scene(scene)
+    for warning in plan["warnings"]:
+        print(f"soilbin till: warning: {warning}", file=sys.stderr)
     if args.estimate:
         from soilbin.tillage.estimate import estimate_run
 
-        record = estimate_run(scene, rate=args.rate)
+        record = estimate_run(scene, rate=args.rate, plan=plan)
         record["scale"] = args.scale
         if args.json:
             print(json_text(record, indent=2, sort_keys=True))  # exact values
@@ -103,11 +110,12 @@ def _run(args: argparse.Namespace) -> int:
         set_thread_count(scene.run.threads)
     from soilbin.outdir import prepare_output_dir
     from soilbin.tillage.scene import build_tillage
-    from soilbin.tillage.simulation import run_tillage
+    from soilbin.tillage.simulation import clear_previous_outputs, run_tillage
     from soilbin.tillage.soil_bin import prepare_soil_bin
 
-    # before the hours of settling and tilling whose results it will hold
-    prepare_output_dir(args.out, what="--out")
+    # before the hours of settling and tilling whose results it will hold; an earlier
+    # run's files go now, so that a run failing later never leaves them as its own
+    clear_previous_outputs(prepare_output_dir(args.out, what="--out"))
     progress = not args.no_progress and not args.json and sys.stderr.isatty()
     soil_bin = prepare_soil_bin(scene.bin, cache_dir=_cache_dir(args),
                                 device=scene.run.device, threads=scene.run.threads,

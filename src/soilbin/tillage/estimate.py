@@ -17,7 +17,7 @@ SETTLE_SIMULATED_S = 2.5
 tiny bin; the default bin, docs/validation.md). An estimate."""
 
 
-def estimate_run(scene, *, rate: float) -> dict:
+def estimate_run(scene, *, rate: float, plan: dict | None = None) -> dict:
     """Estimated particles, spheres, steps, sphere-steps and wall time of ``scene``.
 
     Parameters
@@ -26,6 +26,8 @@ def estimate_run(scene, *, rate: float) -> dict:
         The (scaled) scene, calibrated file resolved.
     rate : float
         Throughput assumed [sphere-steps/s].
+    plan : dict, optional
+        The scene's :func:`~soilbin.tillage.scene.check_scene` (made here when not given).
 
     Returns
     -------
@@ -45,11 +47,10 @@ def estimate_run(scene, *, rate: float) -> dict:
         raise InputError(f"--rate = {rate} sphere-steps/s: the assumed throughput must be a "
                          "positive, finite number (default 8e6)")
     from soilbin.dem.timestep import critical_time_step
-    from soilbin.tillage.scene import plan_run
+    from soilbin.tillage.scene import check_scene
     from soilbin.tillage.soil_bin import (
         SETTLED_SOLID_FRACTION_GUESS,
         bin_particle_builder,
-        bin_particle_size,
         bin_templates,
         estimated_particle_count,
     )
@@ -62,7 +63,6 @@ def estimate_run(scene, *, rate: float) -> dict:
     density = config.soil.density
     if config.target_bulk_density is not None:
         density = config.target_bulk_density / SETTLED_SOLID_FRACTION_GUESS
-    size = bin_particle_size(config)
     ids = np.arange(len(templates))
     positions = np.array([[0.1 + 0.05 * k, 0.5 * config.width, 0.05]
                           for k in range(len(templates))])
@@ -70,7 +70,7 @@ def estimate_run(scene, *, rate: float) -> dict:
     probe, _ = bin_particle_builder(config, density=density, template_ids=ids,
                                     positions=positions, quaternions=quats).finalize()
     dt = config.time_step_fraction * critical_time_step(probe).seconds
-    plan = plan_run(scene, surface=config.soil_height, particle_size=size)
+    plan = check_scene(scene) if plan is None else plan
     run_steps = int(math.ceil(plan["average_end"] / dt))
     settle_steps = int(math.ceil(SETTLE_SIMULATED_S / dt))
     spheres = int(round(count * spheres_per))

@@ -321,7 +321,8 @@ def plan_run(scene: TillageScene, *, surface: float, particle_size: float, rolle
     -------
     dict
         ``axis_start`` [m] (3,), ``sink_speed`` [m/s], ``entry_end``, ``average_start``,
-        ``average_end`` [s], ``half_chord`` [m], ``tip_radius`` [m], ``roller``.
+        ``average_end`` [s], ``half_chord`` [m], ``tip_radius`` [m], ``roller``,
+        ``warnings`` (list of str: what the run will do that the user may not expect).
 
     Raises
     ------
@@ -357,9 +358,33 @@ def plan_run(scene: TillageScene, *, surface: float, particle_size: float, rolle
     y_mid = 0.5 * (roller.blade_y_range[0] + roller.blade_y_range[1])
     y0 = 0.5 * scene.bin.width + place.lateral_offset_mm * 1e-3 - y_mid
     z0 = surface + clearance + radius
+    warnings: list[str] = []
     return {"axis_start": np.array([x0, y0, z0]), "sink_speed": sink, "entry_end": entry,
             "average_start": average_start, "average_end": average_end,
-            "half_chord": half_chord, "tip_radius": radius, "roller": roller}
+            "half_chord": half_chord, "tip_radius": radius, "roller": roller,
+            "warnings": warnings}
+
+
+def check_scene(scene: TillageScene) -> dict:
+    """:func:`plan_run` on the nominal bin, before it is settled.
+
+    The soil surface at ``bin.soil_height_mm`` and the mean particle size of the mix
+    (:func:`soilbin.tillage.soil_bin.bin_particle_size`) stand for the settled bin's: the
+    roller is built (a missing or wrongly scaled STL is refused here) and the travel and
+    placement checked, so that a mistake in the scene is reported before minutes (hours
+    at full scale) of settling. ``soilbin till`` (and ``--estimate``) and
+    ``soilbin compare-cut --run`` call it first; :func:`build_tillage` checks again on
+    the settled bin.
+
+    Returns
+    -------
+    dict
+        The plan (:func:`plan_run`).
+    """
+    from soilbin.tillage.soil_bin import bin_particle_size
+
+    return plan_run(scene, surface=scene.bin.soil_height,
+                    particle_size=bin_particle_size(scene.bin))
 
 
 def _stage_model(soil_bin, *, roller, motion, axis_point):

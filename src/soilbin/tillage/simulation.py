@@ -79,6 +79,18 @@ OUTPUT_FILES = ("scene.json", "timeseries.csv", "soil_motion.csv", "surface_prof
 """The files a run writes in its output folder (besides ``vtk/``)."""
 
 
+def clear_previous_outputs(out_dir: str | Path) -> Path:
+    """Check ``out_dir`` writable (made if missing) and remove an earlier run's
+    :data:`OUTPUT_FILES` and VTK series from it; return it.
+
+    ``soilbin till`` calls it before the bin is settled, so that a run that fails later
+    (in the settling or the tillage) never leaves the previous run's ``summary.json``
+    beside nothing of its own."""
+    folder = prepare_output_dir(out_dir, what="tillage output folder")
+    remove_previous_outputs(folder, names=OUTPUT_FILES, patterns=("vtk/*.pvd", "vtk/*.vtu"))
+    return Path(folder)
+
+
 def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
                 plots: bool = True) -> tuple[TillageSummary, TillageSeries]:
     """Advance a tillage scene through its stages and record its outputs.
@@ -112,8 +124,7 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
     vtk_steps = max(1, int(round(run.vtk_interval_s / dt)))
     vtk_dir = out / "vtk" if (out is not None and run.vtk) else None
     if out is not None:
-        remove_previous_outputs(prepare_output_dir(out, what="tillage output folder"),
-                                names=OUTPUT_FILES, patterns=("vtk/*.pvd", "vtk/*.vtu"))
+        clear_previous_outputs(out)
         # the scene as run (after --scale, the calibration file resolved), first: a run
         # folder, an interrupted one too, must tell what made it
         from soilbin.atomic import write_text_atomic
