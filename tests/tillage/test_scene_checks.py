@@ -116,3 +116,36 @@ def test_estimate_and_run_check_the_same_way(tmp_path, capsys):
     scene = _scene(tmp_path, "length_mm = 950.0", "length_mm = 500.0")
     assert main(["till", str(scene), "--estimate", "--json"]) == 2
     assert "bin.length_mm = 500.0 mm is too short" in capsys.readouterr().err
+
+
+# -- a partial table keeps the scene's defaults ------------------------------------------
+
+@pytest.mark.parametrize("table, expected", [
+    ("", (1100.0, 120.0, "forward", 100.0)),
+    ("[kinematics]\ndepth_mm = 80\n", (1100.0, 120.0, "forward", 80.0)),
+    ("[kinematics]\nrotation_rpm = 100\n", (1100.0, 100.0, "forward", 100.0)),
+    ("[kinematics]\nforward_speed_km_per_h = 0.9\n", (900.0, 120.0, "forward", 100.0)),
+    ("[kinematics]\ndirection = \"reverse\"\n", (1100.0, 120.0, "reverse", 100.0)),
+])
+def test_a_partial_kinematics_table_keeps_the_scene_defaults(table, expected, tmp_path):
+    from soilbin.tillage.scene import load_scene
+
+    path = tmp_path / "scene.toml"
+    path.write_text(table, encoding="utf-8")
+    kin = load_scene(path)[0].kinematics
+    assert (kin.forward_speed_m_per_h, kin.rotation_rpm, kin.direction,
+            kin.depth_mm) == expected
+
+
+def test_the_examples_keep_their_kinematics():
+    from soilbin.tillage.kinematics import TillerKinematics
+    from soilbin.tillage.scene import load_scene, scaled_scene
+
+    for path, expected in ((FIELD_SCENE, (1100.0, 120.0, 100.0)),
+                           (DEM_SCENE, (800.0, 110.0, 100.0))):
+        for scale in ("default", "full"):
+            kin = scaled_scene(load_scene(path)[0], scale=scale).kinematics
+            assert (kin.forward_speed_m_per_h, kin.rotation_rpm, kin.depth_mm) == expected
+    # the class alone keeps the study's simulation speeds
+    kin = TillerKinematics()
+    assert (kin.forward_speed_m_per_h, kin.rotation_rpm) == (800.0, 110.0)

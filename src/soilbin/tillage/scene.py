@@ -108,7 +108,12 @@ class TillageScene(ConfigModel):
     Sections: ``[bin]`` (:class:`~soilbin.tillage.soil_bin.SoilBinConfig`), ``[roller]``
     (:class:`~soilbin.tillage.roller.RollerConfig`), ``[kinematics]``
     (:class:`~soilbin.tillage.kinematics.TillerKinematics`), ``[placement]``, ``[run]``,
-    ``[field]``.
+    ``[field_test]``.
+
+    A ``[kinematics]`` table fills the keys it leaves out from the scene's defaults
+    (:data:`FIELD_KINEMATICS`: 1100 m/h, 120 r/min, forward, 100 mm), the same as
+    leaving the table out; ``TillerKinematics()`` alone has the study's simulation
+    speeds (800 m/h, 110 r/min).
     """
 
     bin: SoilBinConfig = field(SoilBinConfig(), description="the soil bin")
@@ -118,6 +123,22 @@ class TillageScene(ConfigModel):
     placement: PlacementSection = field(PlacementSection(), description="start and entry")
     run: RunSection = field(RunSection(), description="duration and outputs")
     field_test: FieldSection = field(FieldSection(), description="field measurement")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _partial_kinematics(cls, data):
+        # A [kinematics] table that gives some keys: the others are the scene's defaults
+        # (FIELD_KINEMATICS, as when the table is left out), not TillerKinematics' own
+        # (800 m/h, 110 r/min, the study's simulation)
+        if isinstance(data, dict) and isinstance(data.get("kinematics"), dict):
+            given = data["kinematics"]
+            filled = {"rotation_rpm": FIELD_KINEMATICS.rotation_rpm,
+                      "direction": FIELD_KINEMATICS.direction,
+                      "depth_mm": FIELD_KINEMATICS.depth_mm}
+            if "forward_speed_m_per_h" not in given and "forward_speed_km_per_h" not in given:
+                filled["forward_speed_m_per_h"] = FIELD_KINEMATICS.forward_speed_m_per_h
+            data = {**data, "kinematics": {**filled, **given}}
+        return data
 
     @model_validator(mode="after")
     def _check(self) -> TillageScene:
