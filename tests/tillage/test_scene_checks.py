@@ -149,3 +149,71 @@ def test_the_examples_keep_their_kinematics():
     # the class alone keeps the study's simulation speeds
     kin = TillerKinematics()
     assert (kin.forward_speed_m_per_h, kin.rotation_rpm) == (800.0, 110.0)
+
+
+# -- partial bin tables merge over the bin's defaults ------------------------------------
+
+def _bin(tmp_path, text):
+    from soilbin.tillage.scene import load_scene
+
+    path = tmp_path / "scene.toml"
+    path.write_text(text, encoding="utf-8")
+    return load_scene(path)[0].bin
+
+
+def test_a_partial_settle_table_keeps_the_bin_defaults(tmp_path):
+    from soilbin.tillage.soil_bin import SETTLE_DEFAULT
+
+    settle = _bin(tmp_path, "[bin.settle]\nmax_time = 1.0\n").settle
+    assert settle.max_time == 1.0 and settle.hold_time == SETTLE_DEFAULT.hold_time == 0.15
+    settle = _bin(tmp_path, "[bin.settle]\nhold_time = 0.2\n").settle
+    assert settle.hold_time == 0.2 and settle.max_time == SETTLE_DEFAULT.max_time == 2.0
+    assert settle.model_copy(update={"hold_time": 0.15}) == SETTLE_DEFAULT
+
+
+def test_a_partial_contact_table_keeps_table_6(tmp_path):
+    from soilbin.labtests.config import TABLE6_SOIL_65MN, TABLE6_SOIL_SOIL
+
+    config = _bin(tmp_path, "[bin.soil_soil]\nrestitution = 0.45\nstatic_friction = 0.6\n"
+                  "[bin.soil_tool]\nstatic_friction = 0.3\n")
+    assert config.soil_soil.rolling_friction == TABLE6_SOIL_SOIL.rolling_friction == 0.078
+    assert config.soil_soil.restitution == 0.45 and config.soil_soil.static_friction == 0.6
+    assert config.soil_tool == TABLE6_SOIL_65MN.model_copy(update={"static_friction": 0.3})
+    # the rules of the merged table still hold, named as before
+    from soilbin.errors import InputError
+
+    with pytest.raises(InputError, match=r"bin.settle: max_time = 0.1 s must exceed "
+                       r"hold_time = 0.15 s"):
+        _bin(tmp_path, "[bin.settle]\nmax_time = 0.1\n")
+
+
+SOIL_BIN_KEYS = {
+    # soil_bin_key of the scenes' bins before partial tables were merged (BIN_FORMAT 2):
+    # a full table, as in the examples, must give the same bin, so no cached bin and no
+    # validated figure changes
+    ("default scene", "default"):
+        "5bab6575c538f60c90a9c1a90ce227acb944452b252b529fd290262b562e1e69",
+    ("default scene", "tiny"):
+        "b12719302bd75926767793c25e2d11fad560d5d65093e9ccb38afea6360e6b0f",
+    ("default scene", "full"):
+        "6e1dd849fadd4e851f8f18b6bed3945640a2103978b3e6675c78ad5ec77d91fe",
+    ("field", "default"):
+        "532aab6823f2d9a5530707bcb636a8dd57d289e575c1fe8e330dcabcb5a30a3d",
+    ("field", "tiny"):
+        "2ee0a8ac8bb7351cdfd8718b7732f553e1841e68999a1ff2b7f6d1bce0be42e1",
+    ("field", "full"):
+        "9fd4fe5a839ce3c3922a7a10798dab50acc1bc88e3de7a707ab55f7fa93a9f08",
+    ("comparison", "default"):
+        "167e8ffea764670820e5e55ba83d3e8499ab1ec180404ada514a1d9239f4cd7d",
+}
+
+
+def test_full_tables_keep_the_bin_and_its_key():
+    from soilbin.tillage.scene import TillageScene, load_scene, scaled_scene
+    from soilbin.tillage.soil_bin import BIN_FORMAT, soil_bin_key
+
+    assert BIN_FORMAT == 2, "the keys below are of BIN_FORMAT 2: record them again"
+    scenes = {"default scene": TillageScene(), "field": load_scene(FIELD_SCENE)[0],
+              "comparison": load_scene(DEM_SCENE)[0]}
+    for (name, scale), key in SOIL_BIN_KEYS.items():
+        assert soil_bin_key(scaled_scene(scenes[name], scale=scale).bin) == key, (name, scale)

@@ -103,13 +103,21 @@ SETTLE_DEFAULT = SettleCriteria(kinetic_energy_per_particle=1.0e-7,
 """Settle criteria of the bin (shorter hold than the heap: a flat bed, walls all round)."""
 
 
+BIN_TABLE_DEFAULTS = {"settle": SETTLE_DEFAULT, "soil_soil": TABLE6_SOIL_SOIL,
+                      "soil_tool": TABLE6_SOIL_65MN}
+"""The tables of :class:`SoilBinConfig` that a partial table is merged over: its keys
+replace these values, the rest stay (``[bin.settle] max_time = 1`` keeps the 0.15 s
+hold; a ``[bin.soil_soil]`` without ``rolling_friction`` keeps Table 6's 0.078)."""
+
+
 class SoilBinConfig(ConfigModel):
     """The soil bin: trough, particles, materials, contact pairs, preparation.
 
     Lengths in millimetres at the edge (``_mm``), SI elsewhere. Defaults: the reference
     study's trough (1200 x 600 mm, 250 mm deep, section 7) filled to 200 mm with the
     Table-6 mix of the three templates (section 3, 6), soil and 65Mn as in the lab tests
-    (:mod:`soilbin.labtests.config`).
+    (:mod:`soilbin.labtests.config`). A partial ``settle``, ``soil_soil`` or
+    ``soil_tool`` table is merged over the bin's default (:data:`BIN_TABLE_DEFAULTS`).
     """
 
     length_mm: float = field(1200.0, unit="mm", gt=0, le=20000,
@@ -156,6 +164,20 @@ class SoilBinConfig(ConfigModel):
         0.4, unit="-", description="time step / critical step, above 0 and at most "
         "MAX_TIME_STEP_FRACTION (0.5)")
     seed: int = field(0, unit="-", ge=0, description="random seed of the fill")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _partial_tables(cls, data):
+        # A [settle], [soil_soil] or [soil_tool] table that gives some keys: the others
+        # are the bin's defaults (BIN_TABLE_DEFAULTS), as when the table is left out, not
+        # the classes' own (hold 0.5 s, at most 20 s; no rolling friction). A full table
+        # gives the same configuration (and cache key) as before this merge.
+        if not isinstance(data, dict):
+            return data
+        merged = {name: {**default.model_dump(), **data[name]}
+                  for name, default in BIN_TABLE_DEFAULTS.items()
+                  if isinstance(data.get(name), dict)}
+        return {**data, **merged} if merged else data
 
     @field_validator("time_step_fraction")
     @classmethod
