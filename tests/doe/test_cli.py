@@ -363,3 +363,40 @@ def test_design_type_options_keep_their_defaults(factors_file, capsys):
 def test_analyze_refuses_a_qualifying_option_alone(capsys, options, message):
     assert main(["doe", "analyze", TABLE3, "--response", "Y1", *options]) == 2
     assert message in capsys.readouterr().err
+
+
+def _unit_factors(tmp_path, k):
+    path = tmp_path / f"factors{k}.toml"
+    path.write_text("".join(f'[[factor]]\nname = "F{i}"\nlow = 0\nhigh = 1\n\n'
+                            for i in range(k)))
+    return str(path)
+
+
+@pytest.mark.parametrize(("k", "options", "runs"), [
+    (3, [], 4),                              # the default resolution III
+    (3, ["--resolution", "III"], 4),         # as the help writes the default
+    (4, ["--resolution", "4"], 8),
+    (4, ["--resolution", "iv"], 8),
+    (5, ["--resolution", "5"], 16),
+    (5, ["--resolution", "V"], 16),
+])
+def test_design_fractional_factorial_at_a_resolution(tmp_path, capsys, k, options, runs):
+    assert main(["doe", "design", "--type", "fractional-factorial", "--factors",
+                 _unit_factors(tmp_path, k), "--coded", "--standard-order", *options]) == 0
+    frame = pd.read_csv(io.StringIO(capsys.readouterr().out))
+    assert len(frame) == runs
+    x = frame[[f"F{i}" for i in range(k)]].to_numpy()
+    # the half fraction: the last factor is the product of all the others
+    assert (x[:, -1] == x[:, :-1].prod(axis=1)).all() or (
+        x[:, -1] == -x[:, :-1].prod(axis=1)).all()
+
+
+def test_design_fractional_factorial_refuses_what_cannot_exist(tmp_path, capsys):
+    factors = _unit_factors(tmp_path, 3)
+    assert main(["doe", "design", "--type", "fractional-factorial", "--factors", factors,
+                 "--resolution", "IV"]) == 2
+    assert "resolution at most k = 3" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["doe", "design", "--type", "fractional-factorial", "--factors", factors,
+              "--resolution", "II"])
+    assert "argument --resolution: resolution 'II'" in capsys.readouterr().err

@@ -58,6 +58,62 @@ def test_full_and_fractional_factorials():
     np.testing.assert_array_equal(res3.coded.T @ res3.coded, 8 * np.eye(5))
 
 
+def _short_words(coded, below):
+    """The sets of fewer than ``below`` columns whose product is not orthogonal to the
+    intercept: the effects of a resolution-R design are unaliased exactly when no such set
+    exists for below = R (an effect of i factors and one of j are aliased when the product
+    of their symmetric difference, i + j columns or fewer, is constant)."""
+    k = coded.shape[1]
+    return [cols for size in range(1, below) for cols in itertools.combinations(range(k), size)
+            if abs(np.prod(coded[:, cols], axis=1).sum()) > 1e-9]
+
+
+@pytest.mark.parametrize(("k", "resolution", "runs"), [
+    (3, 3, 4),    # 2^(3-1) III, C = AB: refused by pyDOE3's fracfact_by_res
+    (4, 4, 8),    # 2^(4-1) IV, D = ABC: refused by fracfact_by_res
+    (5, 5, 16),   # 2^(5-1) V, E = ABCD: refused by fracfact_by_res
+    (4, 3, 8), (5, 3, 8), (5, 4, 16), (6, 4, 16), (6, 6, 32),
+    (7, 3, 8),    # 2^(7-4) III (fracfact_by_res gives 16 runs)
+    (7, 5, 64),   # no 2^(7-2) V exists; fracfact_by_res returned a resolution IV 2^(7-2)
+    (8, 5, 64),   # 2^(8-2) V (fracfact_by_res: 32 runs of resolution IV)
+    (9, 4, 32), (10, 3, 16),
+])
+def test_fractional_factorial_has_the_resolution_asked_for(k, resolution, runs):
+    design = designs.fractional_factorial(_factors(k), resolution=resolution)
+    x = design.coded
+    assert design.run_count == runs and set(np.unique(x)) == {-1.0, 1.0}
+    assert _short_words(x, resolution) == []
+    assert designs.design_resolution(x) >= resolution
+    # III: main effects not aliased with each other.
+    np.testing.assert_array_equal(x.T @ x, runs * np.eye(k))
+    if resolution >= 4:  # IV: nor with two-factor interactions
+        two_fi = np.column_stack([x[:, i] * x[:, j]
+                                  for i, j in itertools.combinations(range(k), 2)])
+        np.testing.assert_array_equal(x.T @ two_fi, 0)
+        if resolution >= 5:  # V: two-factor interactions not with each other
+            np.testing.assert_array_equal(two_fi.T @ two_fi, runs * np.eye(two_fi.shape[1]))
+    # Roman numerals name the same design.
+    roman = {3: "III", 4: "IV", 5: "V", 6: "VI"}[resolution]
+    np.testing.assert_array_equal(
+        designs.fractional_factorial(_factors(k), resolution=roman).coded, x)
+
+
+def test_fractional_factorial_default_is_resolution_iii_and_impossible_ones_are_refused():
+    # the default for 3 factors: the 4-run half fraction C = AB
+    half = designs.fractional_factorial(_factors(3))
+    assert half.run_count == 4
+    np.testing.assert_array_equal(half.coded[:, 2], half.coded[:, 0] * half.coded[:, 1])
+    with pytest.raises(InputError, match="resolution at most k = 3.*full factorial"):
+        designs.fractional_factorial(_factors(3), resolution=4)
+    with pytest.raises(InputError, match=r"must be 3 \(III\) or more"):
+        designs.fractional_factorial(_factors(4), resolution=2)
+    with pytest.raises(InputError, match="Roman numeral"):
+        designs.fractional_factorial(_factors(4), resolution="II")
+    assert [designs.parse_resolution(v) for v in ("III", "iv", " V ", "6", 7)] == [3, 4, 5,
+                                                                                 6, 7]
+    assert designs.design_resolution(designs.full_factorial(_factors(3)).coded) is None
+
+
 def test_plackett_burman_is_orthogonal():
     d = designs.plackett_burman(_factors(11))
     assert d.run_count == 12

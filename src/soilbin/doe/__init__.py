@@ -6,7 +6,8 @@ Factors and designs
     :class:`Factor`, :func:`load_factors`, :func:`to_coded`, :func:`to_actual`,
     :class:`Design`, :func:`box_behnken`, :func:`central_composite`,
     :func:`full_factorial`, :func:`fractional_factorial`, :func:`plackett_burman`,
-    :func:`taguchi`, :func:`latin_hypercube`, :func:`write_design_csv`
+    :func:`taguchi`, :func:`latin_hypercube`, :func:`write_design_csv`,
+    :func:`design_resolution`
 Results and models
     :func:`read_results_csv`, :func:`results_table`, :func:`results_from_arrays`,
     :func:`fit_response_surface`, :func:`reduce_backward`, :class:`ResponseSurface`,
@@ -38,7 +39,7 @@ _EXPORTS = {
     "Design": "designs", "box_behnken": "designs", "central_composite": "designs",
     "full_factorial": "designs", "fractional_factorial": "designs",
     "plackett_burman": "designs", "taguchi": "designs", "latin_hypercube": "designs",
-    "write_design_csv": "designs",
+    "write_design_csv": "designs", "design_resolution": "designs",
     "ResultsTable": "results", "read_results_csv": "results", "results_table": "results",
     "results_from_arrays": "results",
     "ResponseSurface": "rsm", "Coefficient": "rsm", "fit_response_surface": "rsm",

@@ -64,9 +64,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="full factorial: levels per factor (default 2)")
     p.add_argument("--generators", default=None, metavar="WORDS",
                    help="fractional factorial: pyDOE3 generators, e.g. 'a b c abc'")
-    p.add_argument("--resolution", type=int, default=None,
-                   help="fractional factorial: resolution, when no --generators "
-                   "(default III)")
+    p.add_argument("--resolution", type=_resolution, default=None, metavar="III|IV|V|...",
+                   help="fractional factorial, when no --generators: the fewest runs of at "
+                   "least this resolution, as a Roman numeral or an integer (III or 3, IV "
+                   "or 4, ...; default III)")
     p.add_argument("--array", type=str.upper, choices=tuple(TAGUCHI_ARRAYS), default=None,
                    metavar="ARRAY", help="Taguchi: orthogonal array, one of "
                    f"{', '.join(TAGUCHI_ARRAYS)} (default L9)")
@@ -175,6 +176,17 @@ def _with_warnings(handler):
 
     run.__doc__ = handler.__doc__
     return run
+
+
+def _resolution(text: str) -> int:
+    """argparse type of ``--resolution``: III, IV, V, ... or 3, 4, 5, ..."""
+    from soilbin.doe.designs import parse_resolution
+    from soilbin.errors import InputError
+
+    try:
+        return parse_resolution(text)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _factor_option(value: str | None):

@@ -36,9 +36,11 @@ __all__ = [
     "Design",
     "box_behnken",
     "central_composite",
+    "design_resolution",
     "fractional_factorial",
     "full_factorial",
     "latin_hypercube",
+    "parse_resolution",
     "plackett_burman",
     "taguchi",
     "write_design_csv",
@@ -287,8 +289,141 @@ def full_factorial(factors: Sequence[Factor], *, levels: int = 2,
                  ["factorial"] * len(grid) + ["center"] * center_points)
 
 
+_ROMAN = {"III": 3, "IV": 4, "V": 5, "VI": 6, "VII": 7, "VIII": 8, "IX": 9, "X": 10}
+
+# Word checks the generator search may make for one number of base factors before it
+# tries one more (twice the runs); the half fraction (resolution k) ends it. A design with
+# fewer runs may then exist but is not found. A fraction of a second per number of base
+# factors; reached only with a dozen or more factors at resolution V or more.
+_SEARCH_WORK = 1_000_000
+
+
+def parse_resolution(value: int | str) -> int:
+    """A design resolution as an int: ``3``, ``"3"``, ``"III"``, ``"iv"``, ... (>= 3).
+
+    Raises
+    ------
+    InputError
+        Neither an integer nor a Roman numeral III..X, or below III.
+    """
+    text = str(value).strip()
+    if text.upper() in _ROMAN:
+        return _ROMAN[text.upper()]
+    try:
+        number = int(text)
+    except ValueError:
+        raise InputError(f"resolution {value!r}: give an integer (3, 4, 5, ...) or a Roman "
+                         f"numeral ({', '.join(_ROMAN)})") from None
+    if number < 3:
+        raise InputError(f"resolution {value!r}: must be 3 (III) or more; below III main "
+                         "effects are aliased with each other")
+    return number
+
+
+def design_resolution(coded: np.ndarray, *, at_most: int | None = None) -> int | None:
+    """Resolution of a two-level (±1) design: the length of the shortest word of its
+    defining relation (a set of columns whose product is constant over the runs).
+
+    Parameters
+    ----------
+    coded : ndarray of shape (n, k)
+        The factorial points (no centre points).
+    at_most : int, optional
+        Look only for words of at most this many letters (cheaper).
+
+    Returns
+    -------
+    int or None
+        The resolution; None when there is no such word (a full factorial, or none of at
+        most ``at_most`` letters).
+    """
+    x = np.asarray(coded, dtype=float)
+    k = x.shape[1]
+    for size in range(1, min(k, at_most or k) + 1):
+        for columns in itertools.combinations(range(k), size):
+            product = np.prod(x[:, columns], axis=1)
+            if np.all(product == product[0]):
+                return size
+    return None
+
+
+def _search_words(m: int, extra: int, candidates: list[int],
+                  resolution: int) -> list[int] | None:
+    """``extra`` of the ``candidates`` (words over m base factors, as bit masks) whose
+    defining relation has no word shorter than ``resolution``; None when none is found
+    within ``_SEARCH_WORK`` word checks."""
+    work = 0
+
+    # A product of j generators holds j added-factor letters, so only products of fewer
+    # than ``resolution`` generators can be too short: ``group`` keeps the products of at
+    # most resolution - 2 of those chosen, with that number.
+    def search(start: int, chosen: list[int],
+               group: list[tuple[int, int]]) -> list[int] | None:
+        nonlocal work
+        if len(chosen) == extra:
+            return chosen
+        bit = 1 << (m + len(chosen))  # the added factor's own letter
+        for i in range(start, len(candidates)):
+            work += len(group) + 1
+            if work > _SEARCH_WORK:
+                return None
+            word = candidates[i] | bit
+            new = [(word, 1)] + [(word ^ w, j + 1) for w, j in group]
+            if all(w.bit_count() >= resolution for w, _ in new):
+                keep = group + [(w, j) for w, j in new if j <= resolution - 2]
+                found = search(i + 1, chosen + [candidates[i]], keep)
+                if found is not None:
+                    return found
+        return None
+
+    return search(0, [], [])
+
+
+def _generators_at_resolution(k: int, resolution: int) -> str | None:
+    """pyDOE3 generator string of a 2^(k-p) fraction with at least ``resolution``, with as
+    few runs as the search finds (None: none exists, i.e. ``resolution > k``).
+
+    For m = 1, 2, ... base factors, the k − m added factors are products of base factors
+    (words), chosen by a depth-first search so that every word of the defining relation
+    (each added factor times its word, and all their products) has at least ``resolution``
+    letters. Longer words are tried first. The search for one m stops after
+    ``_SEARCH_WORK`` word checks. m = k − 1 with the product of all base factors
+    (resolution k), the half fraction, ends it: it always has ``resolution <= k``. None
+    also when the half fraction would need more than 26 base factors (pyDOE3's letters).
+    """
+    if resolution > k:
+        return None
+    letters = "abcdefghijklmnopqrstuvwxyz"
+    for m in range(1, k):
+        if m == k - 1 or m > 26:
+            # the half fraction: the last factor is the product of all the others
+            if k - 1 > 26:
+                return None
+            return " ".join([*letters[:k - 1], letters[:k - 1]])
+        # Necessary conditions: III needs k <= 2^m - 1 columns, IV k <= 2^(m-1).
+        if k > 2 ** m - 1 or (resolution >= 4 and k > 2 ** (m - 1)):
+            continue
+        extra = k - m
+        # Candidate words: subsets of the m base factors with >= resolution - 1 letters,
+        # the longest first; for resolution IV those of odd length first (any set of them
+        # gives IV: the fold-over construction).
+        sizes = sorted(range(resolution - 1, m + 1),
+                       key=lambda n: (resolution == 4 and n % 2 == 0, -n))
+        candidates = [sum(1 << i for i in c) for size in sizes
+                      for c in itertools.combinations(range(m), size)]
+        if len(candidates) < extra:
+            continue
+        found = _search_words(m, extra, candidates, resolution)
+        if found is not None:
+            words = list(letters[:m]) + ["".join(letters[i] for i in range(m) if w >> i & 1)
+                                         for w in found]
+            return " ".join(words)
+    return None
+
+
 def fractional_factorial(factors: Sequence[Factor], *, generators: str | None = None,
-                         resolution: int | None = None, center_points: int = 0) -> Design:
+                         resolution: int | str | None = None,
+                         center_points: int = 0) -> Design:
     """Two-level fractional factorial design.
 
     Parameters
@@ -297,9 +432,14 @@ def fractional_factorial(factors: Sequence[Factor], *, generators: str | None = 
         The factors.
     generators : str, optional
         pyDOE3 generator string, one word per factor, e.g. ``"a b c ab"`` (D = AB).
-    resolution : int, optional
-        Smallest design of this resolution (used when ``generators`` is not given;
-        default III).
+    resolution : int or str, optional
+        Used when ``generators`` is not given (default III): a design of at least this
+        resolution (3, 4, 5, ... or ``"III"``, ``"IV"``, ``"V"``, ...) with the fewest runs
+        found. pyDOE3's ``fracfact_by_res`` design is used when it has that resolution and
+        that many runs (checked with :func:`design_resolution`); otherwise the generators
+        come from a search (see :func:`_generators_at_resolution`), e.g. the half
+        fractions 2^(3−1) III (C = AB), 2^(4−1) IV (D = ABC) and 2^(5−1) V (E = ABCD) that
+        ``fracfact_by_res`` refuses.
     center_points : int
         Centre points added at the end.
 
@@ -307,24 +447,50 @@ def fractional_factorial(factors: Sequence[Factor], *, generators: str | None = 
     -------
     Design
         The fraction in Yates order of its base factors, then centre points.
+
+    Raises
+    ------
+    InputError
+        Generators with the wrong number of words or that pyDOE3 refuses; a resolution
+        below III, or above the number of factors (then no fraction has it: the full
+        factorial is the only such design).
     """
     import pyDOE3
 
     k = _check_factors(factors, minimum=3, kind="fractional factorial")
     center_points = _check_count(center_points, "center_points")
-    try:
-        if generators is not None:
-            words = generators.split()
-            if len(words) != k:
-                raise InputError(f"generators {generators!r} has {len(words)} words; "
-                                 f"expected one per factor ({k})")
+    if generators is not None:
+        words = generators.split()
+        if len(words) != k:
+            raise InputError(f"generators {generators!r} has {len(words)} words; "
+                             f"expected one per factor ({k})")
+        try:
             points = pyDOE3.fracfact(generators)
-        else:
-            points = pyDOE3.fracfact_by_res(k, 3 if resolution is None else resolution)
-    except ValueError as exc:
-        raise InputError(f"fractional factorial for {k} factors "
-                         f"(generators={generators!r}, resolution={resolution!r}): {exc}"
-                         ) from None
+        except ValueError as exc:
+            raise InputError(f"fractional factorial for {k} factors "
+                             f"(generators={generators!r}): {exc}") from None
+    else:
+        res = 3 if resolution is None else parse_resolution(resolution)
+        found = _generators_at_resolution(k, res)
+        if found is None and res <= k:
+            raise InputError(f"fractional factorial of {k} factors at resolution {res}: too "
+                             "many factors to search for generators; give them "
+                             "(generators=..., --generators)")
+        if found is None:
+            raise InputError(
+                f"no fractional factorial of {k} factors has resolution {res}: a 2^(k-p) "
+                f"fraction has resolution at most k = {k}; use a full factorial "
+                "(--type full-factorial), which aliases no effects")
+        runs = 2 ** sum(1 for w in found.split() if len(w) == 1)
+        try:
+            points = pyDOE3.fracfact_by_res(k, res)
+        except ValueError:  # "design not possible": it misses the half fractions
+            points = None
+        # fracfact_by_res's design when it has as few runs and really the resolution (it
+        # returns resolution IV for 7 factors at V, say); else the searched generators.
+        if (points is None or points.shape[0] != runs
+                or design_resolution(points, at_most=res - 1) is not None):
+            points = pyDOE3.fracfact(found)
     coded = np.vstack([_yates_base(points), np.zeros((center_points, k))])
     return _make("fractional-factorial", factors, coded,
                  ["factorial"] * len(points) + ["center"] * center_points)
