@@ -400,3 +400,54 @@ def test_design_fractional_factorial_refuses_what_cannot_exist(tmp_path, capsys)
         main(["doe", "design", "--type", "fractional-factorial", "--factors", factors,
               "--resolution", "II"])
     assert "argument --resolution: resolution 'II'" in capsys.readouterr().err
+
+
+@pytest.fixture()
+def no_fit(monkeypatch):
+    """Make any fit fail loudly: a path check must come before the work."""
+    from soilbin.doe import analysis
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("fitted before checking the paths")
+
+    monkeypatch.setattr(analysis, "analyze", refuse)
+
+
+@pytest.mark.parametrize(("command", "words"), [
+    (["analyze", "{dir}", "--response", "Y1"], "RESULTS.csv {dir}: is a folder"),
+    (["analyze", TABLE3, "--response", "Y1", "--plots", "{file}"],
+     "--plots {file}: is a file, not a folder"),
+    (["analyze", TABLE3, "--response", "Y1", "--plots", "{file}/sub"],
+     "--plots {file}/sub: {file} is a file, not a folder"),
+    (["optimize", TABLE3, "--response", "Y1", "--target", "35", "--plots", "{file}"],
+     "--plots {file}: is a file, not a folder"),
+    (["optimize", "{dir}", "--response", "Y1", "--target", "35"],
+     "RESULTS.csv {dir}: is a folder"),
+    (["analyze", TABLE3, "--response", "Y1", "--factors", "{dir}"],
+     "--factors {dir}: is a folder"),
+    (["design", "--type", "box-behnken", "--factors", "{factors}", "--out", "{dir}"],
+     "--out {dir}: is a folder; give a file path for the design"),
+    (["design", "--type", "box-behnken", "--factors", "{dir}"],
+     "--factors {dir}: is a folder"),
+])
+def test_a_path_of_the_wrong_kind_is_one_line_naming_the_option(tmp_path, factors_file,
+                                                                capsys, no_fit, command,
+                                                                words):
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    file = tmp_path / "file"
+    file.write_text("x")
+    names = {"dir": str(folder), "file": str(file), "factors": str(factors_file)}
+    assert main(["doe", *(c.format(**names) for c in command)]) == 2
+    err = capsys.readouterr().err
+    assert words.format(**names) in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+    assert file.read_text() == "x" and list(folder.iterdir()) == []
+
+
+def test_read_results_csv_refuses_a_folder(tmp_path):
+    from soilbin.doe.results import read_results_csv
+    from soilbin.errors import InputError
+
+    with pytest.raises(InputError, match="is a folder; give the results table"):
+        read_results_csv(tmp_path)

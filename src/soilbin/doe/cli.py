@@ -178,6 +178,45 @@ def _with_warnings(handler):
     return run
 
 
+def _check_paths(args: argparse.Namespace) -> None:
+    """Refuse, before any work, paths that cannot serve: a folder as the results table or
+    the factors file, a file as the ``--plots`` folder, a folder as ``--out``.
+
+    Raises
+    ------
+    InputError
+        Naming the option (or argument) and the path.
+    """
+    from pathlib import Path
+
+    from soilbin.errors import InputError
+
+    results = getattr(args, "results", None)
+    if results is not None and Path(results).is_dir():
+        raise InputError(f"RESULTS.csv {results}: is a folder; give the results table "
+                         "(a CSV file)")
+    factors = getattr(args, "factors", None)
+    if factors is not None and Path(factors).is_dir():
+        raise InputError(f"--factors {factors}: is a folder; give a factors file (.toml)"
+                         + ("" if getattr(args, "results", None) is None
+                            else " or the factor column names, comma-separated"))
+    plots = getattr(args, "plots", None)
+    if plots is not None:
+        for place in (Path(plots), *Path(plots).parents):
+            if place.exists() and not place.is_dir():
+                which = "" if place == Path(plots) else f" {place}"
+                raise InputError(f"--plots {plots}:{which} is a file, not a folder; give "
+                                 "a folder for the pictures")
+    out = getattr(args, "out", None)
+    if out is not None:
+        if Path(out).is_dir():
+            raise InputError(f"--out {out}: is a folder; give a file path for the design "
+                             f"(e.g. {Path(out) / 'design.csv'})")
+        for place in Path(out).parents:
+            if place.exists() and not place.is_dir():
+                raise InputError(f"--out {out}: {place} is a file, not a folder")
+
+
 def _resolution(text: str) -> int:
     """argparse type of ``--resolution``: III, IV, V, ... or 3, 4, 5, ..."""
     from soilbin.doe.designs import parse_resolution
@@ -327,6 +366,7 @@ def _design(args: argparse.Namespace) -> int:
     from soilbin.errors import InputError
 
     _check_design_options(args)
+    _check_paths(args)
     factors = load_factors(args.factors)
     kind = args.type
     center = args.center
@@ -375,6 +415,7 @@ def _analyze(args: argparse.Namespace) -> int:
         if given and not getattr(args, needs[2:]):
             raise InputError(f"{option} applies only with {needs}; add {needs} or leave "
                              f"{option} out")
+    _check_paths(args)
     result = _read(args)
     written = []
     if args.plots:
@@ -532,6 +573,7 @@ def _optimize(args: argparse.Namespace) -> int:
     from soilbin.errors import InputError
 
     goals = _goals(args)
+    _check_paths(args)
     main = _read(args)
     has_target_set = (len(goals) == 1 and goals[0].kind == "target"
                       and main.surface.factor_count >= 2)

@@ -89,10 +89,17 @@ def read_results_csv(path: str | Path):
     -------
     pandas.DataFrame
         Columns as in the file, all of dtype ``str`` (empty cells are ``""``).
+
+    Raises
+    ------
+    InputError
+        The file is missing, a folder, or not a readable CSV table.
     """
     import pandas as pd
 
     path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder; give the results table (a CSV file)")
     try:
         frame = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True,
                             comment="#")
