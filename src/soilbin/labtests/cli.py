@@ -21,9 +21,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         p = tests.add_parser(name, help=text, description=text)
         p.add_argument("config", metavar="CONFIG.toml", help="test configuration (TOML)")
         scales = ("tiny: a pipeline check, about a minute (300 particles; the repose heap "
-                  "floor lowered to 2 diameters, and only the lifting cylinder forms a "
-                  "heap), " if name == "repose" else "tiny: a pipeline check, about a "
-                  "minute (30 particles), ")
+                  "floor lowered to 2 diameters; the cylinder and plate scale by 0.46, the "
+                  "funnel only in height, its outlet and top diameters as written; an "
+                  "angle not to calibrate with), " if name == "repose" else "tiny: a pipeline "
+                  "check, about a minute (30 particles), ")
         p.add_argument("--scale", choices=("tiny", "default", "full"), default=None,
                        help="size preset (overrides the file's scale): " + scales
                        + "default (minutes on 2 cores), full; the first run of a new "

@@ -30,8 +30,14 @@ says so (``settled = false`` and ``message``).
 
 Sizes: ``scale`` sets the count; the cylinder (diameter, height, lift height) and the
 plate scale by the cube root of the count ratio
-(:func:`~soilbin.labtests.scene.setup_length_factor`). The funnel is not scaled (its
-outlet must stay a few particle sizes wide).
+(:func:`~soilbin.labtests.scene.setup_length_factor`). The funnel scales at ``tiny`` only,
+and only its heights (:func:`scaled_funnel`): the cone height and the outlet's height
+above the plate. Its diameters stay as written, because the particles do not scale: the
+outlet must stay ~4 clump lengths wide (a 50 mm outlet arched at 300 particles; the 32 mm
+outlet of a fully scaled funnel let through a pile 16 mm high), and a top scaled with the
+rest (93 mm over the 70 mm outlet, a near-vertical tube) dropped the charge as one slug
+that spread flat (3 seeds of 3 refused). At ``default`` and ``full`` the funnel is used
+as written.
 """
 
 from __future__ import annotations
@@ -45,7 +51,7 @@ import numpy as np
 
 from soilbin.atomic import write_atomic
 from soilbin.errors import InputError, SimulationError
-from soilbin.labtests.config import ReposeTestConfig
+from soilbin.labtests.config import FunnelGeometry, ReposeTestConfig
 from soilbin.labtests.results import ReposeResult
 from soilbin.labtests.scene import (
     PLATE_MATERIAL_NAME,
@@ -205,10 +211,29 @@ def _lifting_cylinder(config: ReposeTestConfig, *, progress: bool,
                  state2.time, outcome.message)
 
 
+def scaled_funnel(config: ReposeTestConfig) -> FunnelGeometry:
+    """The funnel of ``config`` as the run builds it.
+
+    At ``scale = "tiny"`` without an explicit ``particle_count`` the cone height and the
+    outlet's height above the plate are multiplied by
+    :func:`~soilbin.labtests.scene.setup_length_factor` (0.46: the tiny heap of 300
+    particles stands ~50 mm high, and a drop from the 150 mm written for the default
+    heap of ~110 mm spread it flat); the top and outlet diameters stay as written (the
+    particles do not scale, see the module docstring). At every other scale, and with an
+    explicit ``particle_count``, ``config.funnel`` itself.
+    """
+    funnel = config.funnel
+    if config.scale != "tiny" or config.particle_count is not None:
+        return funnel
+    factor = setup_length_factor(scale=config.scale, particle_count=config.particle_count)
+    return funnel.model_copy(update={"cone_height_mm": funnel.cone_height_mm * factor,
+                                     "outlet_height_mm": funnel.outlet_height_mm * factor})
+
+
 def _funnel(config: ReposeTestConfig, *, progress: bool, time_step: float | None) -> _Heap:
     from soilbin.dem.meshes import mesh_cylinder, mesh_frustum
 
-    funnel = config.funnel
+    funnel = scaled_funnel(config)
     count = config.resolved_particle_count
     top_z = funnel.outlet_height + funnel.cone_height
     radius = 0.5 * funnel.top_diameter
@@ -306,10 +331,9 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
                                        min_height_diameters=config.resolved_min_heap_diameters)
     except InputError as exc:
         hint = ""
-        if config.setup == "funnel" and config.scale == "tiny":
-            hint = (" The funnel is not scaled: its heap of the tiny scale's "
-                    f"{heap.particle_count} particles lies flat; use scale default, or the "
-                    "lifting cylinder.")
+        if config.scale == "tiny" and config.particle_count is None:
+            hint = (f" At scale tiny the heap of {heap.particle_count} particles stands near "
+                    "the floor; try another seed, or scale default.")
         off = 1.0 - float(np.mean(on_plate)) if len(on_plate) else 0.0
         if off > 1.0 - PLATE_EDGE_FRACTION:
             hint += (f" {off:.0%} of the particles lie beyond the plate (radius "
