@@ -1,6 +1,7 @@
 """Factors: coded <-> actual conversion, the unequal-spacing warning, the factors file."""
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -108,3 +109,27 @@ def test_factor_names_cannot_hold_term_operators():
     with pytest.raises(InputError, match="factor name"):
         from soilbin.config import validate
         validate(Factor, {"name": "A*B", "low": 0, "high": 1})
+
+
+@pytest.mark.parametrize("name", ["A*B", "x^2", "a,b", "two words", "1st", "-x", ".x",
+                                  "größe", "a/b", "a(b)", ""])
+def test_a_refused_factor_name_gets_the_rule_in_the_message(name):
+    from soilbin.config import validate
+    from soilbin.doe.factors import NAME_RULE
+
+    with pytest.raises(InputError) as caught:
+        validate(Factor, {"name": name, "low": 0, "high": 1})
+    assert NAME_RULE in str(caught.value)
+
+
+@pytest.mark.parametrize("name", ["_x", "a.b", "rolling-friction", "X1", "static_friction2"])
+def test_names_the_rule_allows_are_accepted(name):
+    assert Factor(name=name, low=0, high=1).name == name
+
+
+def test_the_docs_state_the_factor_name_rule_the_code_checks():
+    from soilbin.doe.factors import NAME_RULE
+
+    doc = " ".join((Path(__file__).parents[2] / "docs" / "doe.md").read_text().split())
+    rule = NAME_RULE.removeprefix("a factor name ")
+    assert f"A factor name {rule}" in doc

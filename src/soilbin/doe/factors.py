@@ -70,6 +70,11 @@ __all__ = [
 
 _NAME_PATTERN = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
 
+NAME_RULE = ("a factor name starts with an ASCII letter or '_' and holds only ASCII "
+             "letters, digits, '_', '.' and '-' (so no spaces, '*', '^' or ',': '*' and '^' "
+             "build term names such as A*B and A^2)")
+"""The rule :data:`_NAME_PATTERN` checks, in words, for messages and docs/doe.md."""
+
 # Relative tolerance on "equally spaced": levels typed with a few significant digits
 # (0.1 / 0.2 / 0.3) differ from exact thirds by ~1e-16, never by 1e-9 of the range.
 _SPACING_RTOL = 1e-9
@@ -85,9 +90,10 @@ class Factor(ConfigModel):
     Attributes
     ----------
     name : str
-        Identifier, also the column name in design and results tables. Letters, digits,
-        ``_``, ``.`` and ``-``; it must not contain ``*``, ``^`` or ``,`` (those build model
-        term names such as ``A*B`` and ``A^2``).
+        Identifier, also the column name in design and results tables. It starts with an
+        ASCII letter or ``_`` and holds only ASCII letters, digits, ``_``, ``.`` and ``-``
+        (:data:`NAME_RULE`); so no spaces, ``*``, ``^`` or ``,`` (``*`` and ``^`` build
+        model term names such as ``A*B`` and ``A^2``).
     unit : str
         Unit of the actual values (SI, or ``"-"`` for a dimensionless coefficient). Free
         text, not checked: it only labels tables, plot axes and messages; the values are
@@ -113,8 +119,7 @@ class Factor(ConfigModel):
     @model_validator(mode="after")
     def _check_levels(self) -> Factor:
         if not _NAME_PATTERN.match(self.name):
-            raise ValueError(f"factor name {self.name!r} must start with a letter or '_' and "
-                             "hold only letters, digits, '_', '.', '-'")
+            raise ValueError(f"factor name {self.name!r} is not allowed: {NAME_RULE}")
         for label, value in (("low", self.low), ("high", self.high), ("centre", self.centre)):
             if value is not None and not math.isfinite(value):
                 raise ValueError(f"factor {self.name!r}: {label} = {value!r} is not finite")
