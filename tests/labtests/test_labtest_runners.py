@@ -2,9 +2,9 @@
 
 Sizes: the repose run is the example with 500 particles (a 105 mm cylinder lifted at
 50 mm/s, ``repose_sweep_config``; measured 2026-12-12: 23.5 deg, heap 57 mm, 52 s wall).
-The tiny scale (300 particles) no longer gives a measurable heap since the examples carry
-the 5 % HSCM damper (its surface falls by 2.8 particle diameters, below the measurement's
-3-diameter minimum); ``SOILBIN_TEST_SCALE=reduced`` keeps these sizes.
+These sizes are kept under ``SOILBIN_TEST_SCALE=reduced``: they give a heap at the
+measurement's 3-diameter floor (the tiny scale, 300 particles, lowers the floor to 2
+diameters to form one; tests/labtests/test_labtest_funnel_scale.py runs the tiny funnel).
 """
 
 from __future__ import annotations
