@@ -217,3 +217,75 @@ def test_full_tables_keep_the_bin_and_its_key():
               "comparison": load_scene(DEM_SCENE)[0]}
     for (name, scale), key in SOIL_BIN_KEYS.items():
         assert soil_bin_key(scaled_scene(scenes[name], scale=scale).bin) == key, (name, scale)
+
+
+# -- the roller across the bin, the start behind the rear wall ---------------------------
+
+def _checked(tmp_path, old, new, source=FIELD_SCENE):
+    from soilbin.tillage.scene import check_scene, load_scene
+
+    return check_scene(load_scene(_scene(tmp_path, old, new, source=source))[0])
+
+
+def test_a_roller_wholly_outside_the_bin_is_refused_before_settling(tmp_path, no_settling,
+                                                                   capsys):
+    from soilbin.cli import main
+
+    for offset in ("3000.0", "-3000.0", "170.0"):
+        scene = _scene(tmp_path, "[placement]\n", f"[placement]\nlateral_offset_mm = {offset}\n")
+        assert main(["till", str(scene), "--no-cache", "--out", str(tmp_path / "o")]) == 2
+        err = capsys.readouterr().err
+        assert f"(placement.lateral_offset_mm = {offset} mm), wholly outside the bin " \
+               "(y = 0 .. 200.0 mm)" in err, err
+
+
+def test_a_roller_partly_outside_the_bin_warns_and_its_tilled_width_is_clipped(tmp_path):
+    from soilbin.tillage.simulation import tilled_width
+
+    # the one-flange section (blade span 130.6 mm) centred on the 200 mm bin's side wall
+    plan = _checked(tmp_path, "[placement]\n", "[placement]\nlateral_offset_mm = 100.0\n")
+    (warning,) = plan["warnings"]
+    assert "partly outside the bin (y = 0 .. 200.0 mm)" in warning and "50 %" in warning
+    roller, y0 = plan["roller"], plan["axis_start"][1]
+    span = (y0 + roller.blade_y_range[0], y0 + roller.blade_y_range[1])
+    assert span[0] < 0.2 < span[1]
+    clipped = tilled_width(roller, blade_y_range=span, bin_width=0.2)
+    assert clipped == pytest.approx(0.125 * (0.2 - span[0]) / (span[1] - span[0]), rel=1e-12)
+    assert clipped == pytest.approx(0.0625, rel=1e-9)
+    assert tilled_width(roller) == 0.125
+
+
+def test_the_examples_lie_inside_their_bins_and_keep_their_tilled_width():
+    from soilbin.tillage.scene import check_scene, load_scene, scaled_scene
+    from soilbin.tillage.simulation import tilled_width
+
+    for path, scale, width in ((FIELD_SCENE, "default", 0.125), (FIELD_SCENE, "tiny", 0.0625),
+                               (DEM_SCENE, "default", 0.0625)):
+        scene = scaled_scene(load_scene(path)[0], scale=scale)
+        plan = check_scene(scene)
+        assert plan["warnings"] == [], (path, scale)
+        roller, y0 = plan["roller"], plan["axis_start"][1]
+        span = (y0 + roller.blade_y_range[0], y0 + roller.blade_y_range[1])
+        assert tilled_width(roller, blade_y_range=span, bin_width=scene.bin.width) == width
+
+
+def test_a_start_behind_the_rear_wall_has_its_own_message(tmp_path):
+    import re
+
+    from soilbin.errors import InputError
+
+    with pytest.raises(InputError) as info:
+        _checked(tmp_path, "# axis_start_x_mm = 224.0", "axis_start_x_mm = 100.0")
+    message = str(info.value)
+    assert "placement.axis_start_x_mm = 100.0 mm puts the roller behind the rear wall" \
+        in message and "too short" not in message
+    least = int(re.search(r"give placement.axis_start_x_mm = (\d+) mm or more",
+                          message).group(1))
+    # the smallest start it names fits; a millimetre less does not
+    assert _checked(tmp_path, "# axis_start_x_mm = 224.0",
+                    f"axis_start_x_mm = {least}.0")["axis_start"][0] == least * 1e-3
+    with pytest.raises(InputError, match="behind the rear wall"):
+        _checked(tmp_path, "# axis_start_x_mm = 224.0", f"axis_start_x_mm = {least - 1}.0")
+    # a bin too short is still named so
+    with pytest.raises(InputError, match="bin.length_mm = 950.0 mm is too short"):
+        _checked(tmp_path, "# axis_start_x_mm = 224.0", "axis_start_x_mm = 400.0")

@@ -334,6 +334,17 @@ def roller_tip_radius(roller) -> float:
                for _, m in roller.meshes_at((0.0, 0.0, 0.0)))
 
 
+def blade_span_inside(*, blade_y_range: tuple, bin_width: float) -> float:
+    """Share of the roller's blade span (world ``blade_y_range`` [m]) that lies in the bin
+    (``0 .. bin_width`` [m]) [-]: exactly 1.0 when the span lies wholly inside."""
+    lo, hi = blade_y_range
+    if lo >= 0.0 and hi <= bin_width:
+        return 1.0
+    if hi <= lo:
+        return 0.0
+    return max(0.0, min(hi, bin_width) - max(lo, 0.0)) / (hi - lo)
+
+
 def plan_run(scene: TillageScene, *, surface: float, particle_size: float, roller=None
              ) -> dict:
     """Times, start point and bin-length check of a scene (no particles needed).
@@ -348,7 +359,10 @@ def plan_run(scene: TillageScene, *, surface: float, particle_size: float, rolle
     Raises
     ------
     InputError
-        If the bin is too short for the travel (the message gives the length needed).
+        If the bin is too short for the travel (the message gives the length needed), the
+        roller starts behind the rear wall (the message gives the smallest
+        ``axis_start_x_mm``), or its blades lie wholly outside the bin's width. Blades
+        partly outside give a warning (``warnings``).
     """
     from soilbin.tillage.roller import build_roller
 
@@ -370,7 +384,16 @@ def plan_run(scene: TillageScene, *, surface: float, particle_size: float, rolle
           else place.axis_start_x_mm * 1e-3)
     x_end = x0 + v * average_end
     needed = x_end + half_chord + 2.0 * particle_size
-    if needed > scene.bin.length + 1e-9 or x0 - half_chord < 0.0:
+    if x0 - half_chord < 0.0:
+        # the roller starts behind the rear wall (x = 0): not a matter of the bin's length
+        least = math.ceil(half_chord * 1e3)
+        raise InputError(
+            f"placement.axis_start_x_mm = {place.axis_start_x_mm} mm puts the roller behind "
+            f"the rear wall (x = 0): at depth it works {half_chord * 1e3:.0f} mm behind its "
+            f"axis; give placement.axis_start_x_mm = {least} mm or more, or leave it out "
+            f"(the worked soil then starts two particle sizes from the wall, at "
+            f"{(2.0 * particle_size + half_chord) * 1e3:.0f} mm)")
+    if needed > scene.bin.length + 1e-9:
         raise InputError(
             f"bin.length_mm = {scene.bin.length_mm} mm is too short for this run: the axis "
             f"travels from x = {x0 * 1e3:.0f} to {x_end * 1e3:.0f} mm and the roller works "
@@ -378,8 +401,22 @@ def plan_run(scene: TillageScene, *, surface: float, particle_size: float, rolle
             "or fewer revolutions, or a later placement.axis_start_x_mm")
     y_mid = 0.5 * (roller.blade_y_range[0] + roller.blade_y_range[1])
     y0 = 0.5 * scene.bin.width + place.lateral_offset_mm * 1e-3 - y_mid
+    y_lo, y_hi = y0 + roller.blade_y_range[0], y0 + roller.blade_y_range[1]
+    span = (f"the roller's blades span y = {y_lo * 1e3:.1f} .. {y_hi * 1e3:.1f} mm "
+            f"(placement.lateral_offset_mm = {place.lateral_offset_mm} mm)")
+    if y_hi <= 0.0 or y_lo >= scene.bin.width:
+        raise InputError(f"{span}, wholly outside the bin (y = 0 .. {scene.bin.width_mm} "
+                         "mm): they would cut no soil; give a lateral_offset_mm that puts "
+                         "them in the bin (0: centred)")
+    inside = blade_span_inside(blade_y_range=(y_lo, y_hi),
+                               bin_width=scene.bin.width)
     z0 = surface + clearance + radius
     warnings: list[str] = []
+    if inside < 1.0:
+        warnings.append(
+            f"{span}, partly outside the bin (y = 0 .. {scene.bin.width_mm} mm): the "
+            f"blades there cut no soil, and the tilled width behind full_width_factor "
+            f"counts only the {inside * 100:.0f} % of the blade span inside the bin")
     return {"axis_start": np.array([x0, y0, z0]), "sink_speed": sink, "entry_end": entry,
             "average_start": average_start, "average_end": average_end,
             "half_chord": half_chord, "tip_radius": radius, "roller": roller,

@@ -258,7 +258,7 @@ def _summarise(setup, series, *, recorder, model, state, initial, final, masses,
                            "lateral_force_N": window_mean(blade_f[:, k, 1], dt_i, window),
                            "torque_Nm": window_mean(blade_m[:, k], dt_i, window)}
                    for k, label in enumerate(series.mesh_labels)}
-    tilled = tilled_width(roller)
+    tilled = tilled_width(roller, blade_y_range=setup.blade_y_range, bin_width=scene.bin.width)
     factor = scene.field_test.full_width_mm * 1e-3 / tilled
     measured = scene.field_test.measured_cutting_resistance_N
     # soil: disturbed particles, the furrow cross-section, the surface profile
@@ -361,14 +361,27 @@ def _initial_sphere_positions(setup) -> np.ndarray:
     return setup.soil_bin.state.position
 
 
-def tilled_width(roller) -> float:
+def tilled_width(roller, *, blade_y_range: tuple | None = None,
+                 bin_width: float | None = None) -> float:
     """Width of soil the simulated roller stands for [m].
 
     A section or the full roller: its zone width (flanges x spacing). A single blade:
     half a flange spacing, the strip one side of a flange tills; alone on its flange
     the blade takes the bite of all the blades of that side (``blades_per_flange / 2``),
     so it stands for one side of one flange (docs/tillage.md).
+
+    Given the blades' world ``blade_y_range`` [m] and the ``bin_width`` [m], the width
+    is clipped to the bin: times the share of the blade span inside ``0 .. bin_width``
+    (:func:`soilbin.tillage.scene.blade_span_inside`; unchanged when it is all inside),
+    since blades outside the bin cut no soil.
     """
     if roller.config.layout == "single":
-        return 0.5 * roller.config.flange_spacing_mm * 1e-3
-    return float(roller.zone_width)
+        width = 0.5 * roller.config.flange_spacing_mm * 1e-3
+    else:
+        width = float(roller.zone_width)
+    if blade_y_range is None or bin_width is None:
+        return width
+    from soilbin.tillage.scene import blade_span_inside
+
+    inside = blade_span_inside(blade_y_range=blade_y_range, bin_width=bin_width)
+    return width if inside == 1.0 else width * inside
