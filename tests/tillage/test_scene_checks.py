@@ -289,3 +289,30 @@ def test_a_start_behind_the_rear_wall_has_its_own_message(tmp_path):
     # a bin too short is still named so
     with pytest.raises(InputError, match="bin.length_mm = 950.0 mm is too short"):
         _checked(tmp_path, "# axis_start_x_mm = 224.0", "axis_start_x_mm = 400.0")
+
+
+# -- the command line ---------------------------------------------------------------------
+
+def _till_action(dest):
+    import argparse
+
+    from soilbin.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return next(a for a in sub.choices["till"]._actions if a.dest == dest)
+
+
+def test_cache_help_names_the_folder_the_code_uses(monkeypatch, tmp_path):
+    import argparse
+
+    from soilbin.tillage.cli import _cache_dir
+
+    text = _till_action("cache").help
+    args = argparse.Namespace(no_cache=False, cache=None)
+    monkeypatch.setenv("SOILBIN_CACHE_DIR", str(tmp_path))
+    assert _cache_dir(args) == tmp_path / "soil_bins"
+    assert "$SOILBIN_CACHE_DIR/soil_bins" in text
+    monkeypatch.delenv("SOILBIN_CACHE_DIR")
+    assert _cache_dir(args) == Path.home() / ".cache" / "soilbin" / "soil_bins"
+    assert "~/.cache/soilbin/soil_bins when SOILBIN_CACHE_DIR is not set" in text

@@ -27,8 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="DIR", default="till-out",
                    help="output folder (default: ./till-out)")
     p.add_argument("--cache", metavar="DIR", default=None,
-                   help="folder of settled soil bins (default: $SOILBIN_CACHE_DIR or "
-                   "~/.cache/soilbin/soil_bins)")
+                   help="folder of settled soil bins (default: $SOILBIN_CACHE_DIR/soil_bins, "
+                   "or ~/.cache/soilbin/soil_bins when SOILBIN_CACHE_DIR is not set)")
     p.add_argument("--no-cache", action="store_true",
                    help="prepare the bin afresh and do not save it")
     p.add_argument("--estimate", action="store_true",
