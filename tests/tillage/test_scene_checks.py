@@ -316,3 +316,37 @@ def test_cache_help_names_the_folder_the_code_uses(monkeypatch, tmp_path):
     monkeypatch.delenv("SOILBIN_CACHE_DIR")
     assert _cache_dir(args) == Path.home() / ".cache" / "soilbin" / "soil_bins"
     assert "~/.cache/soilbin/soil_bins when SOILBIN_CACHE_DIR is not set" in text
+
+
+# -- constructors give one clear InputError, as RollerConfig and TillerKinematics do ------
+
+@pytest.mark.parametrize("module, name, kwargs, message", [
+    ("soil_bin", "SoilBinConfig", {"length_mm": -1.0},
+     "soil bin: field 'length_mm' = -1.0 mm: Input should be greater"),
+    ("soil_bin", "SoilBinConfig", {"soil_height_mm": 300.0},
+     "soil bin: soil_height_mm = 300.0 mm: must not exceed"),
+    ("scene", "PlacementSection", {"clearance_mm": 0.0},
+     "placement: field 'clearance_mm' = 0.0 mm: Input should be"),
+    ("scene", "RunSection", {"revolutions": 0},
+     "run: field 'revolutions' = 0 rev: Input should be"),
+    ("scene", "FieldSection", {"full_width_mm": -5.0},
+     "field_test: field 'full_width_mm' = -5.0 mm"),
+    ("scene", "TillageScene", {"kinematics": {"depth_mm": 250.0}},
+     "tillage scene: kinematics.depth_mm = 250.0 mm must be less than "
+     "bin.soil_height_mm = 200.0 mm"),
+    ("scene", "TillageScene", {"placement": {"clearance_mm": -1.0}},
+     "tillage scene: field 'placement.clearance_mm' = -1.0 mm"),
+])
+def test_tillage_constructors_raise_one_input_error(module, name, kwargs, message):
+    import importlib
+
+    from pydantic import ValidationError
+
+    from soilbin.errors import InputError
+
+    cls = getattr(importlib.import_module(f"soilbin.tillage.{module}"), name)
+    with pytest.raises(InputError) as info:
+        cls(**kwargs)
+    assert not isinstance(info.value, ValidationError)
+    assert str(info.value).startswith(message), str(info.value)
+    assert "\n" not in str(info.value) and "pydantic" not in str(info.value)

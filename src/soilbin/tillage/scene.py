@@ -37,9 +37,9 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from pydantic import model_validator
+from pydantic import ValidationError, model_validator
 
-from soilbin.config import ConfigModel, field, validate
+from soilbin.config import ConfigModel, field, input_error, validate
 from soilbin.errors import InputError
 from soilbin.tillage.kinematics import TillerKinematics
 from soilbin.tillage.roller import RollerConfig
@@ -69,6 +69,12 @@ class PlacementSection(ConfigModel):
                                 description="time to sink from the clearance to the tillage "
                                 "depth while travelling")
 
+    def __init__(self, **data) -> None:
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            raise input_error(exc, type(self), "placement") from None
+
 
 class RunSection(ConfigModel):
     """Duration, sampling and outputs."""
@@ -91,6 +97,12 @@ class RunSection(ConfigModel):
     device: Literal["cpu", "cuda"] = field("cpu", description="DEM device")
     threads: int | None = field(None, unit="-", ge=1, description="Numba threads")
 
+    def __init__(self, **data) -> None:
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            raise input_error(exc, type(self), "run") from None
+
 
 class FieldSection(ConfigModel):
     """The field measurement the run is compared with (the reference study, section 7)."""
@@ -100,6 +112,12 @@ class FieldSection(ConfigModel):
         "0.96 kN; results 0.92 kN, conclusions 0.98 kN)")
     full_width_mm: float = field(1250.0, unit="mm", gt=0,
                                  description="working width of the real roller (1GQK-125)")
+
+    def __init__(self, **data) -> None:
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            raise input_error(exc, type(self), "field_test") from None
 
 
 class TillageScene(ConfigModel):
@@ -123,6 +141,12 @@ class TillageScene(ConfigModel):
     placement: PlacementSection = field(PlacementSection(), description="start and entry")
     run: RunSection = field(RunSection(), description="duration and outputs")
     field_test: FieldSection = field(FieldSection(), description="field measurement")
+
+    def __init__(self, **data) -> None:
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            raise input_error(exc, type(self), "tillage scene") from None
 
     @model_validator(mode="before")
     @classmethod

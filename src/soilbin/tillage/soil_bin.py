@@ -46,9 +46,9 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from pydantic import field_validator, model_validator
+from pydantic import ValidationError, field_validator, model_validator
 
-from soilbin.config import ConfigModel, field
+from soilbin.config import ConfigModel, field, input_error
 from soilbin.errors import InputError
 from soilbin.labtests.config import (
     SOIL_PARTICLE,
@@ -164,6 +164,12 @@ class SoilBinConfig(ConfigModel):
         0.4, unit="-", description="time step / critical step, above 0 and at most "
         "MAX_TIME_STEP_FRACTION (0.5)")
     seed: int = field(0, unit="-", ge=0, description="random seed of the fill")
+
+    def __init__(self, **data) -> None:
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            raise input_error(exc, type(self), "soil bin") from None
 
     @model_validator(mode="before")
     @classmethod
