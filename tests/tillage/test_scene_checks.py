@@ -4,6 +4,7 @@ No test here settles a bin: ``prepare_soil_bin`` is replaced by a function that 
 if it is called, so a check that comes too late fails the test at once.
 """
 
+import re
 from pathlib import Path
 
 import pytest
@@ -350,3 +351,40 @@ def test_tillage_constructors_raise_one_input_error(module, name, kwargs, messag
     assert not isinstance(info.value, ValidationError)
     assert str(info.value).startswith(message), str(info.value)
     assert "\n" not in str(info.value) and "pydantic" not in str(info.value)
+
+
+# -- no loose coercion of scene values ----------------------------------------------------
+
+@pytest.mark.parametrize("table, key", [
+    ("[run]\nvtk = \"yes\"\n", "run.vtk"),
+    ("[run]\nvtk = 1\n", "run.vtk"),
+    ("[run]\nrevolutions = true\n", "run.revolutions"),
+    ("[run]\nthreads = true\n", "run.threads"),
+    ("[kinematics]\ndepth_mm = \"100\"\n", "kinematics.depth_mm"),
+    ("[kinematics]\ndepth_mm = \"100 mm\"\n", "kinematics.depth_mm"),
+    ("[kinematics]\nrotation_rpm = true\n", "kinematics.rotation_rpm"),
+    ("[placement]\nlateral_offset_mm = \"3\"\n", "placement.lateral_offset_mm"),
+    ("[roller]\nflange_count = \"10\"\n", "roller.flange_count"),
+    ("[bin]\nlength_mm = \"1200\"\n", "bin.length_mm"),
+    ("[bin]\nseed = false\n", "bin.seed"),
+])
+def test_a_value_of_the_wrong_type_is_refused(table, key, tmp_path):
+    from soilbin.errors import InputError
+    from soilbin.tillage.scene import load_scene
+
+    path = tmp_path / "scene.toml"
+    path.write_text(table, encoding="utf-8")
+    with pytest.raises(InputError, match=rf"field '{re.escape(key)}' = .*: Input should be "
+                       "a valid (number|integer|boolean)"):
+        load_scene(path)
+
+
+def test_whole_numbers_still_count_as_floats(tmp_path):
+    from soilbin.tillage.scene import load_scene
+
+    path = tmp_path / "scene.toml"
+    path.write_text("[kinematics]\ndepth_mm = 80\nrotation_rpm = 100\n[bin]\nlength_mm = "
+                    "1200\n", encoding="utf-8")
+    scene = load_scene(path)[0]
+    assert scene.kinematics.depth_mm == 80.0 and isinstance(scene.kinematics.depth_mm, float)
+    assert scene.bin.length_mm == 1200.0
