@@ -388,3 +388,71 @@ def test_whole_numbers_still_count_as_floats(tmp_path):
     scene = load_scene(path)[0]
     assert scene.kinematics.depth_mm == 80.0 and isinstance(scene.kinematics.depth_mm, float)
     assert scene.bin.length_mm == 1200.0
+
+
+# -- docs/tillage.md stays true -----------------------------------------------------------
+
+DOC = ROOT / "docs" / "tillage.md"
+
+
+def _leaf_keys(model, prefix=""):
+    from pydantic import BaseModel
+
+    keys = {}
+    instance = model() if isinstance(model, type) else model
+    for name in type(instance).model_fields:
+        value = getattr(instance, name)
+        if isinstance(value, BaseModel):
+            keys.update(_leaf_keys(value, f"{prefix}{name}."))
+        else:
+            keys[f"{prefix}{name}"] = value
+    return keys
+
+
+def test_the_key_table_lists_every_scene_key_with_its_default():
+    from soilbin.tillage.scene import TillageScene
+
+    text = DOC.read_text(encoding="utf-8")
+    table = text[text.index("**Scene keys**"):text.index("**Motion in two stages**")]
+    keys = _leaf_keys(TillageScene())
+    listed = {}
+    for row in (r for r in table.splitlines() if r.startswith("| `")):
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        tokens = re.findall(r"`([^`]+)`", cells[0])
+        first = tokens[0]
+        parent = first.rsplit(".", 1)[0]
+        if first.endswith(".*"):
+            names = [k for k in keys if k.startswith(parent + ".")]
+        else:
+            names = [first] + [parent + t for t in tokens[1:] if t.startswith(".")]
+        for name in names:
+            listed[name] = cells[1] if len(names) == 1 else None
+    assert set(listed) == set(keys), set(keys) ^ set(listed)
+    for name, default in listed.items():
+        value = keys[name]
+        if default is None:
+            continue
+        if value is None:
+            assert default.startswith("none"), name
+        elif isinstance(value, bool):
+            assert default == str(value).lower(), name
+        elif isinstance(value, int | float):
+            assert float(default) == value, name
+        elif isinstance(value, str):
+            assert default == f'`"{value}"`', name
+
+
+def test_the_json_key_list_and_the_usage_line_are_whole():
+    import dataclasses
+
+    from soilbin.tillage.results import TillageSummary
+
+    text = DOC.read_text(encoding="utf-8")
+    keys = text[text.index("**JSON keys**"):text.index("**Scales.**")]
+    missing = [f.name for f in dataclasses.fields(TillageSummary) if f"`{f.name}`" not in keys]
+    assert missing == []
+    usage = text[text.index("soilbin till examples/tillage/field_1100mh_120rpm.toml"):]
+    usage = usage[:usage.index("```")]
+    options = [o for a in _till_action("help").container._actions for o in a.option_strings
+               if o.startswith("--") and o != "--help"]
+    assert [o for o in options if o not in usage] == []
