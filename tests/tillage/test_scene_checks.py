@@ -4,6 +4,7 @@ No test here settles a bin: ``prepare_soil_bin`` is replaced by a function that 
 if it is called, so a check that comes too late fails the test at once.
 """
 
+import json
 import re
 from pathlib import Path
 
@@ -456,3 +457,29 @@ def test_the_json_key_list_and_the_usage_line_are_whole():
     options = [o for a in _till_action("help").container._actions for o in a.option_strings
                if o.startswith("--") and o != "--help"]
     assert [o for o in options if o not in usage] == []
+
+
+def test_estimate_counts_no_settling_for_a_cached_bin(tmp_path, capsys):
+    from soilbin.cli import main
+    from soilbin.tillage.scene import load_scene
+    from soilbin.tillage.soil_bin import soil_bin_path
+
+    cache = tmp_path / "cache"
+    assert main(["till", str(FIELD_SCENE), "--estimate", "--json", "--cache", str(cache)]) == 0
+    fresh = json.loads(capsys.readouterr().out)
+    assert not fresh["bin_cached"] and fresh["bin"] == "fresh: settling counted"
+    assert fresh["settle_steps"] > 0
+    saved = soil_bin_path(load_scene(FIELD_SCENE)[0].bin, cache_dir=cache)
+    saved.parent.mkdir(parents=True)
+    saved.write_bytes(b"a saved bin")  # only its presence counts for the estimate
+    assert main(["till", str(FIELD_SCENE), "--estimate", "--cache", str(cache)]) == 0
+    rows = dict(line.split(None, 1) for line in capsys.readouterr().out.splitlines())
+    assert rows["bin"] == f"cached ({saved}: no settling)" and rows["settle_steps"] == "0"
+    assert main(["till", str(FIELD_SCENE), "--estimate", "--json", "--cache", str(cache)]) == 0
+    cached = json.loads(capsys.readouterr().out)
+    assert cached["bin_cached"] and cached["run_steps"] == fresh["run_steps"]
+    assert cached["sphere_steps"] == cached["spheres"] * cached["run_steps"]
+    assert cached["estimated_wall_s"] < fresh["estimated_wall_s"]
+    # --no-cache prepares the bin afresh: settling counted
+    assert main(["till", str(FIELD_SCENE), "--estimate", "--json", "--no-cache"]) == 0
+    assert json.loads(capsys.readouterr().out)["settle_steps"] == fresh["settle_steps"]

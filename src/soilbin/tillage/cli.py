@@ -33,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="prepare the bin afresh and do not save it")
     p.add_argument("--estimate", action="store_true",
                    help="print the particle count, steps and cost of the run without "
-                   "running it")
+                   "running it (settling counted unless the bin is cached: see 'bin')")
     p.add_argument("--rate", type=float, default=8.0e6, metavar="SPHERE_STEPS_PER_S",
                    help="throughput assumed by --estimate (default 8e6: the default scene "
                    "on 2 idle CPU cores, 8.1e6 measured 2026-12-24)")
@@ -96,7 +96,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.estimate:
         from soilbin.tillage.estimate import estimate_run
 
-        record = estimate_run(scene, rate=args.rate, plan=plan)
+        record = estimate_run(scene, rate=args.rate, plan=plan, cache_dir=_cache_dir(args))
         record["scale"] = args.scale
         if args.json:
             print(json_text(record, indent=2, sort_keys=True))  # exact values

@@ -3,7 +3,8 @@
 Particle count from the bin volume at :data:`~soilbin.tillage.soil_bin.
 SETTLED_SOLID_FRACTION_GUESS`; time step from the critical step of the mix (the grain
 density scaled to the target bulk density at that fraction when one is set); steps =
-settling (:data:`SETTLE_SIMULATED_S`, measured) + the run; cost = sphere-steps / rate.
+settling (:data:`SETTLE_SIMULATED_S`, measured; none when the bin is saved in the cache
+and will be reused) + the run; cost = sphere-steps / rate.
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ SETTLE_SIMULATED_S = 2.5
 tiny bin; the default bin, docs/validation.md). An estimate."""
 
 
-def estimate_run(scene, *, rate: float, plan: dict | None = None) -> dict:
+def estimate_run(scene, *, rate: float, plan: dict | None = None,
+                 cache_dir=None) -> dict:
     """Estimated particles, spheres, steps, sphere-steps and wall time of ``scene``.
 
     Parameters
@@ -28,12 +30,16 @@ def estimate_run(scene, *, rate: float, plan: dict | None = None) -> dict:
         Throughput assumed [sphere-steps/s].
     plan : dict, optional
         The scene's :func:`~soilbin.tillage.scene.check_scene` (made here when not given).
+    cache_dir : path-like, optional
+        Folder of saved bins: when the scene's bin is saved there, the run reuses it and
+        no settling is counted (``bin`` says which; None: a fresh bin, settling counted).
 
     Returns
     -------
     dict
-        JSON-ready: ``particles``, ``spheres``, ``time_step_s``, ``settle_steps``,
-        ``run_steps``, ``sphere_steps``, ``estimated_wall_s`` (at ``rate``),
+        JSON-ready: ``particles``, ``spheres``, ``time_step_s``, ``settle_steps`` (0 when
+        the bin is cached), ``bin`` (``"cached (FILE)"`` or ``"fresh: settling counted"``),
+        ``bin_cached``, ``run_steps``, ``sphere_steps``, ``estimated_wall_s`` (at ``rate``),
         ``estimated_wall_h``, ``rate_sphere_steps_per_s``, ``blades``, ``simulated_s``.
 
     Raises
@@ -53,6 +59,7 @@ def estimate_run(scene, *, rate: float, plan: dict | None = None) -> dict:
         bin_particle_builder,
         bin_templates,
         estimated_particle_count,
+        soil_bin_path,
     )
 
     config = scene.bin
@@ -72,7 +79,9 @@ def estimate_run(scene, *, rate: float, plan: dict | None = None) -> dict:
     dt = config.time_step_fraction * critical_time_step(probe).seconds
     plan = check_scene(scene) if plan is None else plan
     run_steps = int(math.ceil(plan["average_end"] / dt))
-    settle_steps = int(math.ceil(SETTLE_SIMULATED_S / dt))
+    saved = soil_bin_path(config, cache_dir=cache_dir)
+    cached = saved is not None and saved.is_file()
+    settle_steps = 0 if cached else int(math.ceil(SETTLE_SIMULATED_S / dt))
     spheres = int(round(count * spheres_per))
     sphere_steps = float(spheres) * (settle_steps + run_steps)
     return {"particles": count, "spheres": spheres, "time_step_s": dt,
@@ -81,4 +90,7 @@ def estimate_run(scene, *, rate: float, plan: dict | None = None) -> dict:
             "rate_sphere_steps_per_s": rate, "estimated_wall_s": sphere_steps / rate,
             "estimated_wall_h": sphere_steps / rate / 3600.0,
             "blades": plan["roller"].blade_count,
-            "bin_mm": [config.length_mm, config.width_mm, config.soil_height_mm]}
+            "bin_mm": [config.length_mm, config.width_mm, config.soil_height_mm],
+            "bin_cached": cached,
+            "bin": f"cached ({saved}: no settling)" if cached else (
+                "fresh: settling counted" + ("" if cache_dir is not None else " (--no-cache)"))}

@@ -560,6 +560,15 @@ def strike_off(config: SoilBinConfig, model, state, *, template_ids: np.ndarray,
     return model2, state2
 
 
+def soil_bin_path(config: SoilBinConfig, *, cache_dir: str | Path | None,
+                  key: str | None = None) -> Path | None:
+    """Where the settled bin of ``config`` is saved in ``cache_dir`` (None: no cache)."""
+    if cache_dir is None:
+        return None
+    key = soil_bin_key(config) if key is None else key
+    return Path(cache_dir) / f"soil-bin-{key[:24]}.npz"
+
+
 def prepare_soil_bin(config: SoilBinConfig, *, cache_dir: str | Path | None,
                      device: str = "cpu", threads: int | None = None,
                      progress: bool = False, reuse: bool = True) -> SoilBin:
@@ -589,7 +598,7 @@ def prepare_soil_bin(config: SoilBinConfig, *, cache_dir: str | Path | None,
     from soilbin.outdir import prepare_output_dir
 
     key = soil_bin_key(config)
-    path = None if cache_dir is None else Path(cache_dir) / f"soil-bin-{key[:24]}.npz"
+    path = soil_bin_path(config, cache_dir=cache_dir, key=key)
     damaged = ""
     if reuse and path is not None and path.is_file():
         try:
