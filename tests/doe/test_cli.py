@@ -451,3 +451,98 @@ def test_read_results_csv_refuses_a_folder(tmp_path):
 
     with pytest.raises(InputError, match="is a folder; give the results table"):
         read_results_csv(tmp_path)
+
+
+def test_face_help_explains_each_choice(capsys, monkeypatch):
+    text = _help_of("design", "--face", capsys, monkeypatch)
+    for words in ("faced puts the axial points at ±1", "rotatable at ±alpha = (2^k)^(1/4)",
+                  "inscribed is the rotatable design shrunk into low..high",
+                  "factorial points at ±1/alpha"):
+        assert words in text, (words, text)
+
+
+def _doe_parsers():
+    import argparse
+
+    from soilbin.doe import cli
+
+    top = argparse.ArgumentParser()
+    cli.register(top.add_subparsers())
+    doe = next(a for a in top._actions if isinstance(a, argparse._SubParsersAction))
+    doe = doe.choices["doe"]
+    sub = next(a for a in doe._actions if isinstance(a, argparse._SubParsersAction))
+    return sub.choices
+
+
+@pytest.mark.parametrize("command", ["design", "analyze", "optimize"])
+def test_the_docs_synopsis_lists_every_option(command):
+    doc = (Path(__file__).parents[2] / "docs" / "doe.md").read_text()
+    section = doc.split("## Command line")[1]
+    block = section.split(f"soilbin doe {command} ")[1].split("\n\n")[0]
+    options = [o for a in _doe_parsers()[command]._actions for o in a.option_strings
+               if o.startswith("--") and o != "--help"]
+    missing = [o for o in options if not re.search(re.escape(o) + r"(?![\w-])", block)]
+    assert missing == [], f"docs/doe.md synopsis of {command} leaves out {missing}"
+
+
+@pytest.mark.parametrize(("options", "message"), [
+    (["--target-set", "-2"], "--target-set -2: must be 0 or more"),
+    (["--solutions", "0"], "--solutions 0: must be 1 or more"),
+    (["--starts", "-3"], "--starts -3: must be 1 or more"),
+])
+def test_optimize_refuses_counts_below_their_minimum(capsys, no_fit, options, message):
+    assert main(["doe", "optimize", TABLE3, "--response", "Y1", "--target", "35",
+                 *options]) == 2
+    assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("hold", "message"), [
+    ("X3=5", "--hold X3=5: 5 is outside the coded design region [-1, 1]"),
+    ("X3=-1.5", "--hold X3=-1.5: -1.5 is outside the coded design region [-1, 1]"),
+    ("X3=nan", "outside the coded design region"),
+    ("Q=0.5", "--hold: 'Q' is not a factor; the factors are X1, X2, X3"),
+])
+def test_analyze_checks_hold_before_any_picture(tmp_path, capsys, hold, message):
+    plots = tmp_path / "plots"
+    assert main(["doe", "analyze", TABLE3, "--response", "Y1", "--plots", str(plots),
+                 "--hold", hold]) == 2
+    assert message in capsys.readouterr().err
+    assert not plots.exists()  # no diagnostics picture written before the refusal
+    # within the region: accepted
+    assert main(["doe", "analyze", TABLE3, "--response", "Y1", "--plots", str(plots),
+                 "--hold", "X3=-1", "--json"]) == 0
+
+
+def test_plot_pair_refuses_a_hold_outside_the_region():
+    from soilbin.doe import plots
+    from soilbin.doe.analysis import analyze
+    from soilbin.errors import InputError
+
+    surface = analyze(pd.read_csv(TABLE3, comment="#"), response="Y1",
+                      factor_columns=["X1", "X2", "X3"]).surface
+    with pytest.raises(InputError, match="X3 = 5 is outside the coded design region"):
+        plots.plot_pair(surface, pair=("X1", "X2"), hold={"X3": 5.0})
+
+
+@pytest.fixture()
+def two_responses(tmp_path):
+    frame = pd.read_csv(TABLE3, comment="#")
+    frame["Y2"] = 10 + 2 * frame["X1"] + 0.01 * frame["run"]
+    path = tmp_path / "two.csv"
+    frame.to_csv(path, index=False)
+    return str(path)
+
+
+def test_a_second_response_is_not_taken_as_a_factor_silently(two_responses, capsys):
+    assert main(["doe", "analyze", two_responses, "--response", "Y1"]) == 2
+    err = capsys.readouterr().err
+    assert "no factor columns were named" in err and "(X1, X2, X3, Y2)" in err
+    assert "If 'Y2' is another response, name the factor columns (--factors A,B,C" in err
+    # forced coded: taken as a factor, but said so
+    assert main(["doe", "analyze", two_responses, "--response", "Y1", "--coded"]) == 0
+    err = capsys.readouterr().err
+    assert "warning:" in err and "'Y2' goes beyond ±2" in err
+    # named: no word about it
+    assert main(["doe", "analyze", two_responses, "--response", "Y1", "--factors",
+                 "X1,X2,X3", "--coded"]) == 0
+    assert "Y2" not in capsys.readouterr().err

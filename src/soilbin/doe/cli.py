@@ -58,7 +58,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     # Type-specific options default to None, so that _design can tell one given with a
     # type it does not apply to; the defaults in their help are applied there.
     p.add_argument("--face", choices=("faced", "rotatable", "inscribed"), default=None,
-                   help="central composite: axial points at ±1 (faced) or ±alpha "
+                   help="central composite: faced puts the axial points at ±1 (3 levels, "
+                   "inside low..high); rotatable at ±alpha = (2^k)^(1/4), outside low..high "
+                   "(circumscribed, 5 levels); inscribed is the rotatable design shrunk "
+                   "into low..high: axial points at ±1, factorial points at ±1/alpha "
                    "(default faced)")
     p.add_argument("--levels", type=int, choices=(2, 3), default=None,
                    help="full factorial: levels per factor (default 2)")
@@ -99,7 +102,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--plots", default=None, metavar="DIR",
                    help="write diagnostics and a surface/contour plot per factor pair to DIR")
     p.add_argument("--hold", default=None, metavar="NAME=CODED,...",
-                   help="coded level of the factors not on a plot's axes (default 0)")
+                   help="coded level, in [-1, 1], of the factors not on a plot's axes "
+                   "(default 0)")
     p.set_defaults(func=_with_warnings(_analyze))
 
     p = sub.add_parser("optimize", help="find factor settings that meet response goals",
@@ -137,7 +141,9 @@ def _add_table_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--response", required=True, help="response column")
     p.add_argument("--factors", default=None, metavar="A,B,C|FILE.toml",
                    help="factor columns (comma-separated), or a factors file whose names are "
-                   "the columns (needed for actual values)")
+                   "the columns (needed for actual values). Default: every column except "
+                   "the response and the run bookkeeping (std_order, run_order, run, "
+                   "point_type, ...), so name them when the table holds other responses")
     reading = p.add_mutually_exclusive_group()
     reading.add_argument("--coded", action="store_true",
                          help="read the factor columns as coded (also values such as "
@@ -341,6 +347,16 @@ def _check_design_options(args: argparse.Namespace) -> None:
 
 
 def _parse_hold(text: str | None) -> dict[str, float]:
+    """``--hold A=0.5,B=-1`` as {name: coded value}, each value in [-1, 1].
+
+    Raises
+    ------
+    InputError
+        A malformed item, or a value that is not a number in [-1, 1] (the plots' axes span
+        the coded box; a level outside would be extrapolation).
+    """
+    import math
+
     from soilbin.errors import InputError
 
     hold: dict[str, float] = {}
@@ -349,12 +365,40 @@ def _parse_hold(text: str | None) -> dict[str, float]:
             continue
         name, sep, value = item.partition("=")
         try:
-            hold[name.strip()] = float(value)
+            number = float(value)
         except ValueError:
             raise InputError(f"--hold {item!r}: expected NAME=CODED_VALUE") from None
         if not sep:
             raise InputError(f"--hold {item!r}: expected NAME=CODED_VALUE")
+        if not (math.isfinite(number) and -1.0 <= number <= 1.0):
+            raise InputError(f"--hold {item.strip()}: {value.strip()} is outside the coded "
+                             "design region [-1, 1] (a coded level: -1 = low, 0 = centre, "
+                             "+1 = high); holding a factor outside it would be extrapolation")
+        hold[name.strip()] = number
     return hold
+
+
+def _check_hold_names(hold: dict[str, float], names) -> None:
+    """Refuse ``--hold`` names that are not factors of the model (before any picture)."""
+    from soilbin.errors import InputError
+
+    unknown = [n for n in hold if n not in names]
+    if unknown:
+        raise InputError(f"--hold: {', '.join(map(repr, unknown))} "
+                         f"{'is not a factor' if len(unknown) == 1 else 'are not factors'}; "
+                         f"the factors are {', '.join(names)}")
+
+
+def _check_counts(args: argparse.Namespace) -> None:
+    """Refuse counts of ``optimize`` below their minimum, naming the option."""
+    from soilbin.errors import InputError
+
+    for option, value, minimum, meaning in (
+            ("--solutions", args.solutions, 1, "list at least one"),
+            ("--starts", args.starts, 1, "search from at least one starting point"),
+            ("--target-set", args.target_set, 0, "0 lists none")):
+        if value is not None and value < minimum:
+            raise InputError(f"{option} {value}: must be {minimum} or more ({meaning})")
 
 
 # -------------------------------------------------------------------------- commands
@@ -416,7 +460,9 @@ def _analyze(args: argparse.Namespace) -> int:
             raise InputError(f"{option} applies only with {needs}; add {needs} or leave "
                              f"{option} out")
     _check_paths(args)
+    hold = _parse_hold(args.hold)
     result = _read(args)
+    _check_hold_names(hold, result.surface.factor_names)
     written = []
     if args.plots:
         from soilbin.doe import plots
@@ -427,7 +473,7 @@ def _analyze(args: argparse.Namespace) -> int:
         written = [str(directory / f"{name}_diagnostics.png")]
         if result.surface.factor_count >= 2:
             written += [str(p) for p in plots.plot_all_pairs(
-                result.surface, directory=directory, hold=_parse_hold(args.hold))]
+                result.surface, directory=directory, hold=hold)]
     if args.json:
         data = result.as_dict()
         data["plots"] = written
@@ -573,6 +619,7 @@ def _optimize(args: argparse.Namespace) -> int:
     from soilbin.errors import InputError
 
     goals = _goals(args)
+    _check_counts(args)
     _check_paths(args)
     main = _read(args)
     has_target_set = (len(goals) == 1 and goals[0].kind == "target"

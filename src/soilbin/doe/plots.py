@@ -125,6 +125,10 @@ def _hold_vector(surface: ResponseSurface, hold: Mapping[str, float] | None) -> 
         if name not in surface.factor_names:
             raise InputError(f"hold: {name!r} is not a factor "
                              f"({', '.join(surface.factor_names)})")
+        if not -1.0 <= value <= 1.0:  # NaN fails too
+            raise InputError(f"hold: {name} = {value:g} is outside the coded design region "
+                             "[-1, 1]; the plots show the model there only (a value "
+                             "outside would be extrapolation)")
         base[surface.factor_names.index(name)] = value
     return base
 
@@ -150,7 +154,7 @@ def plot_pair(surface: ResponseSurface, *, pair: tuple[str, str],
     pair : (str, str)
         The two factors on the axes.
     hold : mapping of factor name to float, optional
-        Coded values of the other factors (default 0, the design centre).
+        Coded values of the other factors, in [−1, 1] (default 0, the design centre).
     resolution : int
         Grid points per axis.
     levels : mapping of str to float, optional

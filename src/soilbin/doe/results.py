@@ -18,6 +18,7 @@ source, the row and the column.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -158,7 +159,9 @@ def results_table(frame, *, response: str, factor_columns: Sequence[str] | None 
     factor_columns : sequence of str, optional
         Factor columns, in order. Default: the names of ``factors`` if given, else every
         column except ``response`` and the run-bookkeeping columns (:data:`ORDER_COLUMNS`).
-        Name them explicitly when the table holds several responses.
+        Name them explicitly when the table holds several responses: otherwise another
+        response is refused as a factor with actual values, and with ``coded=True`` a
+        warning names it when it lies beyond the axial distance of a rotatable design.
     factors : sequence of Factor, optional
         The factors of the factor columns (same order), needed for actual values.
     coded : bool, optional
@@ -186,6 +189,8 @@ def results_table(frame, *, response: str, factor_columns: Sequence[str] | None 
     if response not in columns:
         raise InputError(f"{source}: no response column {response!r}; columns are "
                          f"{', '.join(columns)}")
+    # Defaulted to "every other column": a second response would be taken as a factor.
+    guessed = factor_columns is None and factors is None
     if factor_columns is None:
         factor_columns = ([f.name for f in factors] if factors is not None
                           else _default_factor_columns(columns, response))
@@ -237,12 +242,35 @@ def results_table(frame, *, response: str, factor_columns: Sequence[str] | None 
         is_coded = looks_coded
     if is_coded:
         coded_values = np.round(settings, 12) if looks_coded else settings
+        # Forced coded with guessed columns: a second response (values far beyond the
+        # largest axial distance of a rotatable design, (2^k)^(1/4)) becomes a factor.
+        alpha = (2.0 ** k) ** 0.25
+        far = [c for j, c in enumerate(factor_columns)
+               if np.max(np.abs(settings[:, j])) > alpha + _CODED_ATOL]
+        if guessed and far:
+            warnings.warn(
+                f"{source}: no factor columns named, so every column but the response and "
+                f"the run bookkeeping is a factor ({', '.join(factor_columns)}); read as "
+                f"coded, {', '.join(map(repr, far))} "
+                f"{'goes' if len(far) == 1 else 'go'} beyond ±{alpha:.3g}, the "
+                f"axial distance of a rotatable design of {k} factors. If that is another "
+                "response, name the factor columns (--factors A,B,C)", stacklevel=2)
     else:
         if factors is None and looks_coded:
             raise InputError(f"{source}: actual values (--actual, coded=False) need the "
                              "factors (a factors file) to code them")
         if factors is None:
             i, j = (int(v) for v in np.argwhere(off_level)[0])
+            if guessed:
+                col = factor_columns[j]
+                raise InputError(
+                    f"{source}: column {col!r} holds actual values (e.g. {settings[i, j]:g} "
+                    f"in row {i + 1}), not only -1/0/+1, and no factor columns were named, "
+                    f"so every column but the response {response!r} and the run "
+                    f"bookkeeping is taken as a factor ({', '.join(factor_columns)}). If "
+                    f"{col!r} is another response, name the factor columns (--factors "
+                    "A,B,C, factor_columns=...); if it is a factor, give the factors (a "
+                    "factors file) to code its actual values")
             raise InputError(
                 f"{source}: factor column {factor_columns[j]!r} holds actual values (e.g. "
                 f"{settings[i, j]:g} in row {i + 1}), not only -1/0/+1: give the factors "
