@@ -65,7 +65,7 @@ def test_bad_input_names_the_field():
             validate(TillerKinematics, data)
     with pytest.raises(InputError, match="r/min"):  # the unit is in the message
         TillerKinematics(rotation_rpm=-5.0)
-    with pytest.raises(InputError, match="blades_per_flange"):
+    with pytest.raises(InputError, match="blades_per_side = 0"):
         bite_length(0.2, 110.0, 0)
     with pytest.raises(InputError, match="rotation_rpm"):
         bite_length(0.2, -1.0, 2)
@@ -149,8 +149,8 @@ def test_same_convention_as_the_sph_blade():
         np.testing.assert_allclose(X @ R.T + d, sph.world_vertices(t), rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("blades_per_flange", [2, 3])
-def test_bite_length_measured_between_successive_blades(blades_per_flange):
+@pytest.mark.parametrize("blades_per_side", [2, 3])
+def test_bite_length_measured_between_successive_blades(blades_per_side):
     """x-distance between where two successive blades of a flange cross one depth."""
     blade = rotary_blade("IT245")
     tip = _tip_vertex(blade)
@@ -179,15 +179,16 @@ def test_bite_length_measured_between_successive_blades(blades_per_flange):
         R, d = pose_at(motion, time=t)
         return float((R @ X + d)[0])
 
-    step = 2.0 * math.pi / blades_per_flange  # successive blades of one side of a flange
+    step = 2.0 * math.pi / blades_per_side  # successive blades of one side of a flange
     x1, x2 = crossing_x(0.0), crossing_x(step)
-    expected = bite_length(kin.forward_speed_m_per_s, kin.rotation_rpm, blades_per_flange)
+    expected = bite_length(kin.forward_speed_m_per_s, kin.rotation_rpm,
+                           blades_per_side=blades_per_side)
     # the root is found to 1e-14 s; the tip moves at most (v + omega R) ~ 3.4 m/s, so the
     # crossings are known to ~1e-13 m; 1e-9 m leaves room for round-off of the pose
     assert x2 - x1 == pytest.approx(expected, abs=1e-9), (x2 - x1, expected)
     # hand value: 60 * 0.30556 / (z * 120) = 0.15278 / z m
-    assert expected == pytest.approx(60.0 * (1100 / 3600) / (blades_per_flange * 120.0),
+    assert expected == pytest.approx(60.0 * (1100 / 3600) / (blades_per_side * 120.0),
                                      rel=1e-14)
     # one full revolution later the same blade crosses z bites further on
     x_rev = crossing_x(2.0 * math.pi)
-    assert x_rev - x1 == pytest.approx(blades_per_flange * expected, abs=1e-9)
+    assert x_rev - x1 == pytest.approx(blades_per_side * expected, abs=1e-9)

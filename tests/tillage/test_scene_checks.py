@@ -483,3 +483,26 @@ def test_estimate_counts_no_settling_for_a_cached_bin(tmp_path, capsys):
     # --no-cache prepares the bin afresh: settling counted
     assert main(["till", str(FIELD_SCENE), "--estimate", "--json", "--no-cache"]) == 0
     assert json.loads(capsys.readouterr().out)["settle_steps"] == fresh["settle_steps"]
+
+
+def test_bite_length_takes_blades_per_side():
+    from soilbin.tillage.kinematics import bite_length
+    from soilbin.tillage.roller import RollerConfig
+
+    assert bite_length(0.2, 120.0, blades_per_side=2) == pytest.approx(0.05, rel=1e-14)
+    assert RollerConfig(blades_per_flange=4).blades_per_side == 2
+    with pytest.raises(TypeError):
+        bite_length(0.2, 120.0, blades_per_flange=2)  # the old, misleading name
+
+
+def test_tiny_scale_keeps_the_scenes_vtk_switch():
+    # the docstring says the scene's run.vtk is kept, frames at least 0.1 s apart
+    from soilbin.tillage.scene import load_scene, scaled_scene
+
+    scene = load_scene(FIELD_SCENE)[0]
+    assert scene.run.vtk
+    tiny = scaled_scene(scene, scale="tiny")
+    assert tiny.run.vtk and tiny.run.vtk_interval_s == 0.1
+    off = scene.model_copy(update={"run": scene.run.model_copy(update={"vtk": False})})
+    assert not scaled_scene(off, scale="tiny").run.vtk
+    assert "the scene's ``run.vtk`` is kept" in scaled_scene.__doc__

@@ -163,7 +163,7 @@ def kinematic_ratio(kin: TillerKinematics, *, rotary_radius: float) -> float:
 
 
 def bite_length(forward_speed_m_per_s: float, rotation_rpm: float,
-                blades_per_flange: int) -> float:
+                blades_per_side: int) -> float:
     """Bite (tilling pitch) ``S = 60 v / (z n)`` [m].
 
     The distance the roller advances between two successive blades of one flange (and
@@ -175,8 +175,9 @@ def bite_length(forward_speed_m_per_s: float, rotation_rpm: float,
         Forward speed ``v`` [m/s].
     rotation_rpm : float
         Rotation speed ``n`` [r/min].
-    blades_per_flange : int
-        ``z``, blades per flange and side, evenly spaced in angle [-].
+    blades_per_side : int
+        ``z``, blades per flange **and side** (``RollerConfig.blades_per_side``, half of
+        ``blades_per_flange``), evenly spaced in angle [-].
 
     Examples
     --------
@@ -187,9 +188,10 @@ def bite_length(forward_speed_m_per_s: float, rotation_rpm: float,
         raise InputError(f"forward_speed_m_per_s = {forward_speed_m_per_s} m/s: must be > 0")
     if not rotation_rpm > 0:
         raise InputError(f"rotation_rpm = {rotation_rpm} r/min: must be > 0")
-    if int(blades_per_flange) != blades_per_flange or blades_per_flange < 1:
-        raise InputError(f"blades_per_flange = {blades_per_flange}: must be an integer >= 1")
-    return 60.0 * forward_speed_m_per_s / (int(blades_per_flange) * rotation_rpm)
+    if int(blades_per_side) != blades_per_side or blades_per_side < 1:
+        raise InputError(f"blades_per_side = {blades_per_side}: must be an integer >= 1 "
+                         "(blades per flange and side)")
+    return 60.0 * forward_speed_m_per_s / (int(blades_per_side) * rotation_rpm)
 
 
 def axis_position(kin: TillerKinematics, axis_start, time) -> np.ndarray:

@@ -250,7 +250,7 @@ class RollerAssembly:
         from soilbin.tillage.kinematics import bite_length
 
         return bite_length(kin.forward_speed_m_per_s, kin.rotation_rpm,
-                           self.config.blades_per_side)
+                           blades_per_side=self.config.blades_per_side)
 
 
 def _rotation_y(angle: float) -> np.ndarray:

@@ -199,8 +199,10 @@ def scaled_scene(scene: TillageScene, *, scale: str) -> TillageScene:
     * ``default``: the scene as written.
     * ``tiny`` (tests, ~1-2 min with the Numba compile): particles twice the size
       (``particle_scale = 2``), one blade on its holder, a 650 x 150 mm bin with 100 mm
-      of soil, 60 mm depth, a 0.1 s entry, no transient and one revolution averaged,
-      no VTK unless the scene asks for it.
+      of soil, 60 mm depth, a 0.1 s entry, no transient and one revolution averaged;
+      the scene's ``run.vtk`` is kept (the VTK series is written when it is true, as in
+      the field example), with frames at least 0.1 s apart and samples at least 5 ms
+      apart.
     * ``full``: the study's configuration: the whole roller (``layout = "full"``) in a
       1200 mm long trough of the study's 1.2 m scale, widened to 1300 mm so that the
       1.25 m roller works in soil over its whole width (the study's 600 mm trough cannot
