@@ -120,6 +120,9 @@ def test_results_table_coded_only_when_unambiguous():
     # Only one factor's range holds the values: the table cannot be actual, so coded.
     wide_b = [unit[0], Factor(name="B", low=0.5, high=2.0)]
     assert results_table(zero_one, response="Y", factors=wide_b).coded_input is True
+    # Both readings the same (factors ranging -1..1): nothing to ask.
+    plain = [Factor(name="A", low=-1.0, high=1.0), Factor(name="B", low=-1.0, high=1.0)]
+    assert results_table(frame, response="Y", factors=plain).coded_input is True
     # No factors: coded, as before.
     assert results_table(zero_one, response="Y").coded_input is True
     with pytest.raises(InputError, match="need the factors"):

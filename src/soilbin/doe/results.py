@@ -169,7 +169,8 @@ def results_table(frame, *, response: str, factor_columns: Sequence[str] | None 
         (``None``) they are coded when they hold only −1, 0, +1, and actual otherwise;
         when ``factors`` are given and such −1/0/+1 values also lie inside every factor's
         low..high range (factors ranging 0..1, say), both readings are possible and the
-        table is refused until ``coded`` is given.
+        table is refused until ``coded`` is given (unless both give the same coded
+        values, as for factors ranging −1..1).
     source : str, optional
         Name of the table for messages; default ``frame.attrs["source"]`` or ``"table"``.
 
@@ -229,9 +230,12 @@ def results_table(frame, *, response: str, factor_columns: Sequence[str] | None 
     looks_coded = not bool(np.any(off_level))
     if coded is not None:
         is_coded = bool(coded)
-    elif looks_coded and factors is not None and _inside_ranges(factors, settings):
+    elif (looks_coded and factors is not None and _inside_ranges(factors, settings)
+          and not np.allclose(to_coded(factors, settings), settings, rtol=0.0,
+                              atol=_CODED_ATOL)):
         # 0/1 settings of a factor ranging 0..1 are coded -1/0/+1 and actual values alike;
-        # guessing either way gives a silently wrong model, so ask.
+        # guessing either way gives a silently wrong model, so ask (unless both readings
+        # give the same coded values: factors ranging -1..1).
         ranges = ", ".join(f"{f.name} {f.low:g}..{f.high:g}" for f in factors)
         raise InputError(
             f"{source}: the factor columns hold only -1/0/+1, which are also actual values "
