@@ -40,12 +40,15 @@ def _scene(tmp_path, old, new, name="scene.toml", source=FIELD_SCENE):
 
 
 def _stl(tmp_path, scale=1000.0):
+    """cad/blade.stl: the IT245 in mm; cad/assembly.stl: it 1 m along x (a CAD frame)."""
     from soilbin.tillage.blades import rotary_blade
 
     (tmp_path / "cad").mkdir(exist_ok=True)
     mesh = rotary_blade("IT245")
     mesh.apply_scale(scale)
     mesh.export(tmp_path / "cad" / "blade.stl")
+    mesh.apply_translation((1000.0, 0.0, 0.0))
+    mesh.export(tmp_path / "cad" / "assembly.stl")
 
 
 BAD_SCENES = {
@@ -55,6 +58,8 @@ BAD_SCENES = {
     "mm STL declared as m": (('blade = "IT245"', 'blade = "stl"\nblade_stl_path = '
                               '"cad/blade.stl"\nblade_stl_unit = "m"'),
                              "set roller.blade_stl_unit = 'mm'"),
+    "STL in a CAD frame": (('blade = "IT245"', 'blade = "stl"\nblade_stl_path = '
+                            '"cad/assembly.stl"'), "the STL must be in the blade frame"),
 }
 
 
