@@ -116,8 +116,8 @@ def test_compare_cut_run_checks_the_dem_roller_and_travel(tmp_path, no_settling)
         _check_scenes(args)
 
 
-def test_estimate_and_run_check_the_same_way(tmp_path, capsys):
-    # --estimate refused it before; it still does, with the same message
+def test_estimate_still_refuses_a_bin_too_short(tmp_path, capsys):
+    # --estimate refused it before check_scene; it still does, with the same message
     from soilbin.cli import main
 
     scene = _scene(tmp_path, "length_mm = 950.0", "length_mm = 500.0")
@@ -267,7 +267,7 @@ def test_the_examples_lie_inside_their_bins_and_keep_their_tilled_width():
     from soilbin.tillage.simulation import tilled_width
 
     for path, scale, width in ((FIELD_SCENE, "default", 0.125), (FIELD_SCENE, "tiny", 0.0625),
-                               (DEM_SCENE, "default", 0.0625)):
+                               (FIELD_SCENE, "full", 1.25), (DEM_SCENE, "default", 0.0625)):
         scene = scaled_scene(load_scene(path)[0], scale=scale)
         plan = check_scene(scene)
         assert plan["warnings"] == [], (path, scale)
