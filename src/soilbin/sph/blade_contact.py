@@ -13,7 +13,7 @@ and the solution time step)::
 
     k_n = max(f_s K_b dx^(dim - 2), 0.5 s_c m / dt_c^2)   [N/m; per metre in 2D]
     delta = r_c - d   (outside),   r_c + d  (centre inside the closed mesh),  r_c = dx/2
-    F_n = max(k_n delta - c_n v_rel . n, 0),  c_n = 2 zeta sqrt(k_n m)
+    F_n = max(k_n delta - c_n v_rel . n, 0),  c_n = 2 zeta sqrt(k_n m)   (zeta = 1: critical)
     mu  = mu_d + (mu_s - mu_d) exp(-d_c |v_t|)                   (LS-DYNA friction decay)
     F_t = -min(mu F_n, m |v_t| / dt) v_t / |v_t|                 (Coulomb, stick capped)
 
@@ -42,6 +42,18 @@ from soilbin.numba_setup import numba  # configured: TBB threading layer, cache 
 
 njit = numba.njit
 prange = numba.prange
+
+DAMPING_RATIO = 1.0
+"""Default normal damping ratio zeta of the contact [-]: critical. Soil does not bounce
+off steel, but a penalty spring with little damping throws a particle back like a
+billiard ball: a particle at rest struck at speed U leaves at (1 + e) U, with the
+restitution e = 0.74 at zeta = 0.1 (the default until 2026-12-24) and 0.14 at zeta = 1
+(the spring-dashpot with the force cut at zero). At zeta = 0.1 the tiny default sph-cut
+scene had 51 soil particles faster than the blade's fastest point (3.06 m/s), up to 4.66
+m/s, nearly all of them in contact and leaving the blade face at up to 2.6 m/s; at
+zeta = 1, one, at 3.36 m/s, after leaving the blade; the blade force and torque changed
+by 1-2 % (docs/sph.md, section 5). Stable with the contact's step 0.2 sqrt(m / k_n) up to
+zeta of about 5."""
 
 GRID_MAX_CELLS = 1 << 24
 """Most cells of a blade's triangle grid [-] (134 MB of cell offsets)."""
@@ -335,7 +347,8 @@ class BladeContact:
     friction_decay : float
         Exponential decay coefficient from static to dynamic friction [s/m].
     damping_ratio : float
-        Normal contact damping ratio [-].
+        Normal contact damping ratio zeta [-]; default :data:`DAMPING_RATIO` (critical,
+        so soil struck by the blade does not rebound off it).
     """
 
     def __init__(self, *, vertices: np.ndarray, faces: np.ndarray, centre, velocity, axis,
@@ -343,7 +356,7 @@ class BladeContact:
                  bulk_modulus: float, dim: int, time_step: float,
                  penalty_factor: float = 0.2, soft_scale: float = 0.1,
                  mu_static: float = 0.2, mu_dynamic: float = 0.18,
-                 friction_decay: float = 10.0, damping_ratio: float = 0.1) -> None:
+                 friction_decay: float = 10.0, damping_ratio: float = DAMPING_RATIO) -> None:
         if penalty_factor <= 0:
             raise InputError(f"penalty_factor = {penalty_factor}: must be > 0")
         if not 0 <= soft_scale <= 1:
@@ -351,6 +364,9 @@ class BladeContact:
                              "SOFSCL; 0.1 is its default)")
         if not time_step > 0:
             raise InputError(f"time_step = {time_step} s: must be > 0")
+        if not 0 <= damping_ratio <= 2:
+            raise InputError(f"damping_ratio = {damping_ratio}: must be in [0, 2] (1: "
+                             "critical, the default)")
         if not 0 <= mu_dynamic <= mu_static:
             raise InputError(f"friction: mu_dynamic = {mu_dynamic}, mu_static = {mu_static}: "
                              "need 0 <= mu_dynamic <= mu_static")

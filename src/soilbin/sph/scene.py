@@ -97,6 +97,9 @@ class ContactSection(ConfigModel):
     mu_dynamic: float = field(0.18, unit="-", ge=0, le=2, description="dynamic friction")
     friction_decay: float = field(10.0, unit="s/m", ge=0,
                                   description="decay from static to dynamic friction")
+    damping_ratio: float = field(1.0, unit="-", ge=0, le=2,
+                                 description="normal damping ratio (1: critical, so struck "
+                                 "soil does not rebound off the blade; 0.1 until 2026-12-24)")
 
 
 class NumericsSection(ConfigModel):
@@ -519,7 +522,8 @@ def build_cut(scene: CutScene, *, base: Path | None = None,
                          time_step=model.time_step_limit(speed_max=0.0),
                          penalty_factor=c.penalty_factor, soft_scale=c.soft_scale,
                          mu_static=c.mu_static,
-                         mu_dynamic=c.mu_dynamic, friction_decay=c.friction_decay)
+                         mu_dynamic=c.mu_dynamic, friction_decay=c.friction_decay,
+                         damping_ratio=c.damping_ratio)
     if device == "cuda":
         from soilbin.sph.solver_cuda import SolverSPHCuda
 
