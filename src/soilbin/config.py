@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from soilbin.errors import InputError
 
@@ -30,6 +30,38 @@ class ConfigModel(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True,
                               allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_loose_coercion(cls, data: Any) -> Any:
+        """Refuse text and switches for numbers, and numbers and text for switches.
+
+        pydantic's lax mode reads ``"100"`` as 100 and ``true`` as 1 for a number and
+        ``"yes"`` or 1 for a switch: a quoted value or a wrong type in a TOML file is a
+        mistake to be named, not guessed at. Whole numbers still count as floats, and
+        TOML arrays still fill tuple fields (``strict=True`` on the model would refuse
+        both). A model validator, not a field one: pydantic allows no ``before`` field
+        validator on the ``kind`` key of a tagged union.
+        """
+        if not isinstance(data, dict):
+            return data
+        problems = {}
+        for name, value in data.items():
+            info = cls.model_fields.get(name)
+            if info is None:
+                continue
+            kinds = set(typing.get_args(info.annotation)) - {type(None)} or {info.annotation}
+            if kinds == {bool}:
+                if isinstance(value, str | int | float) and not isinstance(value, bool):
+                    problems[name] = "must be true or false"
+            elif kinds and kinds <= {float, int} and isinstance(value, bool | str):
+                problems[name] = "must be a number, without quotes or unit"
+        if problems:
+            raise ValidationError.from_exception_data(cls.__name__, [
+                {"type": "value_error", "loc": (name,), "input": data[name],
+                 "ctx": {"error": ValueError(message)}}
+                for name, message in problems.items()])
+        return data
 
 
 def field(default: Any = ..., *, unit: str = "-", description: str = "", **constraints: Any):
@@ -176,7 +208,9 @@ def _error_lines(error: ValidationError, model: type[BaseModel], outer: tuple) -
             message = str(cause) if cause is not None else str(item.get("msg"))
             lines.append(f"{name}: {message}" if loc else message)
             continue
-        unit_text = f" {unit}" if unit and unit != "-" else ""
+        # a unit after a number only: "= '100 mm' mm" would repeat the user's own text
+        numeric = isinstance(value, int | float) and not isinstance(value, bool)
+        unit_text = f" {unit}" if unit and unit != "-" and numeric else ""
         # A field rule's own message, without pydantic's "Value error, " in front.
         message = str(cause) if kind == "value_error" and cause is not None else item.get("msg")
         lines.append(f"field '{name}' = {value!r}{unit_text}: {message}")

@@ -373,6 +373,8 @@ def test_tillage_constructors_raise_one_input_error(module, name, kwargs, messag
     ("[roller]\nflange_count = \"10\"\n", "roller.flange_count"),
     ("[bin]\nlength_mm = \"1200\"\n", "bin.length_mm"),
     ("[bin]\nseed = false\n", "bin.seed"),
+    ("[bin.settle]\nmax_time = \"2\"\n", "bin.settle.max_time"),
+    ("[bin.soil_soil]\nrestitution = \"0.4\"\n", "bin.soil_soil.restitution"),
 ])
 def test_a_value_of_the_wrong_type_is_refused(table, key, tmp_path):
     from soilbin.errors import InputError
@@ -380,8 +382,8 @@ def test_a_value_of_the_wrong_type_is_refused(table, key, tmp_path):
 
     path = tmp_path / "scene.toml"
     path.write_text(table, encoding="utf-8")
-    with pytest.raises(InputError, match=rf"field '{re.escape(key)}' = .*: Input should be "
-                       "a valid (number|integer|boolean)"):
+    with pytest.raises(InputError, match=rf"field '{re.escape(key)}' = [^:]*: must be "
+                       "(a number, without quotes or unit|true or false)"):
         load_scene(path)
 
 

@@ -308,3 +308,32 @@ def test_ctrl_c_is_one_line_with_what_the_command_kept(monkeypatch, capsys, inte
     parser._subparsers._group_actions[0].choices["demo"].set_defaults(func=stopped)
     assert cli.main(["demo"]) == 130
     assert capsys.readouterr().err.splitlines() == [line]
+
+
+@pytest.mark.parametrize("text, words", [
+    ('particle_count = "3000"\n', "field 'particle_count' = '3000': must be a number, "
+     "without quotes or unit"),
+    ("seed = true\n", "field 'seed' = True: must be a number"),
+    ('[cylinder]\ninner_diameter_mm = "180 mm"\n',
+     "field 'cylinder.inner_diameter_mm' = '180 mm': must be a number"),  # no "mm mm"
+    ('[soil]\npoisson_ratio = "0.3"\n', "field 'soil.poisson_ratio' = '0.3': must be a number"),
+])
+def test_a_quoted_number_or_a_switch_for_a_number_is_refused_by_name(tmp_path, text, words):
+    # pydantic's lax mode read "3000" as 3000 and true as 1, in every configuration
+    from soilbin.labtests.config import ReposeTestConfig
+
+    path = tmp_path / "repose.toml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(InputError) as info:
+        load_toml(path, ReposeTestConfig)
+    assert words in str(info.value)
+
+
+def test_whole_numbers_and_arrays_still_fill_float_and_tuple_fields(tmp_path):
+    from soilbin.labtests.config import ReposeTestConfig
+
+    path = tmp_path / "repose.toml"
+    path.write_text("particle_count = 400\n[cylinder]\ninner_diameter_mm = 180\n"
+                    "[mix]\nfractions = [1, 2, 1]\n", encoding="utf-8")
+    config = load_toml(path, ReposeTestConfig)
+    assert config.cylinder.inner_diameter_mm == 180.0 and config.mix.fractions == (1, 2, 1)

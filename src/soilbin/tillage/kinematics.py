@@ -43,7 +43,7 @@ import math
 from typing import Literal
 
 import numpy as np
-from pydantic import StrictFloat, ValidationError, model_validator
+from pydantic import ValidationError, model_validator
 
 from soilbin.config import ConfigModel, field, input_error
 from soilbin.errors import InputError
@@ -76,17 +76,17 @@ class TillerKinematics(ConfigModel):
     True
     """
 
-    forward_speed_m_per_h: StrictFloat = field(
+    forward_speed_m_per_h: float = field(
         800.0, unit="m/h", gt=0, le=20000,
         description="forward (travel) speed of the roller axis along +x")
-    forward_speed_km_per_h: StrictFloat | None = field(
+    forward_speed_km_per_h: float | None = field(
         None, unit="km/h", gt=0, le=20,
         description="the forward speed in km/h instead (overrides the m/h default)")
-    rotation_rpm: StrictFloat = field(110.0, unit="r/min", gt=0, le=1000,
+    rotation_rpm: float = field(110.0, unit="r/min", gt=0, le=1000,
                                 description="rotation speed of the roller (magnitude)")
     direction: Literal["forward", "reverse"] = field(
         "forward", description="forward: down-cut (omega > 0 about +y); reverse: up-cut")
-    depth_mm: StrictFloat = field(100.0, unit="mm", gt=0, le=500,
+    depth_mm: float = field(100.0, unit="mm", gt=0, le=500,
                             description="tillage depth: soil surface to the lowest blade tip")
 
     def __init__(self, **data) -> None:

@@ -69,7 +69,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from pydantic import StrictFloat, StrictInt, ValidationError, model_validator
+from pydantic import ValidationError, model_validator
 
 from soilbin.config import ConfigModel, field, input_error
 from soilbin.errors import InputError
@@ -92,29 +92,29 @@ class RollerConfig(ConfigModel):
     blade_stl_unit: Literal["mm", "m"] = field("mm", description="length unit of the STL")
     layout: Literal["full", "section", "single"] = field(
         "full", description="full roller, a section of flanges, or a single blade")
-    flange_count: StrictInt = field(10, ge=1, le=100, description="flanges on the full roller")
-    section_flange_count: StrictInt = field(2, ge=1, le=100,
+    flange_count: int = field(10, ge=1, le=100, description="flanges on the full roller")
+    section_flange_count: int = field(2, ge=1, le=100,
                                       description="flanges kept by the 'section' layout")
-    blades_per_flange: StrictInt = field(4, ge=2, le=12,
+    blades_per_flange: int = field(4, ge=2, le=12,
                                    description="blades per flange, alternating left/right")
-    flange_spacing_mm: StrictFloat = field(125.0, unit="mm", gt=0, le=1000,
+    flange_spacing_mm: float = field(125.0, unit="mm", gt=0, le=1000,
                                      description="distance between flanges along the axis")
-    phase_angle_deg: StrictFloat | None = field(
+    phase_angle_deg: float | None = field(
         None, unit="deg", ge=-180, le=180,
         description="phase step between successive flanges (None: 360 / (blades x flanges))")
-    first_tip_angle_deg: StrictFloat = field(0.0, unit="deg", ge=-360, le=360,
+    first_tip_angle_deg: float = field(0.0, unit="deg", ge=-360, le=360,
                                        description="polar angle of the tip of blade 0 of "
                                        "flange 0 (0: ahead of the axis, level with it)")
-    shaft_radius_mm: StrictFloat = field(44.5, unit="mm", gt=0, le=200, description="shaft radius")
-    holder_thickness_mm: StrictFloat = field(12.0, unit="mm", gt=0, le=100,
+    shaft_radius_mm: float = field(44.5, unit="mm", gt=0, le=200, description="shaft radius")
+    holder_thickness_mm: float = field(12.0, unit="mm", gt=0, le=100,
                                        description="holder thickness along the axis")
-    holder_width_mm: StrictFloat = field(40.0, unit="mm", gt=0, le=200,
+    holder_width_mm: float = field(40.0, unit="mm", gt=0, le=200,
                                    description="holder width (tangential)")
-    holder_overhang_mm: StrictFloat = field(20.0, unit="mm", ge=0, le=100,
+    holder_overhang_mm: float = field(20.0, unit="mm", ge=0, le=100,
                                       description="holder length beyond the shank's end")
-    blade_segment_mm: StrictFloat = field(4.0, unit="mm", gt=0.5, le=20,
+    blade_segment_mm: float = field(4.0, unit="mm", gt=0.5, le=20,
                                     description="mesh segment length along the blade")
-    shaft_sections: StrictInt = field(48, ge=8, le=720, description="facets around the shaft")
+    shaft_sections: int = field(48, ge=8, le=720, description="facets around the shaft")
 
     def __init__(self, **data) -> None:
         try:

@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from pydantic import StrictBool, StrictFloat, StrictInt, ValidationError, model_validator
+from pydantic import ValidationError, model_validator
 
 from soilbin.config import ConfigModel, field, input_error, validate
 from soilbin.errors import InputError
@@ -56,16 +56,16 @@ FIELD_KINEMATICS = TillerKinematics(forward_speed_m_per_h=1100.0, rotation_rpm=1
 class PlacementSection(ConfigModel):
     """Where the roller starts and how it enters the soil."""
 
-    axis_start_x_mm: StrictFloat | None = field(
+    axis_start_x_mm: float | None = field(
         None, unit="mm", description="x of the roller axis at t = 0 (None: the soil it "
         "touches at depth starts two particle sizes from the rear wall)")
-    lateral_offset_mm: StrictFloat = field(0.0, unit="mm", ge=-5000, le=5000,
+    lateral_offset_mm: float = field(0.0, unit="mm", ge=-5000, le=5000,
                                      description="y of the roller's blade span centre from "
                                      "the bin centre line")
-    clearance_mm: StrictFloat = field(10.0, unit="mm", gt=0, le=500,
+    clearance_mm: float = field(10.0, unit="mm", gt=0, le=500,
                                 description="gap between the tip circle and the soil surface "
                                 "at t = 0")
-    entry_time_s: StrictFloat = field(0.25, unit="s", gt=0, le=20,
+    entry_time_s: float = field(0.25, unit="s", gt=0, le=20,
                                 description="time to sink from the clearance to the tillage "
                                 "depth while travelling")
 
@@ -79,23 +79,23 @@ class PlacementSection(ConfigModel):
 class RunSection(ConfigModel):
     """Duration, sampling and outputs."""
 
-    transient_revolutions: StrictFloat = field(
+    transient_revolutions: float = field(
         0.5, unit="rev", ge=0, le=100,
         description="revolutions at depth before the averaging starts (the first bites)")
-    revolutions: StrictInt = field(2, unit="rev", ge=1, le=1000,
+    revolutions: int = field(2, unit="rev", ge=1, le=1000,
                              description="whole revolutions averaged")
-    sample_interval_s: StrictFloat = field(0.005, unit="s", gt=0, le=1,
+    sample_interval_s: float = field(0.005, unit="s", gt=0, le=1,
                                      description="time-series interval (loads averaged over "
                                      "each interval, step by step)")
-    vtk: StrictBool = field(True, description="write a VTK series (ParaView)")
-    vtk_interval_s: StrictFloat = field(0.05, unit="s", gt=0, le=10,
+    vtk: bool = field(True, description="write a VTK series (ParaView)")
+    vtk_interval_s: float = field(0.05, unit="s", gt=0, le=10,
                                   description="VTK output interval")
-    disturbance_threshold_mm: StrictFloat | None = field(
+    disturbance_threshold_mm: float | None = field(
         None, unit="mm", gt=0,
         description="displacement beyond which a particle counts as disturbed (None: one "
         "particle size)")
     device: Literal["cpu", "cuda"] = field("cpu", description="DEM device")
-    threads: StrictInt | None = field(None, unit="-", ge=1, description="Numba threads")
+    threads: int | None = field(None, unit="-", ge=1, description="Numba threads")
 
     def __init__(self, **data) -> None:
         try:
@@ -110,7 +110,7 @@ class FieldSection(ConfigModel):
     measured_cutting_resistance_N: float = field(
         960.0, unit="N", gt=0, description="measured mean cutting resistance (abstract: "
         "0.96 kN; results 0.92 kN, conclusions 0.98 kN)")
-    full_width_mm: StrictFloat = field(1250.0, unit="mm", gt=0,
+    full_width_mm: float = field(1250.0, unit="mm", gt=0,
                                  description="working width of the real roller (1GQK-125)")
 
     def __init__(self, **data) -> None:

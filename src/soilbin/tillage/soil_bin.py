@@ -46,7 +46,7 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from pydantic import StrictFloat, StrictInt, ValidationError, field_validator, model_validator
+from pydantic import ValidationError, field_validator, model_validator
 
 from soilbin.config import ConfigModel, field, input_error
 from soilbin.errors import InputError
@@ -120,16 +120,16 @@ class SoilBinConfig(ConfigModel):
     ``soil_tool`` table is merged over the bin's default (:data:`BIN_TABLE_DEFAULTS`).
     """
 
-    length_mm: StrictFloat = field(1200.0, unit="mm", gt=0, le=20000,
+    length_mm: float = field(1200.0, unit="mm", gt=0, le=20000,
                              description="inner length of the trough, along travel (x)")
-    width_mm: StrictFloat = field(600.0, unit="mm", gt=0, le=10000,
+    width_mm: float = field(600.0, unit="mm", gt=0, le=10000,
                             description="inner width of the trough, across travel (y)")
-    height_mm: StrictFloat = field(250.0, unit="mm", gt=0, le=5000,
+    height_mm: float = field(250.0, unit="mm", gt=0, le=5000,
                              description="depth of the trough (the walls are planes and hold "
                              "any heave; the soil surface may not lie above it)")
-    soil_height_mm: StrictFloat = field(200.0, unit="mm", gt=0, le=5000,
+    soil_height_mm: float = field(200.0, unit="mm", gt=0, le=5000,
                                   description="height of the struck-off soil surface")
-    particle_scale: StrictFloat = field(
+    particle_scale: float = field(
         1.0, unit="-", ge=0.5, le=5.0,
         description="factor on the template sizes (1: the study's 5-6 mm spheres; 2 "
         "halves the time-step count and cuts the particle count eightfold)")
@@ -145,25 +145,25 @@ class SoilBinConfig(ConfigModel):
         "hscm", description="normal contact law")
     rolling_model: RollingModelName = field(
         "constant_torque", description="rolling resistance")
-    target_bulk_density: StrictFloat | None = field(
+    target_bulk_density: float | None = field(
         None, unit="kg/m^3", gt=100, le=5000,
         description="bring the settled bed to this bulk density by scaling the particle "
         "density (the study: 1250); none: keep soil.density")
-    overfill: StrictFloat = field(0.15, unit="-", ge=0.0, le=1.0,
+    overfill: float = field(0.15, unit="-", ge=0.0, le=1.0,
                             description="fill this fraction above the soil height, then "
                             "strike off")
     settle: SettleCriteria = field(SETTLE_DEFAULT, description="settle criteria")
-    resettle_max_time: StrictFloat = field(
+    resettle_max_time: float = field(
         0.5, unit="s", gt=0.0, le=100.0,
         description="longest simulated time of each re-settle stage (after the strike-off, "
         "after the density scaling); the fill stage uses settle.max_time")
-    settle_damping_ratio: StrictFloat = field(
+    settle_damping_ratio: float = field(
         0.2, unit="-", ge=0.0, le=1.0,
         description="HSCM viscous damping ratio during settling only")
-    time_step_fraction: StrictFloat = field(
+    time_step_fraction: float = field(
         0.4, unit="-", description="time step / critical step, above 0 and at most "
         "MAX_TIME_STEP_FRACTION (0.5)")
-    seed: StrictInt = field(0, unit="-", ge=0, description="random seed of the fill")
+    seed: int = field(0, unit="-", ge=0, description="random seed of the fill")
 
     def __init__(self, **data) -> None:
         try:
