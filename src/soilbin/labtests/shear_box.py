@@ -289,8 +289,12 @@ def _rim(length: float, width: float, z: float, *, inner: float, outer: float):
     return _grid_mesh(xs, ys, z, skip={(1, 1)}, name="rim")
 
 
-def _surface_height(position, radius, *, x_lo, x_hi, cell: float) -> float:
-    """Mean over x-y cells of the highest sphere top, for cells with x in [x_lo, x_hi] [m]."""
+def bed_surface_height(position, radius, *, x_lo, x_hi, cell: float) -> float:
+    """Mean over x-y cells of the highest sphere top, for cells with x in [x_lo, x_hi] [m].
+
+    ``position`` (n, 3) and ``radius`` (n,) are the spheres [m]; ``cell`` is the cell
+    size [m]. Only cells holding a sphere count (a bed with no gaps).
+    """
     sel = (position[:, 0] > x_lo) & (position[:, 0] < x_hi)
     p, top = position[sel], position[sel, 2] + radius[sel]
     keys = (np.floor(p[:, 0] / cell).astype(np.int64) * 100003
@@ -452,7 +456,7 @@ def run_shear_box(config: ShearBoxConfig | None = None) -> ShearBoxResult:
         settle = SolverDEM(model)
         settle.run(state, steps=int(round(cfg.settle_time / settle.dt)))
         pos, vel = state.position.copy(), state.velocity.copy()
-        surface = _surface_height(pos, rad, x_lo=2 * r, x_hi=length - 2 * r, cell=2 * r)
+        surface = bed_surface_height(pos, rad, x_lo=2 * r, x_hi=length - 2 * r, cell=2 * r)
         inside = ((pos[:, 2] > 3 * r) & (pos[:, 2] < surface - 3 * r)
                   & (pos[:, 0] > 3 * r) & (pos[:, 0] < length - 3 * r))
         bulk = float(model.mass[inside].sum() / ((length - 6 * r) * width * (surface - 6 * r)))

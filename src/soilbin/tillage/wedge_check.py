@@ -274,18 +274,6 @@ def _plate(*, x_face: float, facing: float, width: float, y_centre: float, heigh
     return mesh_from_arrays(vertices=v, triangles=faces, name=name)
 
 
-def _surface_height(position, radius, *, x_lo, x_hi, cell: float) -> float:
-    """Mean over x-y cells of the highest sphere top, for cells with x in [x_lo, x_hi] [m]."""
-    sel = (position[:, 0] > x_lo) & (position[:, 0] < x_hi)
-    p, top = position[sel], position[sel, 2] + radius[sel]
-    keys = (np.floor(p[:, 0] / cell).astype(np.int64) * 100003
-            + np.floor(p[:, 1] / cell).astype(np.int64))
-    order = np.argsort(keys)
-    k, t = keys[order], top[order]
-    starts = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
-    return float(np.maximum.reduceat(t, starts).mean())
-
-
 def measure_repose_angle(*, radius: float, width: float, column_height: float,
                          seed: int = 0, settle_time: float = 0.3,
                          gate_speed: float = 0.05, rest_time: float = 0.3) -> ReposeResult:
@@ -382,6 +370,7 @@ def run_wedge_check(*, radius: float | None = None, depth: float | None = None,
     """
     from soilbin.dem.kinematics import KinematicsTranslation
     from soilbin.dem.solver import SolverDEM
+    from soilbin.labtests.shear_box import bed_surface_height
     from soilbin.sph.wedge_theory import wedge_force
 
     t_start = time.perf_counter()
@@ -415,8 +404,8 @@ def run_wedge_check(*, radius: float | None = None, depth: float | None = None,
     solver = SolverDEM(model)
     solver.run(state, steps=int(round(settle_time / solver.dt)))
 
-    surface = _surface_height(state.position, model.radius, x_lo=2 * r, x_hi=length - 2 * r,
-                              cell=4 * r)
+    surface = bed_surface_height(state.position, model.radius, x_lo=2 * r,
+                                 x_hi=length - 2 * r, cell=4 * r)
     depth_m = surface - z_edge
     inside = ((state.position[:, 2] > 3 * r) & (state.position[:, 2] < surface - 3 * r)
               & (state.position[:, 0] > 3 * r) & (state.position[:, 0] < length - 3 * r))
