@@ -119,7 +119,8 @@ def test_console_summary_says_what_the_means_are_over(capsys):
         mean_blade_force_N=97.47, peak_blade_force_N=135.7, mean_blade_torque_Nm=-20.4,
         particles=2400, steps=230, simulated_s=0.03, wall_s=9.0, samples=7,
         contact_samples=2, energy_balance_reference="blade work",
-        energy_balance_scale_J=1.182)
+        energy_balance_scale_J=1.182, blade_tip_speed_m_per_s=3.0597,
+        layer_peak_speed_m_per_s={"top": 2.778, "middle": 2.678, "deep": 2.781})
     _print_summary(summary)
     out = capsys.readouterr().out
     assert "plastic work          0 J\n" in out  # -1.8e-9 J is round-off
@@ -128,3 +129,5 @@ def test_console_summary_says_what_the_means_are_over(capsys):
     assert "blade torque          mean -20.4 N m over those samples (soil on blade about the " \
         "+y axis, right-hand rule: negative when the soil brakes the forward rotation)" in out
     assert "energy balance error  0.14 % of the blade work (1.182 J)\n" in out
+    assert "soil speed            largest sampled by layer: top 2.78, middle 2.68, deep " \
+        "2.78 m/s (the blade's fastest point 3.06 m/s)\n" in out

@@ -69,6 +69,12 @@ def test_sph_cut_tiny_runs_and_reports(tmp_path):
     assert data["blade_touched_soil"] is True and data["contact_warning"] == ""
     assert 0.02 <= data["first_contact_s"] <= 0.035
     assert data["samples"] == 21 and 0 < data["contact_samples"] < data["samples"]
+    # the layer speeds beside the blade's fastest point: the soil stays slower (deep
+    # 3.85 m/s at 0.09 s with the contact damping ratio 0.1, a rebound off the blade)
+    assert data["blade_tip_speed_m_per_s"] == pytest.approx(3.06, abs=0.005)
+    peaks = data["layer_peak_speed_m_per_s"]
+    assert set(peaks) == {"top", "middle", "deep"}
+    assert 0.5 < max(peaks.values()) < data["blade_tip_speed_m_per_s"]
     assert (out / "sph_cut.png").read_bytes()[:4] == b"\x89PNG"
     from soilbin.tables import read_columns_csv as read_csv
 

@@ -59,6 +59,10 @@ def _print_summary(summary) -> None:
     else:
         print(f"energy balance error  {100 * summary.energy_balance_residual:.2f} % of the "
               f"{summary.energy_balance_reference} ({_joules(scale)})")
+    if summary.layer_peak_speed_m_per_s:
+        peaks = ", ".join(f"{k} {v:.3g}" for k, v in summary.layer_peak_speed_m_per_s.items())
+        print(f"soil speed            largest sampled by layer: {peaks} m/s (the blade's "
+              f"fastest point {summary.blade_tip_speed_m_per_s:.3g} m/s)")
     if summary.lost_particles:
         print(f"lost over the walls   {summary.lost_particles} particles, "
               f"{_joules(summary.lost_energy_J)}")

@@ -187,6 +187,10 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: str | Path | None,
                                                       axis=setup.blade.axis))
         paths["summary_json"] = str(out / "summary.json")
     reference, scale = final.balance_scale(initial=initial)
+    blade = setup.blade
+    radial = blade.vertices - np.outer(blade.vertices @ blade.axis, blade.axis)
+    tip_speed = (abs(blade.angular_speed) * float(np.linalg.norm(radial, axis=1).max())
+                 + float(np.linalg.norm(blade.velocity)))
     summary = SphCutSummary(
         blade_work_J=final.blade_work, plastic_work_J=final.plastic_work,
         kinetic_energy_J=final.kinetic, elastic_energy_J=final.elastic,
@@ -202,6 +206,9 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: str | Path | None,
         first_contact_s=float(np.asarray(series.time)[contact][0]) if touched else None,
         contact_warning="" if touched else _contact_warning(samples=len(mag),
                                                             duration=state.time),
+        blade_tip_speed_m_per_s=tip_speed,
+        layer_peak_speed_m_per_s={k: max(v, default=0.0)
+                                  for k, v in series.layer_max_speed.items()},
         **paths)
     if out is not None:
         io.write_json(out / "summary.json", summary.as_dict())

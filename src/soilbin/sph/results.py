@@ -231,6 +231,12 @@ class SphCutSummary:
         Why the loads mean nothing, for the user ("" when the blade touched the soil).
     plot_png : str
         Path of the plot of forces, torque and energies ("" when not written).
+    blade_tip_speed_m_per_s : float
+        Speed of the blade's fastest point, ``|omega| R_tip + |V|`` [m/s]: what the layer
+        speeds compare with.
+    layer_peak_speed_m_per_s : dict of str -> float
+        Largest sampled speed of each layer (top, middle, deep): the largest
+        ``layer_max_speed`` of the time series [m/s].
 
     Only a finished run writes ``summary.json``: a run stopped by Ctrl-C or a blow-up
     keeps its time series and VTK frames so far, without it.
@@ -263,6 +269,8 @@ class SphCutSummary:
     first_contact_s: float | None = None
     contact_warning: str = ""
     plot_png: str = ""
+    blade_tip_speed_m_per_s: float = 0.0
+    layer_peak_speed_m_per_s: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         """JSON-ready dictionary."""
