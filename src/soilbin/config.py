@@ -14,7 +14,7 @@ import tomllib
 import typing
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, TypeVar
+from typing import Any, ClassVar, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
@@ -26,10 +26,24 @@ M = TypeVar("M", bound="ConfigModel")
 class ConfigModel(BaseModel):
     """Base of every user configuration: frozen, unknown keys refused, and every float
     finite (TOML reads ``nan`` and ``inf``; a NaN offset would pass every range check
-    and run a scene with zero load)."""
+    and run a scene with zero load). Invalid input raises :class:`InputError` naming the
+    field, the value, the unit and the rule, whether read from a file or constructed."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True,
                               allow_inf_nan=False)
+    error_source: ClassVar[str] = ""
+    """What a message about this model, constructed directly, starts with (``"soil bin:
+    field ..."``; the class name when empty)."""
+
+    def __init__(self, **data: Any) -> None:
+        # Constructed directly (``SoilBinConfig(width_mm=-1)``): the same one clear
+        # InputError as a TOML file gets, not pydantic's ValidationError. (Loading a file
+        # or a nested table goes through model_validate, not here.)
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            raise input_error(exc, type(self),
+                              self.error_source or type(self).__name__) from None
 
     @model_validator(mode="before")
     @classmethod

@@ -73,7 +73,7 @@ def test_heap_floor_follows_the_scale():
                             particle_count=300).resolved_min_heap_diameters == 3.0
     assert ReposeTestConfig(scale="tiny",
                             min_heap_diameters=2.5).resolved_min_heap_diameters == 2.5
-    with pytest.raises(ValidationError, match="min_heap_diameters"):
+    with pytest.raises(InputError, match="ReposeTestConfig: field 'min_heap_diameters' = 1.0"):
         ReposeTestConfig(min_heap_diameters=1.0)
 
 

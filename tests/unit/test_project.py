@@ -5,12 +5,12 @@ import re
 import subprocess
 import sys
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, ClassVar, Literal
 
 import pytest
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
-from soilbin.config import ConfigModel, field, input_error, load_toml, validate
+from soilbin.config import ConfigModel, field, load_toml, validate
 from soilbin.errors import InputError
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -139,13 +139,9 @@ class _Pair(ConfigModel):
 
 
 class _Wrapped(_Pair):
-    """Wraps its own errors when constructed directly (as TillerKinematics does)."""
+    """Names itself in the message when constructed directly (as TillerKinematics does)."""
 
-    def __init__(self, **data):
-        try:
-            super().__init__(**data)
-        except ValidationError as exc:
-            raise input_error(exc, type(self), "wrapped") from None
+    error_source: ClassVar[str] = "wrapped"
 
 
 class _Outer(ConfigModel):
@@ -180,9 +176,11 @@ def test_config_nested_wrapped_errors_are_not_a_message_inside_a_message():
         validate(_Outer, {"wrapped": {"low_mm": -1}})
     assert str(info.value) == ("field 'wrapped.low_mm' = -1 mm: Input should be greater "
                                "than 0")
-    # Constructed directly, the wrapped model still names itself.
+    # Constructed directly, a model names itself: its error_source, else its class
     with pytest.raises(InputError, match=r"^wrapped: low_mm = 5.0 mm must be less"):
         _Wrapped(low_mm=5.0)
+    with pytest.raises(InputError, match=r"^_Pair: low_mm = 5.0 mm must be less"):
+        _Pair(low_mm=5.0)
 
 
 class _Step(ConfigModel):

@@ -12,11 +12,11 @@ the photo as displayed (after its EXIF orientation).
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
-from pydantic import ValidationError, model_validator
+from pydantic import model_validator
 
-from soilbin.config import ConfigModel, field, input_error
+from soilbin.config import ConfigModel, field
 
 ThresholdMethod = Literal["otsu", "adaptive"]
 Polarity = Literal["auto", "dark-heap", "light-heap"]
@@ -35,11 +35,7 @@ class ReposeImageOptions(ConfigModel):
     naming the field, the value, the unit and the rule, as the command line does.
     """
 
-    def __init__(self, **data) -> None:
-        try:
-            super().__init__(**data)
-        except ValidationError as exc:
-            raise input_error(exc, type(self), "ReposeImageOptions") from None
+    error_source: ClassVar[str] = "ReposeImageOptions"
 
     threshold: ThresholdMethod = field(
         "otsu", description="binarisation: 'otsu' (one global Otsu threshold) or 'adaptive' "

@@ -40,12 +40,12 @@ flange, same side) ``S = 60 v / (z n)`` (v [m/s], z blades per flange and side, 
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
-from pydantic import ValidationError, model_validator
+from pydantic import model_validator
 
-from soilbin.config import ConfigModel, field, input_error
+from soilbin.config import ConfigModel, field
 from soilbin.errors import InputError
 from soilbin.units import km_per_h_to_m_per_s, m_per_h_to_m_per_s, mm_to_m, rpm_to_rad_per_s
 
@@ -89,11 +89,7 @@ class TillerKinematics(ConfigModel):
     depth_mm: float = field(100.0, unit="mm", gt=0, le=500,
                             description="tillage depth: soil surface to the lowest blade tip")
 
-    def __init__(self, **data) -> None:
-        try:
-            super().__init__(**data)
-        except ValidationError as exc:
-            raise input_error(exc, type(self), "tiller kinematics") from None
+    error_source: ClassVar[str] = "tiller kinematics"
 
     @model_validator(mode="after")
     def _speeds_agree(self):

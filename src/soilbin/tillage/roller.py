@@ -66,12 +66,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
-from pydantic import ValidationError, model_validator
+from pydantic import model_validator
 
-from soilbin.config import ConfigModel, field, input_error
+from soilbin.config import ConfigModel, field
 from soilbin.errors import InputError
 from soilbin.units import deg_to_rad, mm_to_m
 
@@ -116,11 +116,7 @@ class RollerConfig(ConfigModel):
                                     description="mesh segment length along the blade")
     shaft_sections: int = field(48, ge=8, le=720, description="facets around the shaft")
 
-    def __init__(self, **data) -> None:
-        try:
-            super().__init__(**data)
-        except ValidationError as exc:
-            raise input_error(exc, type(self), "roller") from None
+    error_source: ClassVar[str] = "roller"
 
     @model_validator(mode="after")
     def _consistent(self):

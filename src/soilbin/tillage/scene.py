@@ -34,12 +34,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
-from pydantic import ValidationError, model_validator
+from pydantic import model_validator
 
-from soilbin.config import ConfigModel, field, input_error, validate
+from soilbin.config import ConfigModel, field, validate
 from soilbin.errors import InputError
 from soilbin.tillage.kinematics import TillerKinematics
 from soilbin.tillage.roller import RollerConfig
@@ -69,11 +69,7 @@ class PlacementSection(ConfigModel):
                                 description="time to sink from the clearance to the tillage "
                                 "depth while travelling")
 
-    def __init__(self, **data) -> None:
-        try:
-            super().__init__(**data)
-        except ValidationError as exc:
-            raise input_error(exc, type(self), "placement") from None
+    error_source: ClassVar[str] = "placement"
 
 
 class RunSection(ConfigModel):
@@ -97,11 +93,7 @@ class RunSection(ConfigModel):
     device: Literal["cpu", "cuda"] = field("cpu", description="DEM device")
     threads: int | None = field(None, unit="-", ge=1, description="Numba threads")
 
-    def __init__(self, **data) -> None:
-        try:
-            super().__init__(**data)
-        except ValidationError as exc:
-            raise input_error(exc, type(self), "run") from None
+    error_source: ClassVar[str] = "run"
 
 
 class FieldSection(ConfigModel):
@@ -113,11 +105,7 @@ class FieldSection(ConfigModel):
     full_width_mm: float = field(1250.0, unit="mm", gt=0,
                                  description="working width of the real roller (1GQK-125)")
 
-    def __init__(self, **data) -> None:
-        try:
-            super().__init__(**data)
-        except ValidationError as exc:
-            raise input_error(exc, type(self), "field_test") from None
+    error_source: ClassVar[str] = "field_test"
 
 
 class TillageScene(ConfigModel):
@@ -142,11 +130,7 @@ class TillageScene(ConfigModel):
     run: RunSection = field(RunSection(), description="duration and outputs")
     field_test: FieldSection = field(FieldSection(), description="field measurement")
 
-    def __init__(self, **data) -> None:
-        try:
-            super().__init__(**data)
-        except ValidationError as exc:
-            raise input_error(exc, type(self), "tillage scene") from None
+    error_source: ClassVar[str] = "tillage scene"
 
     @model_validator(mode="before")
     @classmethod

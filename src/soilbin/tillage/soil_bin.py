@@ -43,12 +43,12 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
-from pydantic import ValidationError, field_validator, model_validator
+from pydantic import field_validator, model_validator
 
-from soilbin.config import ConfigModel, field, input_error
+from soilbin.config import ConfigModel, field
 from soilbin.errors import InputError
 from soilbin.labtests.config import (
     SOIL_PARTICLE,
@@ -165,11 +165,7 @@ class SoilBinConfig(ConfigModel):
         "MAX_TIME_STEP_FRACTION (0.5)")
     seed: int = field(0, unit="-", ge=0, description="random seed of the fill")
 
-    def __init__(self, **data) -> None:
-        try:
-            super().__init__(**data)
-        except ValidationError as exc:
-            raise input_error(exc, type(self), "soil bin") from None
+    error_source: ClassVar[str] = "soil bin"
 
     @model_validator(mode="before")
     @classmethod
