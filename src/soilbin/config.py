@@ -69,7 +69,9 @@ class ConfigModel(BaseModel):
                 if isinstance(value, str | int | float) and not isinstance(value, bool):
                     problems[name] = "must be true or false"
             elif kinds and kinds <= {float, int} and isinstance(value, bool | str):
-                problems[name] = "must be a number, without quotes or unit"
+                unit = (info.json_schema_extra or {}).get("unit", "-")
+                problems[name] = ("must be a number" + (f" in {unit}" if unit != "-" else "")
+                                  + ", without quotes or unit")
         if problems:
             raise ValidationError.from_exception_data(cls.__name__, [
                 {"type": "value_error", "loc": (name,), "input": data[name],

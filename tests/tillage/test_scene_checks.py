@@ -383,7 +383,7 @@ def test_a_value_of_the_wrong_type_is_refused(table, key, tmp_path):
     path = tmp_path / "scene.toml"
     path.write_text(table, encoding="utf-8")
     with pytest.raises(InputError, match=rf"field '{re.escape(key)}' = [^:]*: must be "
-                       "(a number, without quotes or unit|true or false)"):
+                       "(a number( in [^,]+)?, without quotes or unit|true or false)"):
         load_scene(path)
 
 

@@ -312,8 +312,8 @@ def test_ctrl_c_is_one_line_with_what_the_command_kept(monkeypatch, capsys, inte
     ('particle_count = "3000"\n', "field 'particle_count' = '3000': must be a number, "
      "without quotes or unit"),
     ("seed = true\n", "field 'seed' = True: must be a number"),
-    ('[cylinder]\ninner_diameter_mm = "180 mm"\n',
-     "field 'cylinder.inner_diameter_mm' = '180 mm': must be a number"),  # no "mm mm"
+    ('[cylinder]\ninner_diameter_mm = "180 mm"\n',  # the unit once, as what is meant
+     "field 'cylinder.inner_diameter_mm' = '180 mm': must be a number in mm, without quotes"),
     ('[soil]\npoisson_ratio = "0.3"\n', "field 'soil.poisson_ratio' = '0.3': must be a number"),
 ])
 def test_a_quoted_number_or_a_switch_for_a_number_is_refused_by_name(tmp_path, text, words):
