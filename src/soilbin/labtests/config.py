@@ -79,6 +79,14 @@ in the tiny calibration campaign: their heaps stood 3.5 (flattest design corner)
 diameters (steepest) high and their surfaces fell 2.6-2.8 diameters (2026-12-17), under
 the calibration floor of 3 (``MIN_HEAP_HEIGHT_DIAMETERS``)."""
 
+MIN_SLIP_PARTICLES = 10
+"""Fewest particles a slip test takes (``particle_count``) [-]. The slid fraction moves in
+steps of ``1 / particle_count``: at 10 a step of 0.1, a third of the default
+``slide_fraction`` (0.30), so the angle is still interpolated between frames rather than
+set by one particle. The smallest counts in use: 10 in the CLI tests, 12 in the
+single-sphere check (``labtests.verification``), 30 at scale tiny. Fewer (5 took minutes
+of settling and tilting for an angle set by two particles) are refused at load."""
+
 MM = 1e-3
 
 
@@ -355,7 +363,8 @@ class SlipTestConfig(_LabTestBase):
 
     particle_count: int | None = field(
         None, unit="-", gt=0, le=10_000_000,
-        description="number of particles; from scale (SCALE_PARTICLE_COUNTS / 10) if omitted")
+        description="number of particles, at least MIN_SLIP_PARTICLES (10); from scale "
+        "(SCALE_PARTICLE_COUNTS / 10) if omitted")
     plate_length_mm: float = field(300.0, unit="mm", gt=0.0,
                                    description="plate length, along the slope")
     plate_width_mm: float = field(200.0, unit="mm", gt=0.0,
@@ -378,6 +387,16 @@ class SlipTestConfig(_LabTestBase):
         "particle radii")
     slide_fraction: float = field(0.30, unit="-", gt=0.0, lt=1.0,
                                   description="fraction slid that defines the sliding angle")
+
+    @model_validator(mode="after")
+    def _slip_count(self) -> SlipTestConfig:
+        if self.particle_count is not None and self.particle_count < MIN_SLIP_PARTICLES:
+            raise ValueError(
+                f"particle_count = {self.particle_count}: the slip test needs at least "
+                f"{MIN_SLIP_PARTICLES} particles (MIN_SLIP_PARTICLES; the slid fraction moves "
+                f"in steps of 1/particle_count); raise particle_count or omit it (scale tiny: "
+                f"{SCALE_PARTICLE_COUNTS['tiny'] // 10})")
+        return self
 
     @property
     def resolved_particle_count(self) -> int:
