@@ -27,6 +27,7 @@ as the preset :data:`TABLE6_SOIL_SOIL`, :data:`TABLE6_SOIL_65MN`, with the mater
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Literal
 
@@ -36,6 +37,7 @@ from soilbin.config import ConfigModel, field, load_toml
 from soilbin.labtests.heap_profile import (
     MIN_HEAP_HEIGHT_DIAMETERS,
     MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED,
+    MIN_PARTICLE_COUNT,
 )
 from soilbin.materials import ContactPair, Material, RollingModelName
 
@@ -78,6 +80,21 @@ TINY_HEAP_FLOOR_DIAMETERS = 2.0
 in the tiny calibration campaign: their heaps stood 3.5 (flattest design corner) to 4.0
 diameters (steepest) high and their surfaces fell 2.6-2.8 diameters (2026-12-17), under
 the calibration floor of 3 (``MIN_HEAP_HEIGHT_DIAMETERS``)."""
+
+TEMPLATE_SPHERE_COUNTS = {"single": 1, "two_sphere": 2, "three_sphere": 3}
+"""Spheres of each reference template (``soilbin.dem.clumps``; a test checks them) [-]."""
+
+
+def min_repose_particles(templates) -> int:
+    """Fewest particles a repose test takes with the mix ``templates`` [-]: enough that
+    even if every particle were of the template with the fewest spheres the heap has the
+    :data:`~soilbin.labtests.heap_profile.MIN_PARTICLE_COUNT` (50) spheres its measurement
+    needs (the factory draws the templates at random, so a mean would not guarantee
+    them): 50 for any mix with ``single`` spheres (the default), 25 for two-sphere
+    clumps alone, 17 for three-sphere clumps alone."""
+    fewest = min(TEMPLATE_SPHERE_COUNTS[t] for t in templates)
+    return math.ceil(MIN_PARTICLE_COUNT / fewest)
+
 
 MIN_SLIP_PARTICLES = 10
 """Fewest particles a slip test takes (``particle_count``) [-]. The slid fraction moves in
@@ -263,7 +280,8 @@ class _LabTestBase(ConfigModel):
         "default", description="size preset: tiny (CI), default (minutes on 2 cores), full")
     particle_count: int | None = field(
         None, unit="-", gt=0, le=10_000_000,
-        description="number of particles; from scale (SCALE_PARTICLE_COUNTS) when omitted")
+        description="number of particles, at least min_repose_particles (50 with single "
+        "spheres in the mix); from scale (SCALE_PARTICLE_COUNTS) when omitted")
     mix: ParticleMix = field(ParticleMix(), description="particle templates and shares")
     soil: Material = field(SOIL_PARTICLE, description="soil particle material")
     plate_material: Material = field(STEEL_65MN, description="plate (tool) material")
@@ -345,6 +363,13 @@ class ReposeTestConfig(_LabTestBase):
             raise ValueError(f"toe_fraction + apex_fraction = "
                              f"{self.toe_fraction + self.apex_fraction:g} leaves less than 10 % "
                              "of the heap height to fit; at most 0.9")
+        fewest = min_repose_particles(self.mix.templates)
+        if self.particle_count is not None and self.particle_count < fewest:
+            raise ValueError(
+                f"particle_count = {self.particle_count}: the repose test needs at least "
+                f"{fewest} particles with mix.templates = {list(self.mix.templates)} (the heap "
+                f"measurement needs {MIN_PARTICLE_COUNT} spheres, and a particle may be a "
+                f"single sphere); raise particle_count")
         width = (self.funnel.top_diameter_mm if self.setup == "funnel"
                  else self.cylinder.inner_diameter_mm)
         if width >= self.plate_diameter_mm:

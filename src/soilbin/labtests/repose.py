@@ -137,16 +137,21 @@ def _fill_column(config, *, count: int, radius: float, base_z: float):
     """Fill a column of ``radius`` [m] from ``base_z`` [m]; grow it until all fit."""
     from soilbin.dem.factory import FillRegionCylinder
 
-    height = _column_height(config, count=count, radius=radius)
+    # at least two particle sizes: a column lower than one particle holds none at all
+    size = 2.0 * max(t.bounding_radius for t in scene_templates(config))
+    height = max(_column_height(config, count=count, radius=radius), 2.0 * size)
+    first = height
     for _ in range(4):
         try:
             region = FillRegionCylinder(base_centre=(0.0, 0.0, base_z + FILL_GAP),
                                         radius=radius - FILL_GAP, height=height)
             return scene_fill(config, region=region, count=count), height
-        except InputError:
+        except InputError as exc:
+            last = exc
             height *= 1.4
-    raise InputError(f"particle_count = {count}: the factory could not place them in a "
-                     f"column of radius {radius * 1e3:.4g} mm and height {height:.3g} m")
+    raise InputError(f"particle_count = {count}: the loose fill column of radius "
+                     f"{radius * 1e3:.4g} mm held too few even grown from {first * 1e3:.4g} mm "
+                     f"to {height / 1.4 * 1e3:.4g} mm high ({last})")
 
 
 def _sphere_tops(state, model) -> float:
