@@ -94,3 +94,107 @@ def test_the_fill_column_of_the_fewest_particles_holds_a_particle(monkeypatch):
     config = ReposeTestConfig(particle_count=50)
     _, height = repose_module._fill_column(config, count=50, radius=0.09, base_z=0.0)
     assert height == heights[0] >= 4 * 0.009  # two sizes of the three-sphere clump
+
+
+def _no_simulation(*args, **kwargs):
+    raise AssertionError("the fill or the simulation ran: the input should have been "
+                         "refused before it")
+
+
+def _earlier_run(out: Path) -> None:
+    from soilbin.labtests.scene import LABTEST_OUTPUT_FILES
+
+    out.mkdir()
+    for name in LABTEST_OUTPUT_FILES + ("my_notes.txt",):
+        (out / name).write_text("from the earlier run")
+
+
+def _untouched(out: Path) -> bool:
+    from soilbin.labtests.scene import LABTEST_OUTPUT_FILES
+
+    return all((out / name).read_text() == "from the earlier run"
+               for name in LABTEST_OUTPUT_FILES + ("my_notes.txt",))
+
+
+@pytest.mark.parametrize(("labtest", "text", "words"), [
+    ("repose", "[cylinder]\nlift_speed_mm_per_s = 0.05\n", "cylinder.lift_speed_mm_per_s"),
+    ("repose", "particle_count = 5000000\n", "packed as densely"),
+    ("slip", "layer_height_mm = 5.0\n", "layer_height_mm = 5.0 mm"),
+    ("slip", 'device = "cuda"\n', "no CUDA GPU found"),
+    ("repose", 'device = "cuda"\n', "no CUDA GPU found"),
+])
+def test_a_quick_refusal_keeps_the_earlier_results(tmp_path, capsys, monkeypatch, labtest,
+                                                    text, words):
+    """docs/labtests.md: the earlier run's files went before the cheap checks, so a
+    refused input (no GPU, a layer too low, a count that does not fit, a lift too slow)
+    deleted the last good results."""
+    import soilbin.labtests.repose as repose_module
+    import soilbin.labtests.slip as slip_module
+    from soilbin.cli import main
+
+    if "cuda" in text:
+        from soilbin.dem.solver_cuda import cuda_available
+
+        if cuda_available():
+            pytest.skip("a CUDA GPU is present")
+    for module in (repose_module, slip_module):
+        monkeypatch.setattr(module, "scene_fill", _no_simulation)
+    monkeypatch.setattr(repose_module, "_fill_column", _no_simulation)
+    out = tmp_path / "out"
+    _earlier_run(out)
+    status = main(["labtest", labtest, str(_write(tmp_path, text)), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 2 and words in err and "Traceback" not in err, err
+    assert _untouched(out)
+
+
+@pytest.mark.parametrize("labtest", ["repose", "slip"])
+def test_a_runner_refusal_keeps_the_earlier_results(tmp_path, monkeypatch, labtest):
+    """The runners themselves (the calibration calls them) check before they clear."""
+    import soilbin.labtests.repose as repose_module
+    import soilbin.labtests.slip as slip_module
+    from soilbin.labtests.config import SlipTestConfig
+
+    monkeypatch.setattr(repose_module, "_fill_column", _no_simulation)
+    monkeypatch.setattr(slip_module, "scene_fill", _no_simulation)
+    out = tmp_path / "out"
+    _earlier_run(out)
+    with pytest.raises(InputError):
+        if labtest == "repose":
+            repose_module.run_repose_test(ReposeTestConfig(particle_count=5_000_000),
+                                          out_dir=out)
+        else:
+            slip_module.run_slip_test(SlipTestConfig(layer_height_mm=5.0), out_dir=out)
+    assert _untouched(out)
+
+
+def test_a_repose_run_clears_an_earlier_slip_runs_files(tmp_path, monkeypatch):
+    """"A folder never mixes two runs": a repose run into a folder of slip outputs used
+    to leave the slip curve there."""
+    import numpy as np
+
+    import soilbin.labtests.repose as repose_module
+    from soilbin.labtests.scene import LABTEST_OUTPUT_FILES, SettleOutcome
+
+    r = 0.006
+    g = np.arange(-0.1, 0.1 + 1e-9, 2 * r)
+    x, y = (a.ravel() for a in np.meshgrid(g, g))
+    keep = np.hypot(x, y) <= 0.1
+    centres = np.column_stack([x[keep], y[keep],
+                               (0.1 - np.hypot(x[keep], y[keep])) * np.tan(0.5) + r])
+    heap = repose_module._Heap(centres=centres, radii=np.full(len(centres), r),
+                               particle_count=len(centres),
+                               outcome=SettleOutcome(True, 1.0, 1.0, ""), simulated_time=1.0,
+                               message="")
+    monkeypatch.setattr(repose_module, "_lifting_cylinder", lambda config, **kw: heap)
+    out = tmp_path / "out"
+    _earlier_run(out)
+    repose_module.run_repose_test(ReposeTestConfig(), out_dir=out)
+    for name in ("slip_fraction_curve.csv", "slip_fraction_curve.png", "result.json"):
+        assert not (out / name).exists(), name
+    assert (out / "heap_profile.csv").read_text() != "from the earlier run"
+    assert (out / "my_notes.txt").exists()
+    import soilbin.labtests.slip as slip_module
+
+    assert set(LABTEST_OUTPUT_FILES) == {"result.json", *repose_module.OUTPUT_FILES,
+                                         *slip_module.OUTPUT_FILES}

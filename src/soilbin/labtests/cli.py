@@ -39,7 +39,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        + ("the settled heap (heap.vtu, for ParaView), its profile (CSV) and "
                           "side view (PNG)" if name == "repose" else
                           "the slid-fraction curve (CSV) and its plot (PNG)")
-                       + "; an earlier run's files there are replaced")
+                       + "; an earlier run's files there (of either test) are removed once "
+                       "the input has passed its checks, before the simulation")
         p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
         p.set_defaults(func=_run, labtest=name)
     parser.set_defaults(func=lambda args: (parser.print_help(), 0)[1])
@@ -52,12 +53,14 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.labtest == "repose":
         from soilbin.labtests.config import load_repose_config
+        from soilbin.labtests.repose import check_repose_inputs as check
         from soilbin.labtests.repose import run_repose_test
 
         config = load_repose_config(args.config)
         runner = run_repose_test
     else:
         from soilbin.labtests.config import load_slip_config
+        from soilbin.labtests.slip import check_slip_inputs as check
         from soilbin.labtests.slip import run_slip_test
 
         config = load_slip_config(args.config)
@@ -67,11 +70,13 @@ def _run(args: argparse.Namespace) -> int:
     if args.device is not None:
         config = config.model_copy(update={"device": args.device})
     if args.out is not None:
-        from soilbin.outdir import prepare_output_dir, remove_previous_outputs
+        from soilbin.outdir import prepare_output_dir
 
-        # before the run: a folder that cannot take the results would lose them after it
-        remove_previous_outputs(prepare_output_dir(args.out, what="--out"),
-                                names=("result.json",))
+        # before the run: a folder that cannot take the results would lose them after it.
+        # The earlier run's files (result.json included) are removed by the runner, after
+        # its cheap checks and the fill: a quick refusal keeps them.
+        prepare_output_dir(args.out, what="--out")
+    check(config)
     progress = not args.no_progress and sys.stderr.isatty()  # stderr: --json stays clean
     result = runner(config, out_dir=args.out, progress=progress)
     record = result.as_json()

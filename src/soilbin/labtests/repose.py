@@ -56,6 +56,8 @@ from soilbin.labtests.results import ReposeResult
 from soilbin.labtests.scene import (
     PLATE_MATERIAL_NAME,
     SettleOutcome,
+    check_device,
+    clear_previous_outputs,
     particle_count,
     run_until_settled,
     scene_add_particles,
@@ -158,19 +160,41 @@ def _sphere_tops(state, model) -> float:
     return float(np.max(state.position[:, 2] + model.radius))
 
 
+def _cylinder_size(config: ReposeTestConfig) -> tuple[float, float, float]:
+    """Radius, height and lift height of the cylinder as the run builds it [m]."""
+    factor = setup_length_factor(scale=config.scale, particle_count=config.particle_count)
+    return (0.5 * config.cylinder.inner_diameter * factor, config.cylinder.height * factor,
+            config.cylinder.lift_height * factor)
+
+
+def check_repose_inputs(config: ReposeTestConfig) -> None:
+    """The cheap refusals of a repose run, before any output is cleared or any particle
+    placed: ``device = "cuda"`` without a GPU, and for the lifting cylinder a count it
+    cannot hold or a lift too slow for ``settle.max_time``.
+
+    Raises
+    ------
+    InputError, DeviceError
+    """
+    check_device(config)
+    if config.setup == "lifting_cylinder":
+        radius, height, lift_height = _cylinder_size(config)
+        _check_cylinder_fits(config, count=config.resolved_particle_count, radius=radius,
+                             height=height, lift_height=lift_height)
+
+
 def _lifting_cylinder(config: ReposeTestConfig, *, progress: bool,
-                      time_step: float | None) -> _Heap:
+                      time_step: float | None, on_filled=None) -> _Heap:
     from soilbin.dem.kinematics import KinematicsTranslation
     from soilbin.dem.meshes import mesh_cylinder
 
-    factor = setup_length_factor(scale=config.scale, particle_count=config.particle_count)
-    radius = 0.5 * config.cylinder.inner_diameter * factor
-    height = config.cylinder.height * factor
-    lift_height = config.cylinder.lift_height * factor
+    radius, height, lift_height = _cylinder_size(config)
     count = config.resolved_particle_count
     _check_cylinder_fits(config, count=count, radius=radius, height=height,
                          lift_height=lift_height)
     fill, column = _fill_column(config, count=count, radius=radius, base_z=0.0)
+    if on_filled is not None:
+        on_filled()
     templates = scene_templates(config)
 
     def stage(cylinder_height: float, motion):
@@ -235,7 +259,8 @@ def scaled_funnel(config: ReposeTestConfig) -> FunnelGeometry:
                                      "outlet_height_mm": funnel.outlet_height_mm * factor})
 
 
-def _funnel(config: ReposeTestConfig, *, progress: bool, time_step: float | None) -> _Heap:
+def _funnel(config: ReposeTestConfig, *, progress: bool, time_step: float | None,
+            on_filled=None) -> _Heap:
     from soilbin.dem.meshes import mesh_cylinder, mesh_frustum
 
     funnel = scaled_funnel(config)
@@ -243,6 +268,8 @@ def _funnel(config: ReposeTestConfig, *, progress: bool, time_step: float | None
     top_z = funnel.outlet_height + funnel.cone_height
     radius = 0.5 * funnel.top_diameter
     fill, column = _fill_column(config, count=count, radius=radius, base_z=top_z)
+    if on_filled is not None:
+        on_filled()
     builder = scene_builder(config)
     scene_add_particles(builder, fill=fill, templates=scene_templates(config))
     builder.add_wall_plane(point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0),
@@ -286,8 +313,10 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
         Folder for ``heap.vtu`` (the settled heap's spheres, for ParaView; written also
         when the heap is refused), ``heap_profile.csv`` (every profile point) and
         ``heap_side_view.png`` (the rendered side view with the fitted flank lines);
-        created and checked writable, and an earlier run's :data:`OUTPUT_FILES` removed,
-        before the fill.
+        created and checked writable before anything else; an earlier run's files
+        (:data:`~soilbin.labtests.scene.LABTEST_OUTPUT_FILES`, both tests' and
+        ``result.json``) are removed only after the cheap checks
+        (:func:`check_repose_inputs`) and the fill, before the first simulated step.
     progress : bool
         Show progress bars.
     time_step : float, optional
@@ -310,19 +339,26 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
     """
     from soilbin.labtests.heap_profile import measure_heap_profile
     from soilbin.labtests.heap_render import measure_rendered_heap
-    from soilbin.outdir import prepare_output_dir, remove_previous_outputs
+    from soilbin.outdir import prepare_output_dir
 
     wall_start = time.perf_counter()
     if out_dir is not None:
-        remove_previous_outputs(prepare_output_dir(out_dir, what="repose output folder"),
-                                names=OUTPUT_FILES)
+        prepare_output_dir(out_dir, what="repose output folder")
+    check_repose_inputs(config)
+
+    def clear() -> None:  # after the fill, before the first step: refusals keep old results
+        if out_dir is not None:
+            clear_previous_outputs(out_dir)
+
     if config.setup == "lifting_cylinder":
-        heap = _lifting_cylinder(config, progress=progress, time_step=time_step)
+        heap = _lifting_cylinder(config, progress=progress, time_step=time_step,
+                                 on_filled=clear)
         plate_radius = 0.5 * config.plate_diameter * setup_length_factor(
             scale=config.scale, particle_count=config.particle_count)
     else:
-        heap = _funnel(config, progress=progress, time_step=time_step)
+        heap = _funnel(config, progress=progress, time_step=time_step, on_filled=clear)
         plate_radius = 0.5 * config.plate_diameter
+    clear()  # idempotent; a stubbed scene (the tests) never called it
     on_plate = np.hypot(heap.centres[:, 0], heap.centres[:, 1]) <= plate_radius
     centres, radii = heap.centres[on_plate], heap.radii[on_plate]
     # the settled heap first, so that a heap refused below can still be looked at

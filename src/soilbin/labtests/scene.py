@@ -44,6 +44,34 @@ PLATE_MATERIAL_NAME = "plate"
 SOIL_MATERIAL_NAME = "soil"
 
 
+RESULT_FILE = "result.json"
+"""The ``--json`` record the CLI writes into ``--out``."""
+
+LABTEST_OUTPUT_FILES = (RESULT_FILE, "heap.vtu", "heap_profile.csv", "heap_side_view.png",
+                        "slip_fraction_curve.csv", "slip_fraction_curve.png")
+"""Every file either lab test (and the CLI) writes into its output folder: a run clears
+all of them, those of the other test too, so that a folder never mixes two runs (a test
+checks it against ``repose.OUTPUT_FILES`` and ``slip.OUTPUT_FILES``)."""
+
+
+def clear_previous_outputs(out_dir) -> None:
+    """Remove an earlier lab-test run's :data:`LABTEST_OUTPUT_FILES` from ``out_dir``
+    (other files stay). The runners call it after their cheap checks and the fill, just
+    before the first simulated step, so that a quick refusal keeps the earlier results."""
+    from soilbin.outdir import remove_previous_outputs
+
+    remove_previous_outputs(out_dir, names=LABTEST_OUTPUT_FILES)
+
+
+def check_device(config) -> None:
+    """Refuse ``device = "cuda"`` without a CUDA GPU before anything else is done
+    (:class:`~soilbin.errors.DeviceError`, the message says what to do)."""
+    if config.device == "cuda":
+        from soilbin.dem.solver_cuda import require_cuda
+
+        require_cuda()
+
+
 def setup_length_factor(*, scale: str, particle_count: int | None) -> float:
     """Factor on the set-up lengths for a size preset [-].
 

@@ -41,6 +41,8 @@ from soilbin.labtests.results import SlipResult
 from soilbin.labtests.scene import (
     PLATE_MATERIAL_NAME,
     SOIL_MATERIAL_NAME,
+    check_device,
+    clear_previous_outputs,
     equivalent_radius,
     particle_centres,
     particle_count,
@@ -90,7 +92,10 @@ def run_slip_test(config: SlipTestConfig, *, out_dir: str | Path | None = None,
         Particles, plate, contacts, tilt, slide definition and settle criteria.
     out_dir : str or Path, optional
         Folder for ``slip_fraction_curve.csv`` and ``slip_fraction_curve.png``; created
-        and checked writable, and an earlier run's files removed, before the fill.
+        and checked writable first; an earlier run's files
+        (:data:`~soilbin.labtests.scene.LABTEST_OUTPUT_FILES`, both tests' and
+        ``result.json``) are removed after the cheap checks (:func:`check_slip_inputs`)
+        and the fill, before the first simulated step.
     progress : bool
         Show progress bars.
     time_step : float, optional
@@ -114,31 +119,25 @@ def run_slip_test(config: SlipTestConfig, *, out_dir: str | Path | None = None,
     """
     from soilbin.dem.factory import FillRegionBox
     from soilbin.dem.kinematics import KinematicsFixed, KinematicsTilt, pose_at
-    from soilbin.errors import InputError
     from soilbin.labtests.slip_measure import (
         SlideNotReachedError,
         measure_slip_angle,
         positions_in_plate_frame,
         slide_fraction_curve,
     )
-    from soilbin.outdir import prepare_output_dir, remove_previous_outputs
+    from soilbin.outdir import prepare_output_dir
 
     wall_start = time.perf_counter()
     if out_dir is not None:
-        remove_previous_outputs(prepare_output_dir(out_dir, what="slip output folder"),
-                                names=OUTPUT_FILES)
+        prepare_output_dir(out_dir, what="slip output folder")
+    check_slip_inputs(config, fixed_rotation=fixed_rotation)
     length, width = slip_plate_size(config)
     margin = max(t.bounding_radius for t in scene_templates(config))
-    if config.layer_height <= 2.0 * margin + FILL_GAP:
-        raise InputError(f"layer_height_mm = {config.layer_height_mm} mm: must exceed one "
-                         f"particle size ({2e3 * margin:.3g} mm) plus the "
-                         f"{FILL_GAP * 1e3:g} mm gap")
     region = FillRegionBox(lower=(-length / 2 + margin, -width / 2 + margin, FILL_GAP),
                            upper=(length / 2 - margin, width / 2 - margin, config.layer_height))
     fill = scene_fill(config, region=region, count=config.resolved_particle_count)
-    if fixed_rotation and tuple(config.mix.templates) != ("single",):
-        raise InputError("fixed_rotation: only for single spheres (mix.templates = "
-                         "['single'])")
+    if out_dir is not None:  # after the refusals, before the first step
+        clear_previous_outputs(out_dir)
 
     # stage 1: the layer settles on the fixed plate
     model, state = _build_stage(config, fill=fill, length=length, width=width,
@@ -221,6 +220,28 @@ def run_slip_test(config: SlipTestConfig, *, out_dir: str | Path | None = None,
     if out_dir is not None:
         write_slip_outputs(result, out_dir=out_dir)
     return result
+
+
+def check_slip_inputs(config: SlipTestConfig, *, fixed_rotation: bool = False) -> None:
+    """The cheap refusals of a slip run, before any output is cleared or any particle
+    placed: ``device = "cuda"`` without a GPU, a ``layer_height_mm`` below one particle
+    size plus the gap, ``fixed_rotation`` with clumps.
+
+    Raises
+    ------
+    InputError, DeviceError
+    """
+    from soilbin.errors import InputError
+
+    check_device(config)
+    margin = max(t.bounding_radius for t in scene_templates(config))
+    if config.layer_height <= 2.0 * margin + FILL_GAP:
+        raise InputError(f"layer_height_mm = {config.layer_height_mm} mm: must exceed one "
+                         f"particle size ({2e3 * margin:.3g} mm) plus the "
+                         f"{FILL_GAP * 1e3:g} mm gap")
+    if fixed_rotation and tuple(config.mix.templates) != ("single",):
+        raise InputError("fixed_rotation: only for single spheres (mix.templates = "
+                         "['single'])")
 
 
 def _build_stage(config: SlipTestConfig, *, fill, length: float, width: float, motion,
