@@ -35,7 +35,8 @@ class Material(ConfigModel):
     shear_modulus: float | None = field(None, unit="Pa", gt=0.0, description="shear modulus")
     yield_strength: float | None = field(
         None, unit="Pa", gt=0.0,
-        description="yield strength Y for the hysteretic spring model (K1 = 5 R* min(Y1, Y2))")
+        description="yield strength Y for the hysteretic spring model (K1 = 5 R* min(Y1, Y2)); "
+        "optional here, required by that model (the lab-test configs check it at load)")
 
     @model_validator(mode="after")
     def _one_modulus(self) -> Self:

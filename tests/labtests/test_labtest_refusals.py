@@ -198,3 +198,23 @@ def test_a_repose_run_clears_an_earlier_slip_runs_files(tmp_path, monkeypatch):
 
     assert set(LABTEST_OUTPUT_FILES) == {"result.json", *repose_module.OUTPUT_FILES,
                                          *slip_module.OUTPUT_FILES}
+
+
+PLATE_WITHOUT_YIELD = ('[plate_material]\nname = "my steel"\ndensity = 7850.0\n'
+                       'poisson_ratio = 0.3\nshear_modulus = 79.0e9\n')
+
+
+@pytest.mark.parametrize("loader", [load_repose_config, load_slip_config])
+def test_hscm_without_a_yield_strength_is_refused_at_load(tmp_path, loader):
+    """It used to load and fail in the run with "material 'plate': yield_strength [Pa] is
+    required", naming neither the table nor the user's name for the material."""
+    path = _write(tmp_path, PLATE_WITHOUT_YIELD)
+    with pytest.raises(InputError) as info:
+        loader(path)
+    message = str(info.value)
+    for word in (str(path), "plate_material.yield_strength", "'my steel'", "hscm",
+                 "[plate_material]"):
+        assert word in message, (word, message)
+    # the Hertz-Mindlin model needs no yield strength
+    assert loader(_write(tmp_path, 'normal_model = "hertz_mindlin"\n' + PLATE_WITHOUT_YIELD)
+                  ).plate_material.yield_strength is None

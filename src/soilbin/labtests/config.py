@@ -310,6 +310,15 @@ class _LabTestBase(ConfigModel):
         if self.soil.name == self.plate_material.name:
             raise ValueError(f"soil and plate_material share the name '{self.soil.name}'; "
                              "give them different names")
+        if self.normal_model == "hscm":
+            for table, material in (("soil", self.soil), ("plate_material",
+                                                          self.plate_material)):
+                if material.yield_strength is None:
+                    raise ValueError(
+                        f"{table}.yield_strength (material '{material.name}') is missing: "
+                        "normal_model = \"hscm\" needs the yield strength [Pa] of both "
+                        "materials (K1 = 5 R* min(Y1, Y2)); add yield_strength to "
+                        f"[{table}], or choose normal_model = \"hertz_mindlin\"")
         return self
 
 
