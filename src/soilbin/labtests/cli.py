@@ -20,15 +20,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "fraction slid over the plate angle")):
         p = tests.add_parser(name, help=text, description=text)
         p.add_argument("config", metavar="CONFIG.toml", help="test configuration (TOML)")
-        scales = ("tiny: a pipeline check, about a minute (300 particles; the repose heap "
-                  "floor lowered to 2 diameters; the cylinder and plate scale by 0.46, the "
-                  "funnel only in height, its outlet and top diameters as written; an "
-                  "angle not to calibrate with), " if name == "repose" else "tiny: a pipeline "
-                  "check, about a minute (30 particles), ")
+        scales = ("tiny: a pipeline check (300 particles; measured on a loaded 2-core VM: "
+                  "lifting cylinder 10 s wall, funnel 8-152 s; the repose heap floor lowered "
+                  "to 2 diameters; the cylinder and plate scale by 0.46, the funnel only in "
+                  "height, its outlet and top diameters as written; an angle not to "
+                  "calibrate with), default (3000 particles: ~31 min wall, ~10 min CPU, "
+                  "on a loaded 2-core VM), " if name == "repose" else
+                  "tiny: a pipeline check (30 particles; measured 45 s wall, 28 s CPU, and "
+                  "233 s wall on a loaded 2-core VM), default (300 particles: 113 s wall), ")
         p.add_argument("--scale", choices=("tiny", "default", "full"), default=None,
-                       help="size preset (overrides the file's scale): " + scales
-                       + "default (minutes on 2 cores), full; the first run of a new "
-                       "install also compiles the kernels (a few minutes)")
+                       help="size preset (overrides the file's scale; the count only when "
+                       "the file sets no particle_count): " + scales
+                       + "full (12000 particles, slip 1200; not timed); the first run of a "
+                       "new install also compiles the kernels (a few minutes)")
         p.add_argument("--device", choices=("cpu", "cuda"), default=None,
                        help="DEM device (overrides the file's device): cpu, or cuda for an "
                        "NVIDIA GPU")

@@ -72,8 +72,11 @@ TABLE6_SOIL_65MN = ContactPair(restitution=0.508, static_friction=0.401,
 """Soil-65Mn contact of the reference study's Table 6 (calibrated)."""
 
 SCALE_PARTICLE_COUNTS = {"tiny": 300, "default": 3000, "full": 12000}
-"""Particle count of each scale when ``particle_count`` is not given [-]: ``tiny`` for CI
-(seconds), ``default`` a few minutes on 2 cores, ``full`` a full-size heap."""
+"""Particle count of each scale when ``particle_count`` is not given [-] (the slip test
+takes a tenth): ``tiny`` for CI (measured on a loaded 2-core VM: repose lifting cylinder
+10 s wall, funnel 8-152 s, slip 45-233 s), ``default`` (repose ~31 min wall, ~10 min CPU,
+on the loaded 2-core VM, 2026-12-17; slip 113 s wall, 2026-12-12), ``full`` a full-size heap
+(not timed). docs/labtests.md and docs/validation.md give the runs."""
 
 TINY_HEAP_FLOOR_DIAMETERS = 2.0
 """The heap floor (``min_heap_diameters``) of the tiny scale's 300 particles [-], here and
@@ -277,7 +280,8 @@ class _LabTestBase(ConfigModel):
     """Fields shared by both lab tests."""
 
     scale: Literal["tiny", "default", "full"] = field(
-        "default", description="size preset: tiny (CI), default (minutes on 2 cores), full")
+        "default", description="size preset: tiny (CI: seconds to a few minutes), default "
+        "(repose ~31 min wall on a loaded 2-core VM, slip ~2 min), full")
     particle_count: int | None = field(
         None, unit="-", gt=0, le=10_000_000,
         description="number of particles, at least min_repose_particles (50 with single "

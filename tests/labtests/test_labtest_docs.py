@@ -1,0 +1,40 @@
+"""The lab tests' texts (--help, the examples, docs/labtests.md) say what the code does:
+measured run times, the configuration keys, the JSON keys."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+DOC = ROOT / "docs" / "labtests.md"
+
+
+def _help(capsys, labtest: str) -> str:
+    from soilbin.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["labtest", labtest, "--help"])
+    return " ".join(capsys.readouterr().out.split())
+
+
+def test_run_times_are_the_measured_ones(capsys):
+    """The texts claimed "a few minutes on 2 cores" for the default repose run (measured:
+    ~31 min wall, ~10 min CPU) and "about a minute" for a tiny slip (45-233 s)."""
+    from soilbin.labtests.config import SCALE_PARTICLE_COUNTS, ReposeTestConfig
+
+    repose, slip = _help(capsys, "repose"), _help(capsys, "slip")
+    for text in (repose, slip):
+        assert "about a minute" not in text and "minutes on 2 cores" not in text
+        assert "the count only when the file sets no particle_count" in text
+    assert "~31 min wall, ~10 min CPU" in repose
+    assert "45 s wall" in slip and "233 s wall" in slip
+    example = (ROOT / "examples" / "labtests" / "repose_cylinder.toml").read_text()
+    assert "a few minutes" not in example and "~31 min wall" in example
+    described = ReposeTestConfig.model_fields["scale"].description
+    assert "minutes on 2 cores" not in described and "~31 min" in described
+    source = (ROOT / "src" / "soilbin" / "labtests" / "config.py").read_text()
+    assert "a few minutes on 2 cores" not in source
+    assert SCALE_PARTICLE_COUNTS["default"] == 3000  # the count the figures were measured at
+    assert "--scale` sets the count only when" in " ".join(DOC.read_text().split())
