@@ -38,3 +38,21 @@ def test_run_times_are_the_measured_ones(capsys):
     assert "a few minutes on 2 cores" not in source
     assert SCALE_PARTICLE_COUNTS["default"] == 3000  # the count the figures were measured at
     assert "--scale` sets the count only when" in " ".join(DOC.read_text().split())
+
+
+def _doc() -> str:
+    return " ".join(DOC.read_text().split())
+
+
+def test_the_damper_is_documented_as_off_by_default():
+    """The size results were said to be measured "with the 5 % HSCM damper"; the
+    default is none (HSCM_RINGING_DAMPING = 0)."""
+    from soilbin.labtests.config import HSCM_RINGING_DAMPING, ReposeTestConfig
+
+    doc = _doc()
+    assert "with the 5 % HSCM damper" not in doc
+    config = ReposeTestConfig()
+    assert config.soil_soil.normal_damping_ratio == config.soil_plate.normal_damping_ratio \
+        == HSCM_RINGING_DAMPING == 0.0
+    assert (f"`normal_damping_ratio`** (in `[soil_soil]` and `[soil_plate]`; unit -, range "
+            f"0-1, default {HSCM_RINGING_DAMPING:.1f}") in doc
