@@ -56,3 +56,45 @@ def test_the_damper_is_documented_as_off_by_default():
         == HSCM_RINGING_DAMPING == 0.0
     assert (f"`normal_damping_ratio`** (in `[soil_soil]` and `[soil_plate]`; unit -, range "
             f"0-1, default {HSCM_RINGING_DAMPING:.1f}") in doc
+
+
+def _written_keys(path: Path) -> set[tuple[str, str]]:
+    """(table, key) of every ``key = value`` line of a TOML file, commented or not."""
+    import re
+
+    keys, table = set(), ""
+    for line in path.read_text().splitlines():
+        header = re.match(r"^\s*\[([a-z_]+)\]", line)
+        if header:
+            table = header.group(1)
+            continue
+        entry = re.match(r"^\s*#?\s*([a-z_]+)\s*=", line)
+        if entry:
+            keys.add((table, entry.group(1)))
+    return keys
+
+
+def _model_keys(model, table: str = "") -> set[tuple[str, str]]:
+    from pydantic import BaseModel
+
+    keys = set()
+    for name, info in model.model_fields.items():
+        if isinstance(info.default, BaseModel):
+            keys |= _model_keys(type(info.default), name)
+        else:
+            keys.add((table, name))
+    return keys
+
+
+def test_the_cylinder_example_writes_out_every_field():
+    """docs/labtests.md says repose_cylinder.toml has "all fields written out"; it lacked
+    device, min_heap_diameters, kinetic_energy, moving_fraction, the damping ratios, the
+    youngs_modulus alternative and [funnel] (commented where a value would change it)."""
+    from soilbin.labtests.config import ReposeTestConfig, load_repose_config
+
+    path = ROOT / "examples" / "labtests" / "repose_cylinder.toml"
+    missing = _model_keys(ReposeTestConfig) - _written_keys(path)
+    assert not missing, sorted(missing)
+    assert "liggghts_cdt" in path.read_text()
+    assert load_repose_config(path) == ReposeTestConfig()
+    assert "`examples/labtests/repose_cylinder.toml` (all fields written out" in _doc()
