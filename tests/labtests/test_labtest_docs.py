@@ -98,3 +98,107 @@ def test_the_cylinder_example_writes_out_every_field():
     assert "liggghts_cdt" in path.read_text()
     assert load_repose_config(path) == ReposeTestConfig()
     assert "`examples/labtests/repose_cylinder.toml` (all fields written out" in _doc()
+
+
+TABLE_START = "<!-- config-keys: generated from model_fields, checked by tests/labtests/" \
+    "test_labtest_docs.py -->"
+TABLE_END = "<!-- /config-keys -->"
+
+
+def _format(value) -> str:
+    if value is None:
+        return "omitted"
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, tuple | list):
+        return "[" + ", ".join(_format(v) for v in value) + "]"
+    if isinstance(value, bool):
+        return str(value).lower()
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def _allowed(info) -> str:
+    import typing
+
+    import annotated_types as at
+
+    parts = []
+    args = [a for a in typing.get_args(info.annotation) if a is not type(None)]
+    literal = info.annotation if typing.get_origin(info.annotation) is typing.Literal else None
+    if literal is None:
+        for a in args:
+            if typing.get_origin(a) is typing.Literal:
+                literal = a
+            for inner in typing.get_args(a):
+                if typing.get_origin(inner) is typing.Literal:
+                    literal = inner
+    if literal is not None:
+        parts.append(", ".join(f'"{c}"' for c in typing.get_args(literal)))
+    signs = {at.Gt: ("> ", "gt"), at.Ge: (">= ", "ge"), at.Lt: ("< ", "lt"),
+             at.Le: ("<= ", "le"), at.MinLen: (">= ", "min_length")}
+    for meta in info.metadata:
+        for kind, (sign, attr) in signs.items():
+            if isinstance(meta, kind):
+                bound = getattr(meta, attr)
+                parts.append(sign + _format(bound) + (" entries" if attr == "min_length"
+                                                      else ""))
+    return "; ".join(parts) or "any"
+
+
+def _rows(model, defaults, prefix: str = "") -> dict[str, tuple[str, str, str]]:
+    from pydantic import BaseModel
+
+    rows = {}
+    for name, info in model.model_fields.items():
+        value = getattr(defaults, name) if defaults is not None else info.default
+        if isinstance(info.default, BaseModel):
+            rows |= _rows(type(info.default), value, f"{prefix}{name}.")
+            continue
+        unit = (info.json_schema_extra or {}).get("unit", "-")
+        default = "required" if value is ... else _format(value)
+        rows[prefix + name] = (unit, default, _allowed(info))
+    return rows
+
+
+def config_key_table() -> str:
+    """The markdown table of every lab-test configuration key (both models)."""
+    from soilbin.labtests.config import ReposeTestConfig, SlipTestConfig
+
+    repose = _rows(ReposeTestConfig, ReposeTestConfig())
+    slip = _rows(SlipTestConfig, SlipTestConfig())
+    lines = ["| key | test | unit | default | allowed |", "|---|---|---|---|---|"]
+    for key in list(repose) + [k for k in slip if k not in repose]:
+        same = key in repose and key in slip and repose[key] == slip[key]
+        for test, rows in (("both", repose),) if same else (("repose", repose),
+                                                             ("slip", slip)):
+            if key in rows:
+                unit, default, allowed = rows[key]
+                lines.append(f"| `{key}` | {test} | {unit} | {default} | {allowed} |")
+    return "\n".join(lines)
+
+
+def test_the_key_table_matches_the_models():
+    """docs/labtests.md's table of configuration keys is that of model_fields: a key,
+    unit, default or range changed in the code and not in the docs fails here."""
+    text = DOC.read_text()
+    assert TABLE_START in text and TABLE_END in text
+    table = text.split(TABLE_START, 1)[1].split(TABLE_END, 1)[0].strip()
+    assert table == config_key_table(), "regenerate: python tests/labtests/test_labtest_docs.py"
+
+
+@pytest.mark.parametrize("name", ["layer_height", "lift_speed", "lift_height", "tilt_speed",
+                                  "max_angle", "plate_length", "plate_width",
+                                  "outlet_height", "displacement_threshold"])
+def test_the_prose_names_keys_the_loader_takes(name):
+    """The prose used property names (layer_height, lift_speed, ...) that a TOML file
+    may not set: the loader refuses them as unknown keys."""
+    import re
+
+    assert not re.search(rf"`{name}`", DOC.read_text()), name
+
+
+if __name__ == "__main__":  # rewrite the table in docs/labtests.md
+    text = DOC.read_text()
+    head, rest = text.split(TABLE_START, 1)
+    DOC.write_text(head + TABLE_START + "\n" + config_key_table() + "\n"
+                   + TABLE_END + rest.split(TABLE_END, 1)[1])
