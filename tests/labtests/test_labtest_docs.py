@@ -202,3 +202,55 @@ if __name__ == "__main__":  # rewrite the table in docs/labtests.md
     head, rest = text.split(TABLE_START, 1)
     DOC.write_text(head + TABLE_START + "\n" + config_key_table() + "\n"
                    + TABLE_END + rest.split(TABLE_END, 1)[1])
+
+
+def test_the_slip_scene_is_described_as_built():
+    """The slip plate was said to be "a mesh of the plate material, 25 mm cells" (it is two
+    triangles) and the fill box inset "one particle size" (it is the bounding radius)."""
+    import inspect
+
+    import soilbin.labtests.slip as slip_module
+    from soilbin.labtests.config import SlipTestConfig
+    from soilbin.labtests.scene import scene_templates
+
+    doc = _doc()
+    assert "material, 25 mm cells)" not in doc and "one particle size in from" not in doc
+    assert "plate material of two triangles" in doc
+    assert "largest template's bounding radius, 9 mm" in doc
+    assert max(t.bounding_radius for t in scene_templates(SlipTestConfig())) == \
+        pytest.approx(0.009)
+    source = inspect.getsource(slip_module.run_slip_test)
+    assert "-length / 2 + margin" in source and "bounding_radius" in source
+    assert "mesh_plate(size_x=length, size_y=width" in inspect.getsource(
+        slip_module._build_stage)
+
+
+def test_the_funnel_plate_is_not_enlarged_at_full(monkeypatch):
+    """docs: at full the funnel's plate is as written; the lifting cylinder's scales."""
+    import numpy as np
+
+    import soilbin.labtests.repose as repose_module
+    from soilbin.labtests.config import ReposeTestConfig
+    from soilbin.labtests.scene import SettleOutcome
+
+    seen = {}
+
+    def measure(*, centres, radii, **kw):
+        seen["n"] = len(centres)
+        raise repose_module.InputError("stop")
+
+    # a ring of spheres at 300 mm: beyond the 250 mm written plate, inside the enlarged one
+    angle = np.linspace(0, 2 * np.pi, 60, endpoint=False)
+    ring = np.column_stack([0.3 * np.cos(angle), 0.3 * np.sin(angle), np.full(60, 0.006)])
+    heap = repose_module._Heap(ring, np.full(60, 0.006), 60, SettleOutcome(True, 1.0, 1.0, ""),
+                               1.0, "")
+    monkeypatch.setattr(repose_module, "_funnel", lambda config, **kw: heap)
+    monkeypatch.setattr(repose_module, "_lifting_cylinder", lambda config, **kw: heap)
+    import soilbin.labtests.heap_profile as profile_module
+
+    monkeypatch.setattr(profile_module, "measure_heap_profile", measure)
+    for setup, kept in (("funnel", 0), ("lifting_cylinder", 60)):
+        with pytest.raises(repose_module.SimulationError):
+            repose_module.run_repose_test(ReposeTestConfig(scale="full", setup=setup))
+        assert seen["n"] == kept, setup
+    assert "`plate_diameter_mm` is not enlarged at `full`" in _doc()

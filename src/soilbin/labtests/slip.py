@@ -3,8 +3,9 @@
 Set-up (:func:`run_slip_test`):
 
 1. **Layer.** ``particle_count`` particles of the configured mix are placed at random,
-   without overlaps, in a box over the plate (the plate's area less one particle size
-   at each edge, from 0.5 mm above the plate up to ``layer_height``), and settle on
+   without overlaps, in a box over the plate (the plate's area less the largest
+   template's bounding radius at each edge, from 0.5 mm above the plate up to
+   ``layer_height``), and settle on
    the fixed plate until the settle criteria hold (``[settle]``).
 2. **Tilt.** The plate (a triangle mesh of the plate material, ``plate_length`` along
    the slope, ``plate_width`` along the axis) then tilts at ``tilt_speed`` about its
