@@ -254,3 +254,58 @@ def test_the_funnel_plate_is_not_enlarged_at_full(monkeypatch):
             repose_module.run_repose_test(ReposeTestConfig(scale="full", setup=setup))
         assert seen["n"] == kept, setup
     assert "`plate_diameter_mm` is not enlarged at `full`" in _doc()
+
+
+def _json_paragraph() -> str:
+    doc = _doc()
+    return doc.split("JSON keys (the `--json` record", 1)[1].split("Measured figures", 1)[0]
+
+
+def test_every_json_key_is_documented():
+    """`test` and `setup` were missing from the documented keys, and tan_slip_angle is
+    new; a key added to as_json and not to the docs fails here."""
+    import math
+
+    from soilbin.labtests.results import SlipResult
+
+    slip = SlipResult(angle=math.radians(20.0), plate_angles=(0.0, 0.35),
+                      fractions=(0.0, 0.5), slide_fraction=0.3, slide_threshold=0.006,
+                      particle_count=10, simulated_time=1.0, settle_time=0.5,
+                      wall_time=1.0).as_json()
+    paragraph = _json_paragraph()
+    keys = set(slip) | set(slip["fraction_curve"]) | {"setup", "angle_image_deg", "settled"}
+    for key in keys:
+        assert f"`{key}`" in paragraph, key
+    assert "`plate_angle_deg,fraction_slid`" in paragraph and "2 for refused input" in paragraph
+
+
+def test_the_slip_record_names_the_tangent_of_the_slip_angle(capsys, monkeypatch):
+    """friction_coefficient held tan(slip angle), which is not the static friction
+    coefficient: tan_slip_angle carries it (friction_coefficient stays, deprecated, the
+    same value), the text output reads it, --help says "slip angle"."""
+    import math
+
+    import soilbin.labtests.slip as slip_module
+    from soilbin.cli import main
+    from soilbin.labtests.results import SlipResult
+
+    result = SlipResult(angle=math.radians(20.0), plate_angles=(0.0, 0.35),
+                        fractions=(0.0, 0.5), slide_fraction=0.3, slide_threshold=0.006,
+                        particle_count=10, simulated_time=1.0, settle_time=0.5,
+                        wall_time=1.0)
+    record = result.as_json()
+    assert record["tan_slip_angle"] == pytest.approx(math.tan(math.radians(20.0)))
+    assert record["friction_coefficient"] == record["tan_slip_angle"]
+
+    class _Result:
+        def as_json(self):
+            data = dict(record)
+            del data["friction_coefficient"]  # the text output must not need it
+            return data
+
+    monkeypatch.setattr(slip_module, "run_slip_test", lambda config, **kw: _Result())
+    status = main(["labtest", "slip", str(ROOT / "examples" / "labtests" / "slip.toml")])
+    assert status == 0 and "slip angle: 20.00 deg (tan = 0.364)" in capsys.readouterr().out
+    text = _help(capsys, "slip")
+    assert "sliding friction angle" not in text and "the slip angle" in text
+    assert "**deprecated**: the same value as `tan_slip_angle`" in _json_paragraph()

@@ -16,8 +16,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     tests = parser.add_subparsers(dest="labtest", metavar="TEST")
     for name, text in (("repose", "angle of repose (lifting cylinder or funnel): both "
                         "measurements of the settled heap"),
-                       ("slip", "tilting-plate slip test: sliding friction angle and the "
-                        "fraction slid over the plate angle")):
+                       ("slip", "tilting-plate slip test: the slip angle (the plate angle "
+                        "at which slide_fraction of the particles have slid or rolled; its "
+                        "tangent is not the static friction coefficient) and the fraction "
+                        "slid over the plate angle")):
         p = tests.add_parser(name, help=text, description=text)
         p.add_argument("config", metavar="CONFIG.toml", help="test configuration (TOML)")
         scales = ("tiny: a pipeline check (300 particles; measured on a loaded 2-core VM: "
@@ -112,7 +114,7 @@ def _run(args: argparse.Namespace) -> int:
         if record["reached"]:
             # the particles roll as well as slide: tan(angle) is not the static friction
             print(f"slip angle: {record['angle_deg']:.2f} deg (tan = "
-                  f"{record['friction_coefficient']:.3f}), {record['particle_count']} particles")
+                  f"{record['tan_slip_angle']:.3f}), {record['particle_count']} particles")
             print(f"  the plate angle at which {record['slide_fraction']:.0%} of them had slid "
                   "or rolled: compare it with a physical slip test, not with atan(static "
                   "friction) (docs/validation.md)")

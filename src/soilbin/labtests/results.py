@@ -213,8 +213,11 @@ class SlipResult:
     def as_json(self) -> dict:
         """JSON-ready record.
 
-        Keys: ``test`` (``"slip"``), ``angle_deg`` (null when not reached), ``reached``,
-        ``friction_coefficient`` (tan of the angle), ``slide_fraction``,
+        Keys: ``test`` (``"slip"``), ``angle_deg`` (the slip angle; null when not
+        reached), ``reached``, ``tan_slip_angle`` (tan of the slip angle: not the static
+        friction coefficient, the particles roll as well as slide),
+        ``friction_coefficient`` (deprecated: the same value as ``tan_slip_angle``, kept
+        for readers of older records), ``slide_fraction``,
         ``slide_threshold_mm``, ``fraction_curve`` (``{"plate_angle_deg": [...],
         "fraction": [...]}``), ``max_fraction``, ``particle_count``, ``simulated_time_s``,
         ``settle_time_s``, ``wall_time_s``.
@@ -224,6 +227,8 @@ class SlipResult:
             "test": "slip",
             "angle_deg": _deg(self.angle),
             "reached": self.reached,
+            "tan_slip_angle": None if angle is None else math.tan(angle),
+            # deprecated, the same value: kept so that older readers keep working
             "friction_coefficient": None if angle is None else math.tan(angle),
             "slide_fraction": float(self.slide_fraction),
             "slide_threshold_mm": _mm(self.slide_threshold),

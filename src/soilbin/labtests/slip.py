@@ -1,4 +1,4 @@
-"""The virtual tilting-plate slip test (sliding friction angle, soil on the tool material).
+"""The virtual tilting-plate slip test (the slip angle of soil on the tool material).
 
 Set-up (:func:`run_slip_test`):
 
@@ -85,7 +85,7 @@ def slip_plate_size(config: SlipTestConfig) -> tuple[float, float]:
 def run_slip_test(config: SlipTestConfig, *, out_dir: str | Path | None = None,
                   progress: bool = False, time_step: float | None = None,
                   fixed_rotation: bool = False) -> SlipResult:
-    """Run the tilting-plate slip test and measure the sliding friction angle.
+    """Run the tilting-plate slip test and measure the slip angle.
 
     Parameters
     ----------
