@@ -72,3 +72,29 @@ def remove_previous_outputs(folder: str | Path, *, names: Iterable[str] = (),
     for path in stale:
         if not path.is_dir():
             path.unlink(missing_ok=True)
+
+
+def check_output_file(path: str | Path, *, what: str, purpose: str) -> Path:
+    """Refuse an output file path that cannot be written, before the work that fills it.
+
+    Parameters
+    ----------
+    path : path-like
+        The file to be written.
+    what : str
+        How the user named it, for the message (e.g. ``"--csv"``).
+    purpose : str
+        What the file holds, for the message (e.g. ``"the CSV table"``).
+
+    Raises
+    ------
+    InputError
+        ``path`` is a folder, or a file stands where one of its folders should be.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{what} {path}: is a folder; give a file path for {purpose}")
+    for place in path.parents:
+        if place.exists() and not place.is_dir():
+            raise InputError(f"{what} {path}: {place} is a file, not a folder")
+    return path

@@ -53,3 +53,16 @@ def test_remove_previous_outputs_takes_only_the_run_files(tmp_path):
     left = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*"))
     assert left == ["notes.txt", "plots.png", "vtk", "vtk/readme.md"]
     remove_previous_outputs(tmp_path / "missing", names=("summary.json",))  # no folder: no-op
+
+
+def test_an_output_file_path_that_is_a_folder_or_under_a_file_is_refused(tmp_path):
+    from soilbin.outdir import check_output_file
+
+    (tmp_path / "a_file").write_text("x")
+    with pytest.raises(InputError, match=r"--out .*: is a folder; give a file path for the table"):
+        check_output_file(tmp_path, what="--out", purpose="the table")
+    with pytest.raises(InputError, match=r"a_file is a file, not a folder"):
+        check_output_file(tmp_path / "a_file" / "t.csv", what="--out", purpose="the table")
+    assert check_output_file(tmp_path / "new" / "t.csv", what="--out",
+                             purpose="the table") == tmp_path / "new" / "t.csv"
+    assert not (tmp_path / "new").exists()  # only checked: nothing made

@@ -196,6 +196,7 @@ def _check_paths(args: argparse.Namespace) -> None:
     from pathlib import Path
 
     from soilbin.errors import InputError
+    from soilbin.outdir import check_output_file
 
     results = getattr(args, "results", None)
     if results is not None and Path(results).is_dir():
@@ -215,12 +216,8 @@ def _check_paths(args: argparse.Namespace) -> None:
                                  "a folder for the pictures")
     out = getattr(args, "out", None)
     if out is not None:
-        if Path(out).is_dir():
-            raise InputError(f"--out {out}: is a folder; give a file path for the design "
-                             f"(e.g. {Path(out) / 'design.csv'})")
-        for place in Path(out).parents:
-            if place.exists() and not place.is_dir():
-                raise InputError(f"--out {out}: {place} is a file, not a folder")
+        check_output_file(out, what="--out",
+                          purpose=f"the design (e.g. {Path(out) / 'design.csv'})")
 
 
 def _resolution(text: str) -> int:

@@ -193,14 +193,13 @@ def check_csv_target(path) -> None:
     """
     from pathlib import Path
 
-    from soilbin.errors import InputError
-    from soilbin.outdir import prepare_output_dir
+    from soilbin.outdir import check_output_file, prepare_output_dir
 
     path = Path(path)
-    if path.is_dir():
-        raise InputError(f"--csv {path}: is a folder; give a file path for the CSV table")
+    # the folder first: made if missing and checked writable, named in its own words
     prepare_output_dir(path.parent, what=f"--csv {path}: its folder",
                        hint="give a CSV path in a folder you can write to")
+    check_output_file(path, what="--csv", purpose="the CSV table")
 
 
 def _run(args: argparse.Namespace) -> int:
