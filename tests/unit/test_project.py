@@ -266,11 +266,16 @@ def test_nan_and_inf_in_a_toml_file_are_refused_by_name(tmp_path, text, words):
     # TOML reads nan and inf: a NaN offset passed every range check and cut no soil
     from soilbin.sph.scene import CutScene
 
-    path = tmp_path / "scene.toml"
+    assert words in _refusal(tmp_path, text, CutScene)
+
+
+def _refusal(tmp_path, text: str, model) -> str:
+    """The message of the InputError that loading ``text`` as ``model`` raises."""
+    path = tmp_path / "config.toml"
     path.write_text(text, encoding="utf-8")
     with pytest.raises(InputError) as info:
-        load_toml(path, CutScene)
-    assert words in str(info.value)
+        load_toml(path, model)
+    return str(info.value)
 
 
 def test_a_folder_or_unreadable_file_as_configuration_is_refused(tmp_path, monkeypatch):
@@ -320,11 +325,7 @@ def test_a_quoted_number_or_a_switch_for_a_number_is_refused_by_name(tmp_path, t
     # pydantic's lax mode read "3000" as 3000 and true as 1, in every configuration
     from soilbin.labtests.config import ReposeTestConfig
 
-    path = tmp_path / "repose.toml"
-    path.write_text(text, encoding="utf-8")
-    with pytest.raises(InputError) as info:
-        load_toml(path, ReposeTestConfig)
-    assert words in str(info.value)
+    assert words in _refusal(tmp_path, text, ReposeTestConfig)
 
 
 def test_whole_numbers_and_arrays_still_fill_float_and_tuple_fields(tmp_path):
