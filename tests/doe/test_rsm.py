@@ -118,3 +118,16 @@ def test_anova_without_replicates_has_no_lack_of_fit_rows():
     # SS add up: Model + Residual = Cor Total (exact identity of least squares).
     assert a.row("Model").ss + a.row("Residual").ss == pytest.approx(a.row("Cor Total").ss,
                                                                      rel=1e-12)
+
+
+def test_equations_bracket_factor_names_that_hold_a_minus_sign():
+    # NAME_RULE allows '-': "- 2.1*mu-s" would read as a difference, "- 2.1*(mu-s)" does not.
+    names = ("mu-s", "e", "mu-r")
+    factors = tuple(Factor(name=n, low=0.1, high=0.9) for n in names)
+    s = analyze_arrays(coded=reference.AOR_CODED, response=reference.AOR_Y1_DEG,
+                       factor_names=names, response_name="Y1", factors=factors).surface
+    for equation in (s.equation_coded(), s.equation_actual()):
+        assert "*(mu-s)" in equation and "(mu-r)^2" in equation and "*e" in equation
+        assert "*mu-s" not in equation and " mu-r" not in equation
+    # The table names stay the plain factor names (they are column names).
+    assert "mu-s*e" in dict(s.coefficients_actual()) and "mu-s*e" in s.term_names

@@ -274,8 +274,7 @@ class ResponseSurface:
     # ---------------------------------------------------------------------- equations
     def equation_coded(self, *, digits: int = 6) -> str:
         """The model in coded units, e.g. ``"Y = 32.84 - 2.45*A + ..."``."""
-        return _format_equation(self.response_name,
-                                list(zip(self.term_names, self.beta, strict=True)), digits)
+        return self._equation(zip(self.terms, self.beta, strict=True), digits)
 
     def coefficients_actual(self) -> tuple[tuple[str, float], ...]:
         """Coefficients of the same model written in actual units.
@@ -294,6 +293,10 @@ class ResponseSurface:
         InputError
             Without factors, or with a factor coded piecewise (no polynomial exists).
         """
+        return tuple((term_name(t, self.factor_names), c) for t, c in self._actual_polynomial())
+
+    def _actual_polynomial(self) -> tuple[tuple[Term, float], ...]:
+        """Monomials (exponents per factor) and coefficients of :meth:`coefficients_actual`."""
         factors = self._require_factors("write the equation in actual units")
         piecewise = [f.name for f in factors if f.coding == "piecewise" and f.centre is not None
                      and not f.equally_spaced]
@@ -320,11 +323,18 @@ class ResponseSurface:
                 poly[mono] = poly.get(mono, 0.0) + c
         order = sorted(poly, key=lambda t: (sum(t), max(t) if t else 0,
                                             [-e for e in t]))
-        return tuple((term_name(t, self.factor_names), poly[t]) for t in order)
+        return tuple((t, poly[t]) for t in order)
 
     def equation_actual(self, *, digits: int = 6) -> str:
         """The model in actual units (see :meth:`coefficients_actual`)."""
-        return _format_equation(self.response_name, list(self.coefficients_actual()), digits)
+        return self._equation(self._actual_polynomial(), digits)
+
+    def _equation(self, pairs, digits: int) -> str:
+        # A factor name may hold '-' (NAME_RULE): in an equation it is put in brackets,
+        # or "- 0.3*mu-s" would read as a difference.
+        names = [f"({n})" if "-" in n else n for n in self.factor_names]
+        return _format_equation(self.response_name,
+                                [(term_name(t, names), b) for t, b in pairs], digits)
 
     def _require_factors(self, action: str) -> tuple[Factor, ...]:
         if self.factors is None:
