@@ -219,8 +219,11 @@ def test_the_slip_scene_is_described_as_built():
     assert "largest template's bounding radius, 9 mm" in doc
     assert max(t.bounding_radius for t in scene_templates(SlipTestConfig())) == \
         pytest.approx(0.009)
-    source = inspect.getsource(slip_module.run_slip_test)
-    assert "-length / 2 + margin" in source and "bounding_radius" in source
+    # the run fills the box of slip_fill_box (the fit check sizes the same box)
+    assert "region=slip_fill_box(config)" in inspect.getsource(slip_module.run_slip_test)
+    box = slip_module.slip_fill_box(SlipTestConfig())
+    assert box.lower == pytest.approx((-0.15 + 0.009, -0.1 + 0.009, 0.0005))
+    assert box.upper == pytest.approx((0.15 - 0.009, 0.1 - 0.009, 0.045))
     assert "mesh_plate(size_x=length, size_y=width" in inspect.getsource(
         slip_module._build_stage)
 

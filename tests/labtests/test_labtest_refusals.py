@@ -120,6 +120,7 @@ def _untouched(out: Path) -> bool:
     ("repose", "[cylinder]\nlift_speed_mm_per_s = 0.05\n", "cylinder.lift_speed_mm_per_s"),
     ("repose", "particle_count = 5000000\n", "packed as densely"),
     ("slip", "layer_height_mm = 5.0\n", "layer_height_mm = 5.0 mm"),
+    ("slip", "particle_count = 5000\n", "holds at most 1507 particles"),
     ("slip", 'device = "cuda"\n', "no CUDA GPU found"),
     ("repose", 'device = "cuda"\n', "no CUDA GPU found"),
 ])

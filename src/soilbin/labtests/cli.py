@@ -46,7 +46,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                           "side view (PNG)" if name == "repose" else
                           "the slid-fraction curve (CSV) and its plot (PNG)")
                        + "; an earlier run's files there (of either test) are removed once "
-                       "the input has passed its checks, before the simulation")
+                       "the input has passed its checks, "
+                       + ("before the simulation (funnel) or once the lifting cylinder's "
+                          "bed has settled and fits, before the lift" if name == "repose"
+                          else "before the simulation"))
         p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
         p.set_defaults(func=_run, labtest=name)
     parser.set_defaults(func=lambda args: (parser.print_help(), 0)[1])
@@ -82,7 +85,8 @@ def _run(args: argparse.Namespace) -> int:
         # The earlier run's files (result.json included) are removed by the runner, after
         # its cheap checks and the fill: a quick refusal keeps them.
         prepare_output_dir(args.out, what="--out")
-    check(config)
+    for warning in check(config):  # before the run: it may take hours
+        print(f"soilbin labtest {args.labtest}: warning: {warning}", file=sys.stderr)
     progress = not args.no_progress and sys.stderr.isatty()  # stderr: --json stays clean
     result = runner(config, out_dir=args.out, progress=progress)
     record = result.as_json()

@@ -8,7 +8,8 @@ Lifting cylinder (``setup = "lifting_cylinder"``), in two stages with the same p
    loosely, ~25 % solids, so the column may stand above the rim; a guide of the same
    diameter holds it) and settle on the plate (a plane of the plate material at z = 0)
    until the settle criteria hold. A bed that settles higher than the cylinder is
-   refused (``InputError``: the count does not fit).
+   refused (``InputError``: the count does not fit; known only once it has settled, as
+   the packing decides, so the earlier run's files are removed only after this check).
 2. **Lift.** The cylinder (a mesh of the plate material, ``height``) rises at
    ``lift_speed`` from the settle time on (``KinematicsTranslation`` with
    ``start_time``). The heap's settle criteria count only once the cylinder has risen
@@ -19,7 +20,9 @@ Funnel (``setup = "funnel"``), one stage: the particles are placed loosely in a 
 column on top of the funnel (a frustum mesh from the outlet, ``outlet_height`` above the
 plate, to the top), fall through it and pile up on the plate. The settle criteria count
 only once no particle is left above the outlet; a funnel that stays blocked while the
-bed is quiet for ``STALL_TIME`` is reported (``settled = false``, ``message``).
+bed is quiet for ``STALL_TIME`` is reported (``settled = false``, ``message``). A heap
+estimated to reach the outlet (:func:`funnel_heap_height`; the full-scale funnel heap as
+written) is warned about before the run (:func:`check_repose_inputs`).
 
 Measurement of the settled heap, both ways, on the spheres within the plate's radius
 (particles beyond it would have fallen off a real plate): the particle sectors
@@ -54,10 +57,12 @@ from soilbin.errors import InputError, SimulationError
 from soilbin.labtests.config import FunnelGeometry, ReposeTestConfig
 from soilbin.labtests.results import ReposeResult
 from soilbin.labtests.scene import (
+    DENSEST_SOLID_FRACTION,
     PLATE_MATERIAL_NAME,
     SettleOutcome,
     check_device,
     clear_previous_outputs,
+    mean_particle_volume,
     particle_count,
     run_until_settled,
     scene_add_particles,
@@ -72,10 +77,17 @@ from soilbin.labtests.scene import (
 LOOSE_SOLID_FRACTION = 0.20
 """Solid fraction assumed when sizing the fill column (the factory reaches ~0.25) [-]."""
 
-DENSEST_SOLID_FRACTION = 0.74
-"""Solid fraction of the densest packing of equal spheres [-]. Poured beds of near-equal
-particles are random packings, 0.55-0.64 for spheres, so a bed's height estimated with it
-is a lower bound: a count that cannot fit even so is refused before the fill."""
+# DENSEST_SOLID_FRACTION (0.74, scene.py): a bed's height estimated with it is a lower
+# bound, so a count that cannot fit the cylinder even so is refused before the fill
+
+SETTLED_SOLID_FRACTION = 0.57
+"""Solid fraction of a settled bed of the default mix [-]: the 3000 particles of the
+default scale settle to a 0.23 m column in the 180 mm cylinder (0.575). Used only for the
+funnel heap's height estimate (:func:`funnel_heap_height`), never to refuse."""
+
+FUNNEL_HEAP_ANGLES_DEG = (25.0, 35.0)
+"""Angles of repose the funnel heap estimate spans [deg]: the Table-6 heaps measured
+29.2 deg (lifting cylinder) and 30.9 deg (funnel) here, the study 35.7 deg (EDEM)."""
 
 OUTPUT_FILES = ("heap.vtu", "heap_profile.csv", "heap_side_view.png")
 """The files a repose test writes in its output folder."""
@@ -105,12 +117,7 @@ def _column_height(config: ReposeTestConfig, *, count: int, radius: float,
                    solid_fraction: float = LOOSE_SOLID_FRACTION) -> float:
     """Height of ``count`` particles packed at ``solid_fraction`` [-] in a cylinder of
     ``radius`` [m], in m: the loose fill column by default."""
-    from soilbin.dem.clumps import clump_mass_properties
-
-    volumes = [clump_mass_properties(t).volume for t in scene_templates(config)]
-    shares = np.asarray(config.mix.fractions, float)
-    mean_volume = float(np.dot(shares / shares.sum(), volumes))
-    return count * mean_volume / (solid_fraction * math.pi * radius**2)
+    return count * mean_particle_volume(config) / (solid_fraction * math.pi * radius**2)
 
 
 def _check_cylinder_fits(config: ReposeTestConfig, *, count: int, radius: float,
@@ -167,10 +174,49 @@ def _cylinder_size(config: ReposeTestConfig) -> tuple[float, float, float]:
             config.cylinder.lift_height * factor)
 
 
-def check_repose_inputs(config: ReposeTestConfig) -> None:
-    """The cheap refusals of a repose run, before any output is cleared or any particle
-    placed: ``device = "cuda"`` without a GPU, and for the lifting cylinder a count it
-    cannot hold or a lift too slow for ``settle.max_time``.
+def funnel_heap_height(config: ReposeTestConfig, *, angle_deg: float) -> float:
+    """Estimated apex height of the funnel heap [m]: a cone of slope ``angle_deg`` [deg]
+    holding the particles of ``config`` at :data:`SETTLED_SOLID_FRACTION`,
+    ``H = (3 V tan^2(angle) / pi)^(1/3)`` with ``V = count * mean particle volume /
+    fraction``. It errs high: the default funnel heap (3000 particles, 30.93 deg,
+    docs/validation.md) stood 110.1 mm where this gives 126 mm (its apex is rounded, its
+    toe spread out)."""
+    count = config.resolved_particle_count
+    volume = count * mean_particle_volume(config) / SETTLED_SOLID_FRACTION
+    return (3.0 * volume * math.tan(math.radians(angle_deg)) ** 2 / math.pi) ** (1.0 / 3.0)
+
+
+def _funnel_outlet_warning(config: ReposeTestConfig) -> str | None:
+    """A warning when the funnel heap may reach the outlet (:func:`funnel_heap_height` at
+    the steepest of :data:`FUNNEL_HEAP_ANGLES_DEG` not below the outlet), else None."""
+    funnel = scaled_funnel(config)
+    low, high = (funnel_heap_height(config, angle_deg=a) for a in FUNNEL_HEAP_ANGLES_DEG)
+    if high < funnel.outlet_height:
+        return None
+    scaled = " as scaled at tiny" if funnel is not config.funnel else ""
+    return (f"funnel.outlet_height_mm = {config.funnel.outlet_height_mm:g} mm: the heap of "
+            f"{config.resolved_particle_count} particles may reach the funnel outlet "
+            f"({funnel.outlet_height_mm:.4g} mm above the plate{scaled}): a cone of their "
+            f"volume (solid fraction {SETTLED_SOLID_FRACTION:g}) stands {low * 1e3:.0f}-"
+            f"{high * 1e3:.0f} mm high at {FUNNEL_HEAP_ANGLES_DEG[0]:g}-"
+            f"{FUNNEL_HEAP_ANGLES_DEG[1]:g} deg; a heap whose apex reaches the outlet chokes "
+            "the pour and the funnel keeps the rest (the run then reports it blocked, not "
+            f"settled); raise funnel.outlet_height_mm above {math.ceil(high * 1e3):d} mm or "
+            "lower particle_count")
+
+
+def check_repose_inputs(config: ReposeTestConfig) -> list[str]:
+    """The cheap checks of a repose run, before any output is cleared or any particle
+    placed. Refused: ``device = "cuda"`` without a GPU, and for the lifting cylinder a
+    count it cannot hold or a lift too slow for ``settle.max_time``. Warned: a funnel
+    heap that may reach the outlet (an estimate from the count, see
+    :func:`funnel_heap_height`: the angle is the run's outcome, so it does not refuse).
+
+    Returns
+    -------
+    list of str
+        The warnings (empty when none); the CLI prints them before the run, and the
+        result's ``message`` carries them.
 
     Raises
     ------
@@ -181,6 +227,9 @@ def check_repose_inputs(config: ReposeTestConfig) -> None:
         radius, height, lift_height = _cylinder_size(config)
         _check_cylinder_fits(config, count=config.resolved_particle_count, radius=radius,
                              height=height, lift_height=lift_height)
+        return []
+    warning = _funnel_outlet_warning(config)
+    return [warning] if warning else []
 
 
 def _lifting_cylinder(config: ReposeTestConfig, *, progress: bool,
@@ -193,8 +242,6 @@ def _lifting_cylinder(config: ReposeTestConfig, *, progress: bool,
     _check_cylinder_fits(config, count=count, radius=radius, height=height,
                          lift_height=lift_height)
     fill, column = _fill_column(config, count=count, radius=radius, base_z=0.0)
-    if on_filled is not None:
-        on_filled()
     templates = scene_templates(config)
 
     def stage(cylinder_height: float, motion):
@@ -215,10 +262,15 @@ def _lifting_cylinder(config: ReposeTestConfig, *, progress: bool,
                                description="repose: filling")
     top = _sphere_tops(state, model)
     if top > height:
+        # known only now: the settled packing decides; the earlier run's files are kept
+        packed = count * mean_particle_volume(config) / (math.pi * radius**2 * top)
         raise InputError(f"particle_count = {count}: the settled bed stands {top * 1e3:.4g} mm "
                          f"high, above the cylinder's height {height * 1e3:.4g} mm "
-                         f"(inner diameter {2e3 * radius:.4g} mm); lower particle_count or "
-                         "enlarge the cylinder")
+                         f"(inner diameter {2e3 * radius:.4g} mm; at the solid fraction it "
+                         f"settled to, {packed:.2f}, about {math.floor(count * height / top)} "
+                         "particles fit); lower particle_count or enlarge the cylinder")
+    if on_filled is not None:  # after the last refusal, before the lift
+        on_filled()
     if not filled.settled:
         return _Heap(state.position, np.asarray(model.radius), particle_count(model), filled,
                      state.time, f"fill: {filled.message}")
@@ -316,7 +368,9 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
         created and checked writable before anything else; an earlier run's files
         (:data:`~soilbin.labtests.scene.LABTEST_OUTPUT_FILES`, both tests' and
         ``result.json``) are removed only after the cheap checks
-        (:func:`check_repose_inputs`) and the fill, before the first simulated step.
+        (:func:`check_repose_inputs`) and the fill: the funnel's before its first
+        simulated step, the lifting cylinder's once its bed has settled and fits the
+        cylinder (before the lift), so that each refusal keeps them.
     progress : bool
         Show progress bars.
     time_step : float, optional
@@ -327,7 +381,8 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
     -------
     ReposeResult
         Both angles, spread, heap height and base radius, counts, times, ``settled`` and
-        a ``message`` when it did not settle.
+        a ``message`` when it did not settle, with the warnings of
+        :func:`check_repose_inputs` and the plate-edge warning.
 
     Raises
     ------
@@ -344,9 +399,9 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
     wall_start = time.perf_counter()
     if out_dir is not None:
         prepare_output_dir(out_dir, what="repose output folder")
-    check_repose_inputs(config)
+    notes = check_repose_inputs(config)
 
-    def clear() -> None:  # after the fill, before the first step: refusals keep old results
+    def clear() -> None:  # after the refusals (the cylinder's fit of the settled bed too)
         if out_dir is not None:
             clear_previous_outputs(out_dir)
 
@@ -389,7 +444,7 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
         setup=config.setup, profile=profile, image=image, particle_count=heap.particle_count,
         simulated_time=heap.simulated_time, settle_time=heap.outcome.settle_time,
         settled=heap.outcome.settled, wall_time=time.perf_counter() - wall_start)
-    message = heap.message
+    message = "; ".join(filter(None, [heap.message, *notes]))
     if result.base_radius >= PLATE_EDGE_FRACTION * plate_radius:
         # the plate's edge, not the heap's toe, ends the profile: the angle depends on
         # the plate size (the DEM plate is an infinite plane; only the measurement crops)

@@ -99,6 +99,34 @@ def scene_templates(config) -> tuple:
     return tuple(makers[name]() for name in config.mix.templates)
 
 
+DENSEST_SOLID_FRACTION = 0.74
+"""Solid fraction of the densest packing of equal spheres [-]. Poured beds of near-equal
+particles are random packings, 0.55-0.64 for spheres, and the factory's random fill stops
+near :data:`RANDOM_FILL_SOLID_FRACTION`, so a count that would not fit a container even
+at this fraction cannot fit it at all: the lab tests refuse such a count before the fill
+(the repose cylinder, the slip fill box)."""
+
+RANDOM_FILL_SOLID_FRACTION = 0.23
+"""Solid fraction at which the factory's random fill of the default mix stops [-], for
+messages only (never to refuse: it varies with the seed and the container). Measured
+2026-12-25 filling the slip test's 282 x 182 mm box with no count limit, seeds 0 and 1:
+0.23 at 30 and 45 mm high (309-311 and 466-473 particles), 0.26 at 90 mm (1053-1057)."""
+
+
+def mean_particle_volume(config) -> float:
+    """Expected volume of one particle of ``config.mix`` [m^3], as the factory draws them
+    (:func:`soilbin.dem.factory.factory_fill`): the shares are the count shares with
+    ``fraction_basis = "count"``; with ``"mass"`` the count share of a template is its
+    mass share over its mass (one density: over its volume)."""
+    from soilbin.dem.clumps import clump_mass_properties
+
+    volumes = np.array([clump_mass_properties(t).volume for t in scene_templates(config)])
+    shares = np.asarray(config.mix.fractions, float)
+    if config.mix.fraction_basis == "mass":
+        shares = shares / volumes
+    return float(np.dot(shares / shares.sum(), volumes))
+
+
 def scene_builder(config):
     """A model builder with the soil and plate materials and their contact pairs.
 
@@ -116,8 +144,11 @@ def scene_builder(config):
     return builder
 
 
-def scene_fill(config, *, region, count: int, seed_offset: int = 0):
-    """Place ``count`` particles of the configured mix in ``region`` without overlaps.
+def scene_fill(config, *, region, count: int, seed_offset: int = 0,
+               enlarge: str = "enlarge the container"):
+    """Place ``count`` particles of the configured mix in ``region`` without overlaps
+    (``enlarge``: what the refusal tells the user to enlarge, after "lower
+    particle_count or").
 
     Raises
     ------
@@ -134,7 +165,7 @@ def scene_fill(config, *, region, count: int, seed_offset: int = 0):
     if fill.count < count:
         raise InputError(f"particle_count = {count}: only {fill.count} particles fit the fill "
                          f"region ({fill.region_volume * 1e6:.4g} cm^3); lower particle_count "
-                         "or enlarge the container")
+                         f"or {enlarge}")
     return fill
 
 

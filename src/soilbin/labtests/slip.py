@@ -40,11 +40,14 @@ from soilbin.errors import SimulationError
 from soilbin.labtests.config import SCALE_PARTICLE_COUNTS, SlipTestConfig
 from soilbin.labtests.results import SlipResult
 from soilbin.labtests.scene import (
+    DENSEST_SOLID_FRACTION,
     PLATE_MATERIAL_NAME,
+    RANDOM_FILL_SOLID_FRACTION,
     SOIL_MATERIAL_NAME,
     check_device,
     clear_previous_outputs,
     equivalent_radius,
+    mean_particle_volume,
     particle_centres,
     particle_count,
     run_until_settled,
@@ -118,7 +121,6 @@ def run_slip_test(config: SlipTestConfig, *, out_dir: str | Path | None = None,
         If the layer does not settle before ``settle.max_time`` (the tilt would start
         from a moving bed), or on a blow-up.
     """
-    from soilbin.dem.factory import FillRegionBox
     from soilbin.dem.kinematics import KinematicsFixed, KinematicsTilt, pose_at
     from soilbin.labtests.slip_measure import (
         SlideNotReachedError,
@@ -133,10 +135,8 @@ def run_slip_test(config: SlipTestConfig, *, out_dir: str | Path | None = None,
         prepare_output_dir(out_dir, what="slip output folder")
     check_slip_inputs(config, fixed_rotation=fixed_rotation)
     length, width = slip_plate_size(config)
-    margin = max(t.bounding_radius for t in scene_templates(config))
-    region = FillRegionBox(lower=(-length / 2 + margin, -width / 2 + margin, FILL_GAP),
-                           upper=(length / 2 - margin, width / 2 - margin, config.layer_height))
-    fill = scene_fill(config, region=region, count=config.resolved_particle_count)
+    fill = scene_fill(config, region=slip_fill_box(config), count=config.resolved_particle_count,
+                      enlarge="raise layer_height_mm, plate_length_mm or plate_width_mm")
     if out_dir is not None:  # after the refusals, before the first step
         clear_previous_outputs(out_dir)
 
@@ -223,10 +223,65 @@ def run_slip_test(config: SlipTestConfig, *, out_dir: str | Path | None = None,
     return result
 
 
-def check_slip_inputs(config: SlipTestConfig, *, fixed_rotation: bool = False) -> None:
+def slip_fill_box(config: SlipTestConfig):
+    """The box the layer is placed in (a :class:`~soilbin.dem.factory.FillRegionBox`):
+    the plate of the run (:func:`slip_plate_size`) less the largest template's bounding
+    radius at each edge, from :data:`FILL_GAP` above the plate up to ``layer_height``."""
+    from soilbin.dem.factory import FillRegionBox
+
+    length, width = slip_plate_size(config)
+    margin = max(t.bounding_radius for t in scene_templates(config))
+    return FillRegionBox(lower=(-length / 2 + margin, -width / 2 + margin, FILL_GAP),
+                         upper=(length / 2 - margin, width / 2 - margin, config.layer_height))
+
+
+def _check_layer_fits(config: SlipTestConfig) -> None:
+    """Refuse a count the fill box cannot hold even at the densest packing of spheres
+    (:data:`~soilbin.labtests.scene.DENSEST_SOLID_FRACTION`, the cylinder's rule in the
+    repose test). A count under that bound may still not fit (the random fill stops near
+    :data:`~soilbin.labtests.scene.RANDOM_FILL_SOLID_FRACTION`, with the seed): the fill
+    then refuses it, naming how many it placed."""
+    from soilbin.errors import InputError
+
+    box = slip_fill_box(config)
+    sides = [hi - lo for lo, hi in zip(box.lower, box.upper, strict=True)]
+    for key, side, plate in (("plate_length_mm", sides[0], config.plate_length_mm),
+                             ("plate_width_mm", sides[1], config.plate_width_mm)):
+        if side <= 0.0:
+            inset = 2e3 * max(t.bounding_radius for t in scene_templates(config))
+            raise InputError(f"{key} = {plate:g} mm: the plate (as the run sizes it) must "
+                             f"exceed twice the largest particle's bounding radius "
+                             f"({inset:.3g} mm), the fill box's inset")
+    volume = math.prod(sides)
+    mean_volume = mean_particle_volume(config)
+    most = math.floor(DENSEST_SOLID_FRACTION * volume / mean_volume)
+    count = config.resolved_particle_count
+    if count > most:
+        scaled = "" if config.particle_count is not None else f", as scaled at {config.scale}"
+        raise InputError(
+            f"particle_count = {count}: the fill box over the plate, "
+            f"{sides[0] * 1e3:.4g} x {sides[1] * 1e3:.4g} x {sides[2] * 1e3:.4g} mm "
+            f"(plate_length_mm x plate_width_mm{scaled}, in by the largest particle's "
+            f"bounding radius at each edge; layer_height_mm = {config.layer_height_mm:g} mm "
+            f"less the {FILL_GAP * 1e3:g} mm gap), holds at most {most} particles even packed "
+            f"as densely as spheres can be (solid fraction {DENSEST_SOLID_FRACTION}), and "
+            f"the random fill places fewer (about "
+            f"{math.floor(RANDOM_FILL_SOLID_FRACTION * volume / mean_volume)}, at a solid "
+            f"fraction near {RANDOM_FILL_SOLID_FRACTION:g}); lower particle_count or raise "
+            "layer_height_mm, plate_length_mm or plate_width_mm")
+
+
+def check_slip_inputs(config: SlipTestConfig, *, fixed_rotation: bool = False) -> list[str]:
     """The cheap refusals of a slip run, before any output is cleared or any particle
     placed: ``device = "cuda"`` without a GPU, a ``layer_height_mm`` below one particle
-    size plus the gap, ``fixed_rotation`` with clumps.
+    size plus the gap, a count the fill box cannot hold even at the densest packing,
+    ``fixed_rotation`` with clumps.
+
+    Returns
+    -------
+    list of str
+        Warnings: none for the slip test (the same shape as
+        :func:`soilbin.labtests.repose.check_repose_inputs`).
 
     Raises
     ------
@@ -240,9 +295,11 @@ def check_slip_inputs(config: SlipTestConfig, *, fixed_rotation: bool = False) -
         raise InputError(f"layer_height_mm = {config.layer_height_mm} mm: must exceed one "
                          f"particle size ({2e3 * margin:.3g} mm) plus the "
                          f"{FILL_GAP * 1e3:g} mm gap")
+    _check_layer_fits(config)
     if fixed_rotation and tuple(config.mix.templates) != ("single",):
         raise InputError("fixed_rotation: only for single spheres (mix.templates = "
                          "['single'])")
+    return []
 
 
 def _build_stage(config: SlipTestConfig, *, fill, length: float, width: float, motion,

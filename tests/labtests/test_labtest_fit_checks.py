@@ -1,0 +1,196 @@
+"""Whether the particles fit, checked as early as it can be known: the slip fill box and
+the repose cylinder at the densest packing before the fill, the settled repose bed
+before the earlier run's files go, and the full-scale funnel heap against the outlet
+(a warning before the run). No simulation runs here."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import soilbin.labtests.repose as repose_module
+import soilbin.labtests.slip as slip_module
+from soilbin.errors import InputError
+from soilbin.labtests.config import ReposeTestConfig, SlipTestConfig, load_repose_config
+from soilbin.labtests.scene import (
+    DENSEST_SOLID_FRACTION,
+    LABTEST_OUTPUT_FILES,
+    SettleOutcome,
+    mean_particle_volume,
+    scene_templates,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+FUNNEL_EXAMPLE = ROOT / "examples" / "labtests" / "repose_funnel.toml"
+
+
+def _no_fill(*args, **kwargs):
+    raise AssertionError("the fill ran: the input should have been refused before it")
+
+
+def _earlier_run(out: Path) -> None:
+    out.mkdir()
+    for name in LABTEST_OUTPUT_FILES:
+        (out / name).write_text("from the earlier run")
+
+
+def _untouched(out: Path) -> bool:
+    return all((out / name).read_text() == "from the earlier run"
+               for name in LABTEST_OUTPUT_FILES)
+
+
+def test_a_slip_count_the_fill_box_cannot_hold_is_refused_before_the_fill(monkeypatch):
+    """5000 particles in the default slip box went to the fill, which placed ~470 and
+    then refused; now refused first, naming the count, the box and the most that fit."""
+    monkeypatch.setattr(slip_module, "scene_fill", _no_fill)
+    with pytest.raises(InputError) as info:
+        slip_module.run_slip_test(SlipTestConfig(particle_count=5000))
+    message = str(info.value)
+    for words in ("particle_count = 5000", "282 x 182 x 44.5 mm", "layer_height_mm = 45 mm",
+                  "holds at most 1507 particles", f"solid fraction {DENSEST_SOLID_FRACTION}",
+                  "the random fill places fewer (about 468"):
+        assert words in message, (words, message)
+
+
+def test_a_slip_plate_narrower_than_the_inset_is_refused_by_name(monkeypatch):
+    """Two sides below the inset made a box of positive volume from two negative sides."""
+    monkeypatch.setattr(slip_module, "scene_fill", _no_fill)
+    for key in ("plate_length_mm", "plate_width_mm"):
+        with pytest.raises(InputError, match=rf"{key} = 10 mm: .* must exceed twice the "
+                           r"largest particle's bounding radius \(18 mm\)"):
+            slip_module.check_slip_inputs(SlipTestConfig(**{key: 10.0}))
+
+
+def test_the_slip_box_bound_never_refuses_a_count_the_fill_places():
+    """The bound is the densest packing: the random fill (no count limit) of the default
+    box places about a third of it, and that count passes the check."""
+    from soilbin.dem.factory import factory_fill
+
+    config = SlipTestConfig()
+    box = slip_module.slip_fill_box(config)
+    fill = factory_fill(region=box, templates=scene_templates(config),
+                        fractions=config.mix.fractions, solid_density=config.soil.density,
+                        seed=0, target_count=1_000_000)
+    slip_module.check_slip_inputs(config.model_copy(update={"particle_count": fill.count}))
+    volume = float(np.prod(np.subtract(box.upper, box.lower)))
+    assert fill.count < 0.5 * DENSEST_SOLID_FRACTION * volume / mean_particle_volume(config)
+    # the run's box is the checked one (the plate of the scale, the inset, the gap)
+    full = SlipTestConfig(scale="full")
+    wide = slip_module.slip_fill_box(full)
+    assert wide.upper[0] - wide.lower[0] == pytest.approx(2 * 0.3 - 2 * 0.009)
+    slip_module.check_slip_inputs(full)
+
+
+def test_the_particle_volume_follows_the_fill_basis():
+    """With mass fractions the factory draws more of the lighter template: the expected
+    volume per particle is the harmonic mean, not the arithmetic one (which overstated
+    the repose bed's lower bound and refused counts that could fit)."""
+    from soilbin.dem.clumps import clump_mass_properties
+
+    mix = {"templates": ["single", "two_sphere"], "fractions": [1.0, 1.0]}
+    by_count = ReposeTestConfig(particle_count=5100, mix=mix)
+    by_mass = ReposeTestConfig(particle_count=5100, mix={**mix, "fraction_basis": "mass"})
+    v = [clump_mass_properties(t).volume for t in scene_templates(by_count)]
+    assert mean_particle_volume(by_count) == pytest.approx(0.5 * (v[0] + v[1]))
+    assert mean_particle_volume(by_mass) == pytest.approx(2.0 / (1.0 / v[0] + 1.0 / v[1]))
+    # 5100 lie between the two bounds of the 180 x 300 mm cylinder (5034 and 5230)
+    with pytest.raises(InputError, match="packed as densely"):
+        repose_module.check_repose_inputs(by_count)
+    assert repose_module.check_repose_inputs(by_mass) == []
+
+
+def _real_small_fill(config):
+    from soilbin.dem.factory import FillRegionCylinder
+
+    region = FillRegionCylinder(base_centre=(0.0, 0.0, 0.001), radius=0.08, height=0.1)
+    from soilbin.labtests.scene import scene_fill
+
+    return scene_fill(config, region=region, count=config.resolved_particle_count), 0.1
+
+
+class _Solver:
+    dt = 1e-5
+
+
+def test_a_bed_settled_too_tall_keeps_the_earlier_results(tmp_path, monkeypatch):
+    """The bed's settled height is known only once it has settled (the packing decides;
+    the densest-packing bound refuses before the fill only what cannot fit at all). That
+    refusal came after the earlier run's files had been removed: now they stay, and the
+    message says how many would fit at the packing the bed settled to."""
+    config = ReposeTestConfig(particle_count=60, mix={"templates": ["single"],
+                                                      "fractions": [1.0]})
+    monkeypatch.setattr(repose_module, "_fill_column",
+                        lambda config, **kw: _real_small_fill(config))
+    monkeypatch.setattr(repose_module, "scene_solver", lambda model, **kw: _Solver())
+    _, height, _ = repose_module._cylinder_size(config)
+
+    def too_tall(solver, state, **kwargs):  # a bed that settled 1.5 cylinders high
+        state.position[:, 2] *= 1.5 * height / float(np.max(state.position[:, 2]))
+        return SettleOutcome(True, 0.5, 0.5, "")
+
+    monkeypatch.setattr(repose_module, "run_until_settled", too_tall)
+    out = tmp_path / "out"
+    _earlier_run(out)
+    with pytest.raises(InputError) as info:
+        repose_module.run_repose_test(config, out_dir=out)
+    assert _untouched(out)
+    message = str(info.value)
+    for words in ("particle_count = 60: the settled bed stands", "above the cylinder's height "
+                  "300 mm", "at the solid fraction it settled to", "particles fit"):
+        assert words in message, (words, message)
+
+
+def test_the_full_scale_funnel_heap_is_warned_about_before_the_run():
+    """The full-scale funnel (12000 particles, the outlet 150 mm above the plate as
+    written) builds a heap of 170-223 mm at 25-35 deg; the default (3000: measured 110.1
+    mm at 30.93 deg, estimated 126 mm) and tiny (300 under a 69.6 mm outlet) do not."""
+    example = load_repose_config(FUNNEL_EXAMPLE)
+    for scale in ("tiny", "default"):
+        assert repose_module.check_repose_inputs(
+            example.model_copy(update={"scale": scale})) == []
+    assert repose_module.check_repose_inputs(ReposeTestConfig(setup="funnel")) == []
+    full = example.model_copy(update={"scale": "full"})
+    (warning,) = repose_module.check_repose_inputs(full)
+    for words in ("funnel.outlet_height_mm = 150 mm", "12000 particles may reach the funnel "
+                  "outlet", "170-223 mm high at 25-35 deg", "above 223 mm"):
+        assert words in warning, (words, warning)
+    # the estimate errs high against the measured default funnel heap
+    default = example.model_copy(update={"scale": "default"})
+    assert repose_module.funnel_heap_height(default, angle_deg=30.93) > 0.1101
+    # a raised outlet passes
+    raised = full.model_copy(update={"funnel": full.funnel.model_copy(
+        update={"outlet_height_mm": 230.0})})
+    assert repose_module.check_repose_inputs(raised) == []
+
+
+def test_the_funnel_warning_reaches_the_cli_before_the_run_and_the_result(
+        tmp_path, capsys, monkeypatch):
+    from soilbin.cli import main
+
+    seen = {}
+
+    def runner(config, **kwargs):
+        seen["stderr"] = capsys.readouterr().err
+        raise InputError("stop here")
+
+    monkeypatch.setattr(repose_module, "run_repose_test", runner)
+    assert main(["labtest", "repose", str(FUNNEL_EXAMPLE), "--scale", "full"]) == 2
+    assert "soilbin labtest repose: warning: funnel.outlet_height_mm = 150 mm" in seen["stderr"]
+    monkeypatch.undo()
+    # the runner's result carries it (a campaign reads the record, not stderr)
+    r = 0.006
+    g = np.arange(-0.1, 0.1 + 1e-9, 2 * r)
+    x, y = (a.ravel() for a in np.meshgrid(g, g))
+    keep = np.hypot(x, y) <= 0.1
+    centres = np.column_stack([x[keep], y[keep],
+                               (0.1 - np.hypot(x[keep], y[keep])) * np.tan(0.5) + r])
+    heap = repose_module._Heap(centres=centres, radii=np.full(len(centres), r),
+                               particle_count=len(centres),
+                               outcome=SettleOutcome(True, 1.0, 1.0, ""), simulated_time=1.0,
+                               message="")
+    monkeypatch.setattr(repose_module, "_funnel", lambda config, **kw: heap)
+    result = repose_module.run_repose_test(load_repose_config(FUNNEL_EXAMPLE).model_copy(
+        update={"scale": "full"}))
+    assert "may reach the funnel outlet" in result.message
