@@ -122,7 +122,8 @@ def _run(args: argparse.Namespace) -> int:
                                 progress=progress)
     if soil_bin.message:
         print(f"soilbin till: warning: soil bin: {soil_bin.message}", file=sys.stderr)
-    setup = build_tillage(scene, soil_bin)
+    # the roller the check built: the same configuration, not built a second time
+    setup = build_tillage(scene, soil_bin, roller=plan["roller"])
     summary, _ = run_tillage(setup, out_dir=args.out, progress=progress,
                              plots=not args.no_plots)
     record = summary.as_dict()
@@ -157,6 +158,9 @@ def _run(args: argparse.Namespace) -> int:
           f"{summary.cutting_resistance_error * 100:+.1f} %")
     if summary.contact_warning:
         print(f"warning: {summary.contact_warning}")
+    for warning in summary.warnings:
+        # printed on stderr before the settling too; here beside the figures it qualifies
+        print(f"warning: {warning}")
     if summary.summary_json:
         from pathlib import Path
 

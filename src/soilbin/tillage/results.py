@@ -180,6 +180,9 @@ class TillageSummary:
     blade); ``full_width_*`` scale them to the real roller's width by
     ``full_width_factor``. ``blade_touched_soil`` is false when no blade had a load at
     any step: every load is then zero because the blades never reached the soil.
+    ``warnings`` holds the scene's warnings that ``soilbin till`` also prints on stderr
+    (:func:`soilbin.tillage.scene.plan_run`: blades partly outside the bin, whose
+    tilled width is clipped); empty when there are none.
     """
 
     mean_cutting_resistance_N: float
@@ -233,6 +236,7 @@ class TillageSummary:
     plots: list = field(default_factory=list)
     pvd_particles: str = ""
     pvd_meshes: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
 
     def as_dict(self) -> dict:
         """JSON-ready dictionary."""

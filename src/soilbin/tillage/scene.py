@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from pathlib import Path
 from typing import ClassVar, Literal
 
@@ -298,6 +299,9 @@ class TillageSetup:
         Tracked particle of each layer (particle index, free spheres then clumps).
     particle_size : float
         Equivalent diameter of the mean particle [m].
+    warnings : list of str
+        The plan's warnings (:func:`plan_run`: blades partly outside the bin), carried
+        into the summary (``warnings`` in ``summary.json``); empty when none.
     """
 
     scene: TillageScene
@@ -320,6 +324,7 @@ class TillageSetup:
     layer_masks: dict
     tracked: dict
     particle_size: float
+    warnings: list = dataclass_field(default_factory=list)
 
     @property
     def period(self) -> float:
@@ -442,7 +447,8 @@ def check_scene(scene: TillageScene) -> dict:
     placement checked, so that a mistake in the scene is reported before minutes (hours
     at full scale) of settling. ``soilbin till`` (and ``--estimate``) and
     ``soilbin compare-cut --run`` call it first; :func:`build_tillage` checks again on
-    the settled bin.
+    the settled bin, with the roller built here (``plan["roller"]``, which ``soilbin
+    till`` passes on) instead of building it a second time.
 
     Returns
     -------
@@ -472,7 +478,7 @@ def _stage_model(soil_bin, *, roller, motion, axis_point):
     return model
 
 
-def build_tillage(scene: TillageScene, soil_bin) -> TillageSetup:
+def build_tillage(scene: TillageScene, soil_bin, *, roller=None) -> TillageSetup:
     """Build the stages of a tillage run on a settled bin (SI inside).
 
     Parameters
@@ -481,6 +487,15 @@ def build_tillage(scene: TillageScene, soil_bin) -> TillageSetup:
         The (scaled) scene; ``scene.bin`` must be the bin's configuration.
     soil_bin : SoilBin
         From :func:`soilbin.tillage.soil_bin.prepare_soil_bin`.
+    roller : RollerAssembly, optional
+        The roller of ``scene.roller``, already built (``check_scene(scene)["roller"]``,
+        as ``soilbin till`` passes it): reused instead of built again (the assembly is
+        immutable; its meshes are copied to the axis for each stage). None: built here.
+
+    Raises
+    ------
+    ValueError
+        ``roller`` was built from another configuration than ``scene.roller``.
     """
     from soilbin.dem.kinematics import KinematicsTranslationRotation
     from soilbin.dem.solver import make_solver
@@ -491,7 +506,11 @@ def build_tillage(scene: TillageScene, soil_bin) -> TillageSetup:
 
     kin = scene.kinematics
     size = bin_particle_size(soil_bin.config)
-    plan = plan_run(scene, surface=soil_bin.surface_height, particle_size=size)
+    if roller is not None and roller.config != scene.roller:
+        raise ValueError("build_tillage: the roller given was built from another "
+                         "configuration than scene.roller")
+    plan = plan_run(scene, surface=soil_bin.surface_height, particle_size=size,
+                    roller=roller)
     roller = plan["roller"]
     c0 = plan["axis_start"]
     run = scene.run
@@ -554,4 +573,5 @@ def build_tillage(scene: TillageScene, soil_bin) -> TillageSetup:
                         average_start=plan["average_start"],
                         average_end=plan["average_end"], surface=surface, depth=depth,
                         half_chord=plan["half_chord"], blade_y_range=(y_lo, y_hi),
-                        layer_masks=masks, tracked=tracked, particle_size=size)
+                        layer_masks=masks, tracked=tracked, particle_size=size,
+                        warnings=list(plan["warnings"]))

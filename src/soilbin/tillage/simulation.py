@@ -319,7 +319,7 @@ def _summarise(setup, series, *, recorder, model, state, initial, final, masses,
         disturbed_particles=int(moved.sum()),
         disturbed_volume_m3=float(masses[moved].sum() / bulk),
         disturbed_cross_section_mm2=area * 1e6, tilled_depth_mm=kin.depth_mm,
-        soil_bin=setup.soil_bin.as_dict())
+        soil_bin=setup.soil_bin.as_dict(), warnings=list(setup.warnings))
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         paths["timeseries_csv"] = str(write_columns_csv(out / "timeseries.csv",
