@@ -52,7 +52,10 @@ def test_till_estimate_full_scale():
     # the study's trough holds ~1e5 particles of these sizes (spec section 7)
     assert 5e4 < record["particles"] < 3e5
     assert record["sphere_steps"] == pytest.approx(
-        record["spheres"] * (record["settle_steps"] + record["run_steps"]))
+        record["spheres"] * record["run_steps"] + record["settle_sphere_steps"])
+    # the fill stage settles the overfill (0.15) too, struck off after it
+    settled_only = record["spheres"] * record["settle_steps"]
+    assert settled_only < record["settle_sphere_steps"] < 1.15 * settled_only
 
 
 def test_till_estimate_refuses_a_rate_that_is_not_positive():

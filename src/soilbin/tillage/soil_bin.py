@@ -318,6 +318,12 @@ def estimated_particle_count(config: SoilBinConfig, *,
     return int(round(volume * solid_fraction / mean_particle_volume(config)))
 
 
+def fill_particle_count(config: SoilBinConfig) -> int:
+    """Particles placed by the fill, before the strike-off: the settled estimate plus
+    ``overfill`` [-]."""
+    return int(math.ceil(estimated_particle_count(config) * (1.0 + config.overfill)))
+
+
 def particle_masses(model) -> np.ndarray:
     """Mass of each particle (free spheres, then clumps) [kg], shape (p,)."""
     free = model.gravity_mass > 0
@@ -520,7 +526,7 @@ def _fill(config: SoilBinConfig):
     from soilbin.dem.factory import FillRegionBox, factory_fill
 
     templates = bin_templates(config)
-    count = int(math.ceil(estimated_particle_count(config) * (1.0 + config.overfill)))
+    count = fill_particle_count(config)
     margin = 1.01 * max(t.bounding_radius for t in templates)
     L, W = config.length, config.width
     area = (L - 2 * margin) * (W - 2 * margin)
@@ -563,6 +569,20 @@ def soil_bin_path(config: SoilBinConfig, *, cache_dir: str | Path | None,
         return None
     key = soil_bin_key(config) if key is None else key
     return Path(cache_dir) / f"soil-bin-{key[:24]}.npz"
+
+
+def settle_stage_limits(config: SoilBinConfig) -> list[tuple[str, float]]:
+    """The settle stages of :func:`prepare_soil_bin` and the longest simulated time of
+    each [s]: the fill until ``settle.max_time``, the re-settle after the strike-off for
+    ``resettle_max_time``, and (``target_bulk_density`` set) the re-settle at the target
+    density for ``resettle_max_time`` again. A stage ends sooner when the settle criteria
+    hold; each runs in whole checks (``settle.check_interval``), so past its cap by less
+    than one check."""
+    stages = [("fill", float(config.settle.max_time)),
+              ("struck off", float(config.resettle_max_time))]
+    if config.target_bulk_density is not None:
+        stages.append(("at target density", float(config.resettle_max_time)))
+    return stages
 
 
 def prepare_soil_bin(config: SoilBinConfig, *, cache_dir: str | Path | None,
