@@ -129,7 +129,7 @@ def test_cli_json_exit_status(tmp_path, capsys, monkeypatch, labtest, key, ok):
     runner = "run_repose_test" if labtest == "repose" else "run_slip_test"
     module = repose_module if labtest == "repose" else slip_module
     monkeypatch.setattr(module, runner, lambda config, **kwargs: _Result())
-    monkeypatch.setattr(module, f"check_{labtest}_inputs", lambda config: None)
+    monkeypatch.setattr(module, f"check_{labtest}_inputs", lambda config: [])  # no warnings
     status = main(["labtest", labtest, str(tmp_path / "unused.toml"), "--json"])
     record = json.loads(capsys.readouterr().out)
     assert record[key] is ok
