@@ -60,3 +60,29 @@ def test_estimated_settle_steps_are_those_of_a_bin_that_runs_to_its_caps(tiny_sc
     assert not prepared.settled
     assert record["settle_steps"] == prepared.settle_steps > 0
     assert record["settle_simulated_s"] == pytest.approx(prepared.settle_time, rel=1e-9)
+
+
+def test_estimate_reads_mass_fractions_as_the_fill_draws_them(tmp_path, capsys):
+    # A mix by mass with mass shares = count shares x template volume is the same mix as
+    # the one by count: the same particles and spheres (review 2026-12-25: the spheres
+    # per particle read mass shares as count shares).
+    from soilbin.dem.clumps import clump_mass_properties
+    from soilbin.tillage.scene import load_scene
+    from soilbin.tillage.soil_bin import bin_templates
+
+    count_shares = (0.5, 0.3, 0.2)
+    scene, _ = load_scene(FIELD_SCENE)
+    volumes = [clump_mass_properties(t).volume for t in bin_templates(scene.bin)]
+    mass_shares = [c * v for c, v in zip(count_shares, volumes, strict=True)]
+    text = FIELD_SCENE.read_text(encoding="utf-8")
+    assert "[bin.mix]" not in text and "\n[bin]\n" in text
+    records = {}
+    for basis, shares in (("count", count_shares), ("mass", mass_shares)):
+        path = tmp_path / f"{basis}.toml"
+        path.write_text(text + f"\n[bin.mix]\nfractions = {list(shares)}\n"
+                        f"fraction_basis = \"{basis}\"\n", encoding="utf-8")
+        records[basis] = _estimate(capsys, path)
+    assert records["mass"]["particles"] == records["count"]["particles"]
+    assert records["mass"]["spheres"] == records["count"]["spheres"]
+    # the shares differ from an even mix: the check has something to tell apart
+    assert records["count"]["spheres"] != round(records["count"]["particles"] * 2.0)

@@ -95,12 +95,13 @@ def estimate_run(scene, *, rate: float, plan: dict | None = None,
         fill_particle_count,
         settle_stage_limits,
         soil_bin_path,
+        template_count_shares,
     )
 
     config = scene.bin
     templates = bin_templates(config)
-    w = np.asarray(config.mix.fractions, float)
-    spheres_per = float(np.sum(w / w.sum() * np.array([t.sphere_count for t in templates])))
+    shares, _ = template_count_shares(config)
+    spheres_per = float(np.sum(shares * np.array([t.sphere_count for t in templates])))
     count = estimated_particle_count(config)
     density = config.soil.density
     if config.target_bulk_density is not None:

@@ -300,15 +300,23 @@ def bin_templates(config: SoilBinConfig) -> tuple:
                  for t in templates)
 
 
-def mean_particle_volume(config: SoilBinConfig) -> float:
-    """Expected solid volume of one particle of the mix [m^3]."""
+def template_count_shares(config: SoilBinConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Count share [-] and solid volume [m^3] of each template of the mix, as the fill
+    draws them (``fraction_basis = "mass"``: a mass share over the template's volume, one
+    density for all)."""
     from soilbin.dem.clumps import clump_mass_properties
 
     volumes = np.array([clump_mass_properties(t).volume for t in bin_templates(config)])
     w = np.asarray(config.mix.fractions, float)
-    probs = w / w.sum() if config.mix.fraction_basis == "count" else (w / volumes) / np.sum(
-        w / volumes)
-    return float(np.sum(probs * volumes))
+    if config.mix.fraction_basis == "mass":
+        w = w / volumes
+    return w / w.sum(), volumes
+
+
+def mean_particle_volume(config: SoilBinConfig) -> float:
+    """Expected solid volume of one particle of the mix [m^3]."""
+    shares, volumes = template_count_shares(config)
+    return float(np.sum(shares * volumes))
 
 
 def estimated_particle_count(config: SoilBinConfig, *,
