@@ -48,10 +48,11 @@ If no root with q >= 0 exists the stress returns to the apex (s = 0, F(p, 0) = 0
 Finally the tension cut-off caps the mean stress: ``p <= sigma_t`` (Bui et al. 2008,
 eq. 25: the hydrostatic part is shifted, the deviatoric part kept).
 
-The energy removed by the return mapping per unit volume,
-``psi(sigma_trial) - psi(sigma_new)`` with the elastic energy density
-``psi = p^2 / (2 K_b) + J2 / (2 G)``, is the plastic work (the trapezoidal form of
-sigma : d eps_p).
+The plastic work of a step is not computed here: the rate pass
+(:func:`soilbin.sph.equations.stress_update`) books, for a particle that yielded, the
+stress work minus the change of its stored elastic energy,
+``V^n sigma^n : L dt - (V^{n+1} psi(sigma^{n+1}) - V^n psi(sigma^n))``, with the elastic
+energy density ``psi = p^2 / (2 K_b) + J2 / (2 G)`` (docs/sph.md, section 7).
 """
 
 from __future__ import annotations

@@ -216,8 +216,9 @@ def kick(v, acc, acc_contact, mass, kind, gx, gy, gz, damping, dt, dim, v_new, p
     In 2D (plane strain in x-z) the y component is held at zero: with no neighbours out of
     the plane, a compressive sigma_yy would otherwise push particles out of it.
 
-    ``power`` (n, 4) receives the mid-step powers [W] of gravity, contact, damping and the
-    total force, each ``m a . (v^{n-1/2} + v^{n+1/2}) / 2``.
+    ``power`` (n, 4) receives the mid-step powers [W] of gravity, contact and damping,
+    each ``m a . (v^{n-1/2} + v^{n+1/2}) / 2``, in its first three columns; the fourth
+    is set to 0 (not used).
     The damping acts on the mid-step velocity, ``a_d = -damping v^n``, solved implicitly.
     """
     n = v.shape[0]

@@ -31,7 +31,9 @@ class EnergyLedger:
     damping_work : float
         Work of the background velocity damping (negative).
     plastic_work : float
-        Energy dissipated by plasticity (removed by the return mapping).
+        Energy dissipated by plasticity: over the steps a particle yields, the stress
+        work minus the change of its stored elastic energy,
+        ``V^n sigma^n : L dt - (V^{n+1} psi^{n+1} - V^n psi^n)`` (docs/sph.md, section 7).
     lost_energy : float
         Kinetic and elastic energy carried out of the bin by the soil particles that
         left it (``KIND_LOST``).

@@ -5,8 +5,8 @@ size when ``SOILBIN_TEST_SCALE=reduced`` (see :mod:`soilbin.sph.benchmarks`).
 
 Bands and their sources
 -----------------------
-* Kernel normalisation: ``sum_j V_j W_ij = 1`` on a lattice, 1e-3 (the lattice sum of a
-  C2 kernel with h = 1.2 dx differs from the integral by less than that).
+* Kernel normalisation: ``sum_j V_j W_ij = 1`` on a lattice, 1e-2 (the lattice sum of
+  the 3D cubic spline with h = 1.2 dx differs from the integral by less than that).
 * Elastic column: ``sigma_zz = -rho g depth`` within 3 % and ``K0 = nu/(1-nu)`` within 1 %
   (the issue asks for "a few percent"; the SPH surface layer carries a half-spacing
   error, which the 3 % band covers for rows deeper than 2 dx).
@@ -29,14 +29,14 @@ Bands and their sources
   deposit is thinner than 2 dx (thinner sheets are below the kernel resolution).
   ``H_inf / H0 = 1`` within 5 %. The negative control (tests/sph) runs phi = 70 deg and
   must fall outside the phi = 19.8 deg band.
-* Flat-blade cutting: mean steady draft (travel 1.5 d to 2.5 d) within 25 % of the McKyes
-  wedge theory including the surcharge of the soil heaped on the wedge (McKyes 1985,
-  ch. 4: ``P = gamma d^2 N_gamma + q d N_q``; the heap weight is measured from the SPH
-  particles above the original surface between the blade face and the failure-plane
-  outcrop, every step). Published comparisons of wedge theory with measured draft on wide
-  blades scatter by 20-30 % (McKyes 1985, ch. 4), the planar failure surface differs from
-  the log-spiral one by ~10 % at phi + delta ~ 40 deg, and the depth is resolved by
-  d/dx = 8 particles.
+* Flat-blade cutting: mean steady draft (travel from 1.5 d to the end) within 25 % of
+  the McKyes wedge theory including the surcharge of the soil heaped on the wedge
+  (McKyes 1985, ch. 4: ``P = gamma d^2 N_gamma + q d N_q``; the heap weight is measured
+  from the SPH particles above the original surface between the blade face and the
+  failure-plane outcrop, every step). Published comparisons of wedge theory with
+  measured draft on wide blades scatter by 20-30 % (McKyes 1985, ch. 4), the planar
+  failure surface differs from the log-spiral one by ~10 % at phi + delta ~ 40 deg, and
+  the depth is resolved by d/dx = 8 particles.
 * Energy balance: the work entering the soil (contact, gravity, wall stresses,
   viscosity, artificial stress) equals dKE + dE_el + W_p within 5 % of the blade work
   ("a few percent" in the issue). W_p is the stress work minus the elastic-energy change
