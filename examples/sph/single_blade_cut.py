@@ -15,15 +15,32 @@ from pathlib import Path
 
 import numpy as np
 
+from soilbin.config import validate
+from soilbin.errors import InputError
 from soilbin.sph.cutting import run_cut
-from soilbin.sph.scene import CutScene, build_cut, scaled_scene
+from soilbin.sph.scene import CutScene, build_cut, check_cut, scaled_scene
 
 
-def main(duration: float = 0.25) -> dict:
+def tiny_scene(duration: float | str = 0.25) -> CutScene:
+    """The tiny default scene run for ``duration`` [s] (a number or the command line's
+    text) without VTK, validated: a bad duration is an
+    :class:`~soilbin.errors.InputError`."""
+    if isinstance(duration, str):
+        try:
+            duration = float(duration)
+        except ValueError:
+            raise InputError(f"DURATION_S = {duration!r}: must be a number of seconds, "
+                             "e.g. 0.25") from None
+    data = scaled_scene(CutScene(), scale="tiny").model_dump(mode="json")
+    data["run"].update(duration=duration, vtk=False)
+    scene = validate(CutScene, data, source="single_blade_cut.py DURATION_S")
+    check_cut(scene)  # e.g. a duration shorter than the sample interval
+    return scene
+
+
+def main(duration: float | str = 0.25) -> dict:
     """Run the tiny scene for ``duration`` [s]; return the summary as a dict."""
-    scene = scaled_scene(CutScene(), scale="tiny")
-    scene = scene.model_copy(update={"run": scene.run.model_copy(
-        update={"duration": duration, "vtk": False})})
+    scene = tiny_scene(duration)
     setup = build_cut(scene)
     with tempfile.TemporaryDirectory() as tmp:
         summary, series = run_cut(setup, scene=scene, out_dir=Path(tmp))
@@ -39,4 +56,8 @@ def main(duration: float = 0.25) -> dict:
 
 
 if __name__ == "__main__":
-    main(float(sys.argv[1]) if len(sys.argv) > 1 else 0.25)
+    try:
+        main(sys.argv[1] if len(sys.argv) > 1 else 0.25)
+    except InputError as exc:
+        print(f"single_blade_cut.py: error: {exc}", file=sys.stderr)
+        sys.exit(2)

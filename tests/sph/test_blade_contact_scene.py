@@ -13,6 +13,7 @@ import tomllib
 from importlib import resources
 
 import numpy as np
+import pytest
 
 from soilbin.config import validate
 from soilbin.dem.factory import _winding_inside  # the fills' inside test
@@ -110,4 +111,18 @@ def test_struck_soil_does_not_bounce_off_the_blade():
 
 def test_the_scene_damping_ratio_reaches_the_blade():
     scene = CutScene.model_validate({"contact": {"damping_ratio": 0.3}})
-    assert build_cut(scaled_scene(scene, scale="tiny")).blade.damping_ratio == 0.3
+    setup = build_cut(scaled_scene(scene, scale="tiny"))
+    assert setup.blade.damping_ratio == 0.3
+    # the tiny 150 mm bin in 20 mm cells is built 160 mm high: the surface, the blade's
+    # depth, the layers and the initial stress all count from that top (they counted
+    # from 150 mm, 10 mm under the top row's top, before 2026-12-25)
+    assert setup.surface == pytest.approx(0.16)
+    verts = setup.blade.vertices
+    tip_radius = float(np.hypot(verts[:, 0], verts[:, 2]).max())
+    assert setup.blade.centre0[2] == pytest.approx(0.16 - 0.1 + tip_radius)
+    soil = setup.model.kind == 0
+    z = setup.state.x[:, 2]
+    top = soil & np.isclose(z, z[soil].max())
+    assert z[soil].max() == pytest.approx(0.15)
+    assert setup.state.stress[top, 2] == pytest.approx(-1250.0 * 9.81 * 0.01)
+    assert all(mask.any() for mask in setup.layer_masks.values())

@@ -53,8 +53,10 @@ def test_blade_path_that_misses_the_bin_is_refused(x_mm, swept):
     assert f"over run.duration = 0.6 s at 800 m/h the blade (tip radius 246 mm) sweeps {swept}"\
         in text
     assert "outside the bin (0 .. 600 mm): it would never touch the soil" in text
-    # a start before the bin whose path reaches it is fine: 800 m/h x 0.6 s = 133 mm
-    check_cut(scene_of(kinematics={"axis_start_x_mm": -300.0}))
+    # a start before the bin whose path reaches it cuts through the x = 0 wall (800 m/h
+    # x 0.6 s = 133 mm): refused too, since 2026-12-25 (test_scene_refusals.py)
+    with pytest.raises(InputError, match="through the fixed wall of the bin"):
+        check_cut(scene_of(kinematics={"axis_start_x_mm": -300.0}))
 
 
 def test_blade_faster_than_half_the_wave_speed_is_refused():
@@ -137,7 +139,9 @@ def test_spacing_finer_than_the_blade_contact_warns():
         "reaches 0.75 dx into the blade, so it must be thinner than 1.5 dx, i.e. dx > 5.33 "
         "mm (docs/sph.md, section 5); soil pressed deeper into the blade gets no force and "
         "the loads may be too low",)
-    assert check_cut(scene_of(bin={"spacing_mm": 5.4})).warnings == ()
+    # (5.4 mm cells do not divide the bin: only the size warnings, since 2026-12-25)
+    assert not [w for w in check_cut(scene_of(bin={"spacing_mm": 5.4})).warnings
+                if "too fine" in w]
     assert check_cut(CutScene()).warnings == ()
 
 

@@ -22,9 +22,21 @@ from soilbin.sph.model import KIND_SOIL, KIND_WALL, NumericalParameters, SoilPar
 from soilbin.sph.state import SphState
 
 
+def lattice_cells(extent: float, spacing: float) -> int:
+    """Cells of ``spacing`` [m] a lattice lays along ``extent`` [m]: the nearest whole
+    number, halves rounded up (150 mm in 20 mm cells: 8, 145 mm in 10 mm: 15, whatever
+    the binary round-off of the ratio) [-]."""
+    return max(int(math.floor(extent / spacing + 0.5 + 1e-9)), 0)
+
+
+def lattice_extent(extent: float, spacing: float) -> float:
+    """The length [m] the lattice of :func:`lattice_cells` covers along ``extent`` [m]."""
+    return lattice_cells(extent, spacing) * spacing
+
+
 def _axis(lo: float, hi: float, spacing: float) -> np.ndarray:
     """Cell-centred lattice coordinates covering [lo, hi] [m]."""
-    count = int(round((hi - lo) / spacing))
+    count = lattice_cells(hi - lo, spacing)
     return lo + spacing * (np.arange(count) + 0.5)
 
 
@@ -41,7 +53,9 @@ def build_soil_box(*, dim: int, length: float, height: float, spacing: float,
     dim : int
         2 (plane strain, x-z) or 3.
     length : float
-        Inner length of the bin along x [m].
+        Inner length of the bin along x [m]. Like ``width``, ``height`` and
+        ``soil_length``, rounded to a whole number of cells (:func:`lattice_extent`):
+        the walls, the surface and the initial stress are those of the lattice built.
     height : float
         Soil height [m].
     spacing : float
@@ -81,6 +95,11 @@ def build_soil_box(*, dim: int, length: float, height: float, spacing: float,
     if min(length, height) < 2 * spacing:
         raise InputError(f"spacing = {spacing} m is too coarse for a {length} x {height} m "
                          "block (needs at least 2 particles across)")
+    # the block as the lattice builds it: walls, surface and stress from the same sizes
+    length, height = lattice_extent(length, spacing), lattice_extent(height, spacing)
+    width = lattice_extent(width, spacing) if dim == 3 else width
+    if soil_length is not None:
+        soil_length = lattice_extent(soil_length, spacing)
     h = numerics.smoothing_ratio * spacing
     layers = int(math.ceil(SUPPORT_RADIUS_FACTOR * h / spacing - 0.5 - 1e-9))
     wall_t = layers * spacing

@@ -91,17 +91,18 @@ def _run(args: argparse.Namespace) -> int:
         scene = load_toml(args.scene, CutScene)
         base = Path(args.scene).resolve().parent
     scene = scaled_scene(scene, scale=args.scale)
+    from soilbin.outdir import prepare_output_dir
+    from soilbin.sph.cutting import check_output_names, run_cut
+    from soilbin.sph.scene import check_cut
+
+    # the scene and the folder first: nothing is built or run that could not finish
+    plan = check_cut(scene, base=base)  # run.threads too
+    out = prepare_output_dir(Path(args.out), what="--out")
+    check_output_names(out, vtk=scene.run.vtk, plots=not args.no_plots)
     if scene.run.threads is not None:
         from soilbin.numba_setup import set_thread_count
 
         set_thread_count(scene.run.threads)
-    from soilbin.outdir import prepare_output_dir
-    from soilbin.sph.cutting import run_cut
-    from soilbin.sph.scene import check_cut
-
-    # the scene and the folder first: nothing is built or run that could not finish
-    plan = check_cut(scene, base=base)
-    out = prepare_output_dir(Path(args.out), what="--out")
     for warning in plan.warnings:
         print(f"soilbin sph-cut: warning: {warning}", file=sys.stderr)
     setup = build_cut(scene, base=base, device=args.device)

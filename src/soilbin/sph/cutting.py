@@ -28,6 +28,33 @@ VTK_PATTERNS = ("vtk/*.vtu", "vtk/*.pvd")
 """The VTK series of a run, relative to its output folder."""
 
 
+OUTPUT_PURPOSES = {"timeseries.csv": "the time series", "summary.json": "the summary",
+                   "scene.json": "the scene as run", "sph_cut.png": "the plot",
+                   "vtk/particles.pvd": "the particles' VTK series",
+                   "vtk/blade.pvd": "the blade's VTK series"}
+"""What each file of a run holds (for the messages of :func:`check_output_names`)."""
+
+
+def check_output_names(out: str | Path, *, vtk: bool, plots: bool) -> None:
+    """Refuse, before the first step, an output folder where a name the run will write
+    is taken by something it cannot replace (a folder named ``timeseries.csv``, a file
+    named ``vtk``): found only at the end, it would lose the whole run.
+
+    Raises
+    ------
+    InputError
+        Naming the output (``--out DIR/NAME``) and what it would hold.
+    """
+    from soilbin.outdir import check_output_file
+
+    out = Path(out)
+    for name, purpose in OUTPUT_PURPOSES.items():
+        if (name == "sph_cut.png" and not plots) or (name.startswith("vtk/") and not vtk):
+            continue
+        # a file named vtk is found as the parent of vtk/particles.pvd
+        check_output_file(out / name, what="--out", purpose=purpose)
+
+
 class CutInterrupted(KeyboardInterrupt):
     """Ctrl-C during a cut, after its outputs so far were written; the message says
     where they are."""
@@ -36,7 +63,7 @@ class CutInterrupted(KeyboardInterrupt):
 def _contact_warning(*, samples: int, duration: float) -> str:
     return (f"the blade never touched the soil (no load at any of the {samples} samples "
             f"over {duration:.3g} s): the forces, torque and blade work are zero; check "
-            "kinematics.axis_start_x_mm, depth_mm, tip_start_angle_deg, "
+            "kinematics.axis_start_x_mm, depth_mm, tip_start_angle_deg, rotation_rpm, "
             "blade.lateral_offset_mm and run.duration")
 
 
@@ -54,7 +81,9 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: str | Path | None,
     out_dir : path-like or None
         Folder for ``timeseries.csv``, ``summary.json``, ``scene.json`` (the scene as
         run, written first), ``sph_cut.png`` and the VTK series; checked writable and
-        cleared of an earlier run's outputs before the first step. None writes nothing.
+        cleared of an earlier run's outputs before the first step, and refused
+        (:func:`check_output_names`) where one of those names is taken by something
+        the run cannot replace. None writes nothing.
     progress : bool
         Show a progress bar (tqdm) on stderr.
     plots : bool
@@ -78,8 +107,10 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: str | Path | None,
     run = scene.run
     out = None if out_dir is None else Path(out_dir)
     if out is not None:
-        remove_previous_outputs(prepare_output_dir(out, what="--out"), names=OUTPUT_FILES,
-                                patterns=VTK_PATTERNS)
+        prepare_output_dir(out, what="--out")
+        # every name the run writes, before its first step (not at its end)
+        check_output_names(out, vtk=run.vtk, plots=plots)
+        remove_previous_outputs(out, names=OUTPUT_FILES, patterns=VTK_PATTERNS)
         # the scene as run (after --scale): a run folder must tell what made it, and
         # an interrupted one too
         io.write_json(out / "scene.json", scene.model_dump(mode="json"))

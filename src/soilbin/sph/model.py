@@ -58,7 +58,7 @@ def drucker_prager_constants(*, friction_angle: float, cohesion: float,
     elif match == "extension":
         den = math.sqrt(3.0) * (3.0 + s)
     else:
-        raise InputError(f"dp_match = {match!r}: must be one of {', '.join(DP_MATCHES)}")
+        raise InputError(f"soil.dp_match = {match!r}: must be one of {', '.join(DP_MATCHES)}")
     return 2.0 * s / den, 6.0 * cohesion * math.cos(friction_angle) / den
 
 
@@ -105,30 +105,43 @@ class SoilParameters:
     dp_match: str = "plane_strain"
 
     def __post_init__(self) -> None:
+        # named as a scene's [soil] keys (angles in degrees, the yield model by name)
+        phi_deg, psi_deg = math.degrees(self.friction_angle), math.degrees(self.dilatancy_angle)
         checks = (("density", self.density, "kg/m^3", self.density > 0),
                   ("youngs_modulus", self.youngs_modulus, "Pa", self.youngs_modulus > 0),
                   ("poisson_ratio", self.poisson_ratio, "-", 0 <= self.poisson_ratio < 0.5),
-                  ("friction_angle", self.friction_angle, "rad",
+                  ("friction_angle_deg", phi_deg, "deg",
                    0 <= self.friction_angle < math.pi / 2),
                   ("cohesion", self.cohesion, "Pa", self.cohesion >= 0),
-                  ("dilatancy_angle", self.dilatancy_angle, "rad",
+                  ("dilatancy_angle_deg", psi_deg, "deg",
                    0 <= self.dilatancy_angle <= self.friction_angle),
                   ("ahyp", self.ahyp, "Pa", self.ahyp >= 0),
                   ("tension_cutoff", self.tension_cutoff, "Pa", self.tension_cutoff >= 0),
                   ("yield_model", self.yield_model, "-",
                    self.yield_model in (MODEL_DRUCKER_PRAGER, MODEL_MAT147)))
+        allowed = {"poisson_ratio": "0 <= nu < 0.5", "friction_angle_deg": "0 <= phi < 90 deg",
+                   "dilatancy_angle_deg": f"0 <= psi <= soil.friction_angle_deg = "
+                   f"{phi_deg:g} deg",
+                   "yield_model": f"{MODEL_DRUCKER_PRAGER} (\"drucker_prager\") or "
+                   f"{MODEL_MAT147} (\"mat147\")"}
         for name, value, unit, ok in checks:
             if not ok:
-                raise InputError(f"soil {name} = {value} {unit} is outside its allowed range")
+                rule = allowed.get(name, "must be > 0" if name in ("density", "youngs_modulus")
+                                   else "must be >= 0")
+                rule = rule if rule.startswith("must") else f"allowed: {rule}"
+                raise InputError(f"soil.{name} = {value:g} {unit}: {rule}")
         if self.yield_model == MODEL_MAT147:
             if self.friction_angle <= 0:
-                raise InputError("soil friction_angle = 0 rad: the MAT 147 surface needs "
-                                 "phi > 0 (use yield_model Drucker-Prager for phi = 0)")
+                raise InputError("soil.friction_angle_deg = 0 deg: the MAT 147 surface "
+                                 "(soil.yield_model = \"mat147\") needs phi > 0; use "
+                                 "soil.yield_model = \"drucker_prager\" for phi = 0")
             apex = self.cohesion / math.tan(self.friction_angle)
             if self.ahyp > 0 and self.ahyp >= apex:
                 raise InputError(
-                    f"soil ahyp = {self.ahyp:g} Pa: must be smaller than c / tan(phi) = "
-                    f"{apex:g} Pa, else the MAT 147 surface excludes the stress-free state")
+                    f"soil.ahyp = {self.ahyp:g} Pa: must be smaller than soil.cohesion / "
+                    f"tan(soil.friction_angle_deg) = {self.cohesion:g} Pa / tan({phi_deg:g} "
+                    f"deg) = {apex:g} Pa, else the MAT 147 surface excludes the stress-free "
+                    "state")
         drucker_prager_constants(friction_angle=self.friction_angle, cohesion=self.cohesion,
                                  match=self.dp_match)
 

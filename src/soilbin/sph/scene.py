@@ -183,8 +183,38 @@ section 5) [-]."""
 
 def _axis_cells(extent: float, spacing: float) -> int:
     """Lattice points along ``extent`` [m] at ``spacing`` [m], as build_soil_box lays
-    them (cell-centred, rounded)."""
-    return max(int(round(extent / spacing)), 0)
+    them (cell-centred, halves rounded up)."""
+    from soilbin.sph.boundaries import lattice_cells
+
+    return lattice_cells(extent, spacing)
+
+
+BIN_SIZE_KEYS = ("length_mm", "width_mm", "height_mm")
+"""The ``[bin]`` sizes the lattice rounds to whole cells of ``spacing_mm``."""
+
+
+def built_bin_size(section: BinSection) -> tuple[float, float, float]:
+    """Length, width and height [m] of the lattice :func:`build_cut` lays for the bin:
+    each a whole number of ``spacing_mm`` cells (the nearest, halves up)."""
+    from soilbin.sph.boundaries import lattice_extent
+
+    dx = mm_to_m(section.spacing_mm)
+    return tuple(lattice_extent(mm_to_m(getattr(section, key)), dx)
+                 for key in BIN_SIZE_KEYS)
+
+
+LAYER_NAMES = ("top", "middle", "deep")
+"""The depth layers of the time series, thirds of the working depth."""
+
+
+def layer_of_depth(depth_below: np.ndarray, depth: float, spacing: float) -> np.ndarray:
+    """Layer index (0 top, 1 middle, 2 deep; -1: none) of points ``depth_below`` [m]
+    under the surface, for the working depth ``depth`` [m]. The layers are the thirds
+    ``[k d/3, (k+1) d/3)``; a lattice row within 1e-6 spacings of a boundary counts as
+    on it (so round-off of the row depths does not move a row to a neighbour layer)."""
+    tol = 1e-6 * spacing
+    index = np.floor((np.asarray(depth_below, float) + tol) / (depth / 3.0)).astype(int)
+    return np.where((index >= 0) & (index < 3), index, -1)
 
 
 def estimated_particle_count(section: BinSection, *, smoothing_ratio: float) -> int:
@@ -234,6 +264,9 @@ class CutPlan:
         Fastest blade point, ``omega * tip_radius + forward speed`` [m/s].
     particle_count : int
         Estimated soil and wall particles [-].
+    length, width, height : float
+        The bin as the lattice builds it (:func:`built_bin_size`) [m]: the cut depth,
+        the layers and the initial stress are measured from this ``height``.
     warnings : tuple of str
         Things the run may get wrong, for the user (not errors).
     """
@@ -244,6 +277,9 @@ class CutPlan:
     tip_radius: float
     tip_speed: float
     particle_count: int
+    length: float = 0.0
+    width: float = 0.0
+    height: float = 0.0
     warnings: tuple = ()
 
 
@@ -269,6 +305,23 @@ def _soil_parameters(s: SoilSection):
         dp_match=s.dp_match)
 
 
+METRES_HINT_MM = 1.0
+"""Bin sizes, spacing or depth below this [mm] are refused as lengths typed in metres."""
+
+
+def _check_units(scene: CutScene) -> None:
+    """Refuse lengths that look like metres written into the ``_mm`` keys."""
+    values = [(f"bin.{key}", getattr(scene.bin, key))
+              for key in (*BIN_SIZE_KEYS, "spacing_mm")]
+    values.append(("kinematics.depth_mm", scene.kinematics.depth_mm))
+    for key, value in values:
+        if value < METRES_HINT_MM:
+            raise InputError(
+                f"{key} = {value:g} mm: under {METRES_HINT_MM:g} mm, smaller than any "
+                f"blade; the scene's lengths are in millimetres and {value:g} looks like "
+                f"metres (write {value * 1000:g} for {value:g} m)")
+
+
 def _check_run(run: RunSection) -> None:
     for name, value in (("sample_interval", run.sample_interval),
                         ("vtk_interval", run.vtk_interval if run.vtk else 0.0)):
@@ -280,6 +333,51 @@ def _check_run(run: RunSection) -> None:
                          f"would write {run.duration / run.vtk_interval:.3g} VTK frames, "
                          f"more than {VTK_FRAMES_MAX}; use at least "
                          f"{run.duration / VTK_FRAMES_MAX:.3g} s or run.vtk = false")
+    if run.threads is not None:
+        import numba
+
+        most = numba.config.NUMBA_NUM_THREADS
+        if not 1 <= run.threads <= most:
+            raise InputError(f"run.threads = {run.threads}: must lie in 1..{most} (the "
+                             "number of cores Numba sees), or be left out for all of them")
+
+
+def _check_contact(c: ContactSection) -> None:
+    if c.mu_dynamic > c.mu_static:
+        raise InputError(f"contact.mu_dynamic = {c.mu_dynamic:g}: must not exceed "
+                         f"contact.mu_static = {c.mu_static:g} (the friction decays from "
+                         "the static to the dynamic value)")
+
+
+def _check_bin(scene: CutScene) -> tuple[tuple[float, float, float], list[str]]:
+    """The built bin size [m] and the warnings of sizes the lattice rounds; refuse a
+    spacing too coarse for the block."""
+    b = scene.bin
+    built = built_bin_size(b)
+    dx = mm_to_m(b.spacing_mm)
+    warnings = []
+    for key, size in zip(BIN_SIZE_KEYS, built, strict=True):
+        asked = getattr(b, key)
+        cells = round(size / dx)
+        if cells < 2:
+            raise InputError(f"bin.spacing_mm = {b.spacing_mm:g} mm is too coarse for "
+                             f"bin.{key} = {asked:g} mm: the lattice needs at least 2 "
+                             f"particles across (a spacing of at most {asked / 2:g} mm)")
+        if abs(size * 1e3 - asked) > 1e-6 * b.spacing_mm:
+            warnings.append(
+                f"bin.{key} = {asked:g} mm is not a whole number of bin.spacing_mm = "
+                f"{b.spacing_mm:g} mm cells: the lattice built is {size * 1e3:g} mm "
+                f"({cells} cells)" + ("; the depth, the layers and the initial stress are "
+                                      "measured from its top" if key == "height_mm"
+                                      else ""))
+    return built, warnings
+
+
+def _layer_rows(height: float, depth: float, spacing: float) -> list[list[float]]:
+    """The lattice row depths [m] below the built surface in each layer."""
+    rows = (np.arange(_axis_cells(height, spacing)) + 0.5) * spacing
+    index = layer_of_depth(rows, depth, spacing)
+    return [list(rows[index == k]) for k in range(len(LAYER_NAMES))]
 
 
 def _check_memory(scene: CutScene) -> int:
@@ -321,26 +419,39 @@ def check_cut(scene: CutScene, *, base: Path | None = None) -> CutPlan:
     Returns
     -------
     CutPlan
-        With the warnings the user should see (a spacing finer than the blade contact
-        is checked for).
+        With the bin as built and the warnings the user should see: bin sizes the
+        lattice rounds to whole cells, a depth layer that holds no particle row, the
+        Wendland kernel with h < 1.5 dx, a spacing finer than the blade contact.
 
     Raises
     ------
     InputError
-        Output intervals longer than the run; a bin too large for the machine's memory
-        at its spacing; a blade that is too short for the depth, starts in the soil,
-        passes beside or beyond the bin, or whose fastest point would outrun half the
-        soil's elastic wave speed (the solver's blow-up limit).
+        Lengths under 1 mm (typed in metres); output intervals longer than the run;
+        ``run.threads`` out of range; ``contact.mu_dynamic > mu_static``; a spacing too
+        coarse for the bin (fewer than 2 cells across) or one too fine for the machine's
+        memory; a zero rotation speed; ``blade.stl_path`` with another blade type; a
+        blade that is too short for the depth, starts in the soil, passes beside or
+        beyond the bin, cuts through its fixed walls, or whose fastest point would
+        outrun half the soil's elastic wave speed (the solver's blow-up limit).
     """
+    _check_units(scene)
     _check_run(scene.run)
     soil = _soil_parameters(scene.soil)
+    _check_contact(scene.contact)
     b, kin = scene.bin, scene.kinematics
     dx = mm_to_m(b.spacing_mm)
-    height = mm_to_m(b.height_mm)
+    (length, width, height), warnings = _check_bin(scene)
     depth = mm_to_m(kin.depth_mm)
     if depth >= height:
+        built = ("" if abs(height * 1e3 - b.height_mm) <= 1e-6 * b.spacing_mm else
+                 f" ({height * 1e3:g} mm as built in bin.spacing_mm = {b.spacing_mm:g} mm "
+                 "cells)")
         raise InputError(f"kinematics.depth_mm = {kin.depth_mm} mm: must be less than the "
-                         f"soil height bin.height_mm = {b.height_mm} mm")
+                         f"soil height bin.height_mm = {b.height_mm} mm{built}")
+    if kin.rotation_rpm == 0:
+        raise InputError("kinematics.rotation_rpm = 0 r/min: the blade starts above the "
+                         "soil and only its rotation brings it in, so it would never touch "
+                         "the soil; give a rotation speed > 0 (110 r/min in the study)")
     count = _check_memory(scene)
     mesh, blade_name = _blade_mesh(scene.blade, base=base)
     verts = np.asarray(mesh.vertices, float)
@@ -353,7 +464,7 @@ def check_cut(scene: CutScene, *, base: Path | None = None) -> CutPlan:
     offset = scene.blade.lateral_offset_mm
     y_lo = verts[:, 1].min() + mm_to_m(offset)
     y_hi = verts[:, 1].max() + mm_to_m(offset)
-    if y_hi <= 0.0 or y_lo >= mm_to_m(b.width_mm):
+    if y_hi <= 0.0 or y_lo >= width:
         raise InputError(f"{blade_name} at blade.lateral_offset_mm = {offset} mm spans y = "
                          f"{y_lo * 1e3:.0f} .. {y_hi * 1e3:.0f} mm, outside the bin (0 .. "
                          f"{b.width_mm} mm): it would never touch the soil")
@@ -361,13 +472,34 @@ def check_cut(scene: CutScene, *, base: Path | None = None) -> CutPlan:
     speed = m_per_h_to_m_per_s(kin.forward_speed_m_per_h)
     x0 = mm_to_m(kin.axis_start_x_mm)
     x1 = x0 + speed * scene.run.duration
-    if x1 + tip_radius <= 0.0 or x0 - tip_radius >= mm_to_m(b.length_mm):
+    if x1 + tip_radius <= 0.0 or x0 - tip_radius >= length:
         raise InputError(
             f"kinematics.axis_start_x_mm = {kin.axis_start_x_mm:g} mm: over run.duration = "
             f"{scene.run.duration:g} s at {kin.forward_speed_m_per_h:g} m/h the blade (tip "
             f"radius {tip_radius * 1e3:.0f} mm) sweeps x = {(x0 - tip_radius) * 1e3:.0f} .. "
             f"{(x1 + tip_radius) * 1e3:.0f} mm, outside the bin (0 .. {b.length_mm:g} mm): "
             "it would never touch the soil")
+    # a blade cutting into the fixed walls: the soil there is squeezed against particles
+    # that do not move and the loads mean nothing. In the soil the blade reaches
+    # +-sqrt(R^2 - (R - d)^2) along x from its axis, and its whole y span
+    reach = math.sqrt(tip_radius ** 2 - (tip_radius - depth) ** 2)
+    if x0 - reach < 0.0 or x1 + reach > length:
+        raise InputError(
+            f"kinematics.axis_start_x_mm = {kin.axis_start_x_mm:g} mm: over run.duration = "
+            f"{scene.run.duration:g} s at {kin.forward_speed_m_per_h:g} m/h the blade cuts "
+            f"the soil (reach {reach * 1e3:.0f} mm either side of the axis at "
+            f"kinematics.depth_mm = {kin.depth_mm:g} mm) over x = {(x0 - reach) * 1e3:.0f} "
+            f".. {(x1 + reach) * 1e3:.0f} mm, through the fixed wall of the bin (inner faces "
+            f"x = 0 and {length * 1e3:g} mm, bin.length_mm); start the axis between "
+            f"{reach * 1e3:.0f} and {(length - reach - (x1 - x0)) * 1e3:.0f} mm, or shorten "
+            "run.duration, or lengthen the bin")
+    if y_lo < 0.0 or y_hi > width:
+        y_min, y_max = verts[:, 1].min(), verts[:, 1].max()
+        raise InputError(
+            f"{blade_name} at blade.lateral_offset_mm = {offset:g} mm spans y = "
+            f"{y_lo * 1e3:.0f} .. {y_hi * 1e3:.0f} mm, through the fixed side wall of the bin "
+            f"(inner faces y = 0 and {width * 1e3:g} mm, bin.width_mm); use an offset "
+            f"between {-y_min * 1e3:.0f} and {(width - y_max) * 1e3:.0f} mm")
     # the solver stops a run with a particle faster than c / 2 (solver._check); soil at
     # the blade moves at least as fast as the blade, so such a run cannot finish
     omega = rpm_to_rad_per_s(kin.rotation_rpm)
@@ -393,7 +525,21 @@ def check_cut(scene: CutScene, *, base: Path | None = None) -> CutPlan:
     if lowest < height + 0.5 * dx:
         raise InputError(f"kinematics.tip_start_angle_deg = {kin.tip_start_angle_deg} deg "
                          "puts the blade into the soil at t = 0; raise it (towards 0)")
-    warnings = []
+    for name, rows in zip(LAYER_NAMES, _layer_rows(height, depth, dx), strict=True):
+        if not rows:
+            k = LAYER_NAMES.index(name)
+            warnings.append(
+                f"kinematics.depth_mm = {kin.depth_mm:g} mm at bin.spacing_mm = "
+                f"{b.spacing_mm:g} mm: the {name} layer (depth {k * kin.depth_mm / 3:.3g} .. "
+                f"{(k + 1) * kin.depth_mm / 3:.3g} mm) holds no particle row, so its speeds "
+                "are reported as 0; the three layers need a depth of at least 3 spacings")
+    n = scene.numerics
+    if n.kernel == "wendland_c2" and n.smoothing_ratio < 1.5:
+        warnings.append(
+            f"numerics.kernel = \"wendland_c2\" with numerics.smoothing_ratio = "
+            f"{n.smoothing_ratio:g}: the Wendland C2 kernel needs h >= 1.5 dx (its lattice "
+            "moments are off by 2.6-3.6 % at 1.2-1.3 dx, docs/sph.md section 2); use "
+            "smoothing_ratio >= 1.5 or the cubic spline")
     thickness = _blade_thickness(scene.blade)
     if thickness is not None and thickness >= 2 * CONTACT_REACH_SPACINGS * dx:
         warnings.append(
@@ -404,7 +550,8 @@ def check_cut(scene: CutScene, *, base: Path | None = None) -> CutPlan:
             "(docs/sph.md, section 5); soil pressed deeper into the blade gets no force "
             "and the loads may be too low")
     return CutPlan(soil=soil, mesh=mesh, blade_name=blade_name, tip_radius=tip_radius,
-                   tip_speed=tip_speed, particle_count=count, warnings=tuple(warnings))
+                   tip_speed=tip_speed, particle_count=count, length=length, width=width,
+                   height=height, warnings=tuple(warnings))
 
 
 @dataclass
@@ -443,6 +590,10 @@ def _blade_mesh(section: BladeSection, *, base: Path | None):
     """The blade mesh (trimesh, blade frame) [m] and a name for messages."""
     from soilbin.tillage.blades import load_blade_stl, rotary_blade
 
+    if section.type != "stl" and section.stl_path:
+        raise InputError(f"blade.stl_path = {section.stl_path!r} is given with blade.type = "
+                         f"{section.type!r}, which does not read it; set blade.type = "
+                         "\"stl\" to cut with that STL, or remove blade.stl_path")
     if section.type == "stl":
         if not section.stl_path:
             raise InputError("blade.stl_path is empty: give the STL file for blade.type = "
@@ -494,11 +645,13 @@ def build_cut(scene: CutScene, *, base: Path | None = None,
                                    artificial_stress=n.artificial_stress)
     b = scene.bin
     dx = mm_to_m(b.spacing_mm)
-    height = mm_to_m(b.height_mm)
+    # the bin as its lattice is built (whole cells): the surface, the depth, the layers
+    # and the initial stress are all measured from this height
+    height = plan.height
     k0 = 1.0 - math.sin(phi)  # Jaky's K0 for the initial geostatic state
-    model, state = build_soil_box(dim=3, length=mm_to_m(b.length_mm),
-                                  width=mm_to_m(b.width_mm), height=height, spacing=dx,
-                                  soil=soil, numerics=numerics, k0=k0)
+    model, state = build_soil_box(dim=3, length=plan.length, width=plan.width,
+                                  height=height, spacing=dx, soil=soil, numerics=numerics,
+                                  k0=k0)
     kin = scene.kinematics
     depth = mm_to_m(kin.depth_mm)
     mesh = plan.mesh
@@ -537,14 +690,13 @@ def build_cut(scene: CutScene, *, base: Path | None = None,
     y_lo, y_hi = start[:, 1].min(), start[:, 1].max()
     x_target = centre[0] + 0.35 * tip_radius
     depth_of = height - xs[:, 2]
-    layers = {"top": (0.0, depth / 3), "middle": (depth / 3, 2 * depth / 3),
-              "deep": (2 * depth / 3, depth)}
+    layer = layer_of_depth(depth_of, depth, dx)
     targets = {"top": 0.5 * dx, "middle": 0.5 * depth, "deep": depth - 0.5 * dx}
     in_path = (xs[:, 1] >= y_lo) & (xs[:, 1] <= y_hi)
     tracked, masks = {}, {}
-    for name, (d0, d1) in layers.items():
+    for k, name in enumerate(LAYER_NAMES):
         mask = np.zeros(model.particle_count, bool)
-        mask[soil_idx[in_path & (depth_of >= d0) & (depth_of < d1)]] = True
+        mask[soil_idx[in_path & (layer == k)]] = True
         masks[name] = mask
         score = (np.abs(xs[:, 0] - x_target) + np.abs(depth_of - targets[name])
                  + np.abs(xs[:, 1] - 0.5 * (y_lo + y_hi)) + np.where(in_path, 0, 1e3))
