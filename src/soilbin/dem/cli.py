@@ -2,6 +2,11 @@
 
 import argparse
 
+DEMO_OUTPUT_FILES = ("particles.pvd", "walls.vtu")
+"""Files ``soilbin demo`` writes in ``--out`` (removed before a new demo writes there)."""
+DEMO_OUTPUT_PATTERNS = ("particles_*.vtu",)
+"""Its numbered particle frames."""
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``demo`` command."""
@@ -9,7 +14,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "demo", help="verification table and a small settling bed (writes VTU/PVD)",
         description="Runs the DEM contact-law checks (those of soilbin verify), then "
         "settles a bed of r = 5 mm spheres in a box and writes it for ParaView "
-        "(OUT/particles.pvd, and the box's walls OUT/walls.vtu). Prints a summary.")
+        "(OUT/particles.pvd, and the box's walls OUT/walls.vtu). Prints a summary. "
+        "A rerun into the same OUT replaces the earlier demo's files (particles.pvd, "
+        "particles_*.vtu, walls.vtu); other files there stay.")
     p.add_argument("--out", default="soilbin-demo", help="output folder (default soilbin-demo)")
     p.add_argument("--particles", type=int, default=2016,
                    help="particle count, rounded to NX*NX*14 (default 2016)")
@@ -23,7 +30,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _demo(args: argparse.Namespace) -> int:
     import time
-    from pathlib import Path
 
     import numpy as np
 
@@ -31,10 +37,15 @@ def _demo(args: argparse.Namespace) -> int:
     from soilbin.dem.solver import SolverDEM
     from soilbin.dem.vtk_output import StateVtkWriter
     from soilbin.errors import InputError
+    from soilbin.outdir import prepare_output_dir, remove_previous_outputs
     from soilbin.strict_json import json_text
 
-    if args.particles < 14 or args.steps < 1 or args.frames < 1:
-        raise InputError("--particles must be >= 14, --steps and --frames >= 1")
+    for flag, value, least in (("--particles", args.particles, 14),
+                               ("--steps", args.steps, 1), ("--frames", args.frames, 1)):
+        if value < least:
+            raise InputError(f"{flag} {value}: must be at least {least}")
+    # before the verification table: a folder that cannot take the bed is said at once
+    out = prepare_output_dir(args.out, what="--out")
     summary: dict = {}
     if not args.skip_verify:
         from soilbin.verification import dem_checks, run_checks
@@ -45,7 +56,9 @@ def _demo(args: argparse.Namespace) -> int:
             print_table(results)
         summary["verification"] = {"passed": sum(r.passed for r in results),
                                    "failed": sum(not r.passed for r in results)}
-    out = Path(args.out)
+    # the earlier demo's files only (its .pvd would be continued, its frames would stay);
+    # removed here, after the table, so an interrupted table keeps them
+    remove_previous_outputs(out, names=DEMO_OUTPUT_FILES, patterns=DEMO_OUTPUT_PATTERNS)
     model, state = build_settling(lattice_side_for(args.particles))
     solver = SolverDEM(model, dt=TIME_STEP, skin=SKIN, threads=args.threads)
     snapshot = StateVtkWriter(model, out)
