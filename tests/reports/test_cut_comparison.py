@@ -492,3 +492,91 @@ def test_run_keeps_the_progress_bars_on_a_terminal(monkeypatch, tmp_path):
         reports_cli._run_scenes(args)
         assert [argv[0] for argv in calls] == ["till", "sph-cut"]
         assert all(("--no-progress" in argv) is (not tty) for argv in calls), calls
+
+
+# -- damaged tables and summaries (audit 2026-12-25) ---------------------------------------
+
+def _copy(folder, tmp_path, name):
+    import shutil
+
+    copy = tmp_path / name
+    shutil.copytree(folder, copy)
+    return copy
+
+
+def _set_cell(path, line, column, text):
+    """Put ``text`` in ``column`` of 1-based ``line`` of a CSV (line 1: the header)."""
+    lines = path.read_text().splitlines()
+    j = lines[0].split(",").index(column)
+    cells = lines[line - 1].split(",")
+    cells[j] = text
+    lines[line - 1] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+
+
+@pytest.mark.parametrize("which, column, value", [
+    ("dem", "cutting_resistance_N", "nan"),
+    ("dem", "torque_Nm", "inf"),
+    ("sph", "blade_force_z_N", "nan"),
+    ("sph", "layer_mean_speed_deep_m_per_s", "-inf"),
+])
+def test_non_finite_value_is_refused_naming_file_column_and_line(folders, tmp_path, which,
+                                                                 column, value):
+    folder = _copy(folders[0 if which == "dem" else 1], tmp_path, which)
+    _set_cell(folder / "timeseries.csv", 6, column, value)
+    read = cc.read_dem_run if which == "dem" else cc.read_sph_run
+    with pytest.raises(InputError) as exc:
+        read(folder)
+    message = str(exc.value)
+    assert f"{which}/timeseries.csv' line 6 (sample 5), column {column!r}: " \
+           f"{float(value)} is not a finite number" in message
+    assert "must be finite" in message
+
+
+def test_non_finite_value_on_the_command_line_is_an_error_not_a_table(folders, tmp_path):
+    dem = _copy(folders[0], tmp_path, "dem")
+    _set_cell(dem / "soil_motion.csv", 9, "top_mean_speed_m_per_s", "nan")
+    proc = _cli(dem, folders[1], "--out", tmp_path / "o", "--no-plot")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "soil_motion.csv' line 9 (sample 8), column 'top_mean_speed_m_per_s': nan" \
+        in proc.stderr
+    assert "| mean blade force" not in proc.stdout
+    assert not (tmp_path / "o" / "cut_comparison.csv").exists()
+
+
+@pytest.mark.parametrize("which", ["dem", "sph"])
+def test_repeated_sample_time_is_refused_naming_the_file_and_line(folders, tmp_path, which):
+    folder = _copy(folders[0 if which == "dem" else 1], tmp_path, which)
+    path = folder / "timeseries.csv"
+    lines = path.read_text().splitlines()
+    lines[7] = lines[6]  # line 8 repeats line 7
+    path.write_text("\n".join(lines) + "\n")
+    read = cc.read_dem_run if which == "dem" else cc.read_sph_run
+    with pytest.raises(InputError) as exc:
+        read(folder)
+    t = float(lines[6].split(",")[0])
+    assert f"{which}/timeseries.csv' line 8 (sample 7): time_s = {t:.9g} s is not after " \
+           f"the {t:.9g} s of line 7" in str(exc.value)
+    assert "must increase" in str(exc.value)
+
+
+@pytest.mark.parametrize("which, name, text, kind", [
+    ("dem", "summary.json", "[1, 2]", "list"),
+    ("sph", "summary.json", "\"done\"", "string"),
+    ("sph", "scene.json", "3", "number"),
+])
+def test_summary_that_is_not_an_object_is_refused(folders, tmp_path, which, name, text, kind):
+    folder = _copy(folders[0 if which == "dem" else 1], tmp_path, which)
+    (folder / name).write_text(text)
+    read = cc.read_dem_run if which == "dem" else cc.read_sph_run
+    with pytest.raises(InputError, match=rf"{which}/{name}' holds a JSON {kind} where a JSON "
+                       "object is expected"):
+        read(folder)
+
+
+def test_summary_list_on_the_command_line_is_an_error(folders, tmp_path):
+    dem = _copy(folders[0], tmp_path, "dem")
+    (dem / "summary.json").write_text("[1, 2]")
+    proc = _cli(dem, folders[1], "--out", tmp_path / "o", "--no-plot")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "summary.json' holds a JSON list" in proc.stderr

@@ -129,7 +129,11 @@ def _folder(folder: str | Path, *, command: str) -> Path:
 
 def _read_table(path: Path, *, command: str, required: tuple[str, ...]
                 ) -> dict[str, np.ndarray]:
-    """Read a header + float-rows CSV (the format both rooms write) into columns."""
+    """Read a header + float-rows CSV (the format both rooms write) into columns.
+
+    The ``required`` columns must all be finite and ``time_s`` must increase: the first
+    value that is not is refused, naming the file, its line (the header is line 1) and
+    the column."""
     from soilbin.tables import read_columns_csv
 
     if not path.is_file():
@@ -148,6 +152,26 @@ def _read_table(path: Path, *, command: str, required: tuple[str, ...]
     if len(columns["time_s"]) < 2:
         raise InputError(f"{str(path)!r} holds {len(columns['time_s'])} sample(s): at least "
                          "2 are needed")
+    # a NaN would pass every later step and come out as a plausible table (no sample
+    # "in contact" when the peak is NaN): refused here, where the file and line are known
+    for name in required:
+        bad = np.flatnonzero(~np.isfinite(columns[name]))
+        if len(bad):
+            k = int(bad[0])
+            raise InputError(
+                f"{str(path)!r} line {k + 2} (sample {k + 1}), column {name!r}: "
+                f"{float(columns[name][k])} is not a finite number"
+                f"{f' ({len(bad)} such values in the column)' if len(bad) > 1 else ''}: "
+                f"every value of a `soilbin {command}` table must be finite (a diverged or "
+                "damaged run?)")
+    t = columns["time_s"]
+    back = np.flatnonzero(np.diff(t) <= 0)
+    if len(back):
+        k = int(back[0]) + 1
+        raise InputError(
+            f"{str(path)!r} line {k + 2} (sample {k + 1}): time_s = {t[k]:.9g} s is not "
+            f"after the {t[k - 1]:.9g} s of line {k + 1}: the sample times of a "
+            f"`soilbin {command}` table must increase (two runs written into one file?)")
     return columns
 
 
@@ -156,9 +180,19 @@ def _read_summary(path: Path, *, command: str) -> dict:
         raise InputError(f"{str(path)!r} is missing: the folder is not the output of a "
                          f"finished `soilbin {command}` run")
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"{str(path)!r} is not valid JSON: {exc}") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{str(path)!r} holds a JSON {_json_kind(data)} where a JSON "
+                         f"object is expected: it is not the {path.name} of a "
+                         f"`soilbin {command}` run")
+    return data
+
+
+def _json_kind(value) -> str:
+    return {list: "list", str: "string", bool: "boolean", type(None): "null"}.get(
+        type(value), "number")
 
 
 DEM_LOAD_COLUMNS = ("time_s", "cutting_resistance_N", "lateral_force_N", "vertical_force_N",
@@ -184,8 +218,10 @@ def read_dem_run(folder: str | Path) -> CutRun:
     Raises
     ------
     InputError
-        Missing folder or file, or a table without the DEM columns (the message names
-        the folder or file).
+        Missing folder or file, a table without the DEM columns, a non-finite value in
+        one of them or sample times that do not increase (the message names the file, the
+        line and the column), a ``summary.json`` or ``scene.json`` that is not a JSON
+        object (the message names the folder or file).
     """
     path = _folder(folder, command="till")
     loads = _read_table(path / "timeseries.csv", command="till", required=DEM_LOAD_COLUMNS)
@@ -227,8 +263,9 @@ def read_sph_run(folder: str | Path) -> CutRun:
     Raises
     ------
     InputError
-        Missing folder or file, or a table without the SPH columns (the message names
-        the folder or file).
+        Missing folder or file, a table without the SPH columns, a non-finite value in
+        one of them or sample times that do not increase, a ``summary.json`` or
+        ``scene.json`` that is not a JSON object (as :func:`read_dem_run`).
     """
     path = _folder(folder, command="sph-cut")
     cols = _read_table(path / "timeseries.csv", command="sph-cut", required=SPH_COLUMNS)
