@@ -445,6 +445,7 @@ def test_warnings_name_what_differs(folders, tmp_path):
 
     dem_scene = TillageScene().model_dump(mode="json")
     dem_scene["bin"].update(length_mm=600.0, width_mm=150.0)
+    dem_scene["roller"]["first_tip_angle_deg"] = -20.0  # as the SPH scene (tested below)
     (dem / "scene.json").write_text(json.dumps(dem_scene))
     result = cc.compare_cut_folders(dem, sph, out_dir=None)
     assert result.warnings[2:] == ["the bins differ in bin.width_mm: DEM 150 mm, SPH 200 mm"]
@@ -580,3 +581,83 @@ def test_summary_list_on_the_command_line_is_an_error(folders, tmp_path):
     proc = _cli(dem, folders[1], "--out", tmp_path / "o", "--no-plot")
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "summary.json' holds a JSON list" in proc.stderr
+
+
+# -- blade, direction and start pose (audit 2026-12-25) -----------------------------------
+
+def _matched_pair(folders, tmp_path, *, roller=None, placement=None, **summary):
+    """The synthetic pair with the scenes as run: the SPH default scene and a DEM scene
+    matched to it (bin, blade, start pose), then ``roller`` / ``placement`` / summary
+    keys changed."""
+    from soilbin.sph import io
+    from soilbin.sph.scene import CutScene
+    from soilbin.tillage.scene import TillageScene
+
+    dem = _with_summary(folders[0], tmp_path, "dem", simulated_s=SPH_END, **summary)
+    sph = _copy(folders[1], tmp_path, "sph")
+    io.write_json(sph / "scene.json", CutScene().model_dump(mode="json"))
+    scene = TillageScene().model_dump(mode="json")
+    scene["bin"].update(length_mm=600.0, width_mm=200.0)
+    scene["roller"].update({"layout": "single", "first_tip_angle_deg": -20.0, **(roller or {})})
+    scene["placement"].update({"axis_start_x_mm": 250.0, **(placement or {})})
+    (dem / "scene.json").write_text(json.dumps(scene))
+    return dem, sph
+
+
+def test_matched_scenes_give_no_warning(folders, tmp_path):
+    # 340 deg is -20 deg; a DEM scene that leaves the axis start to `till` is not compared
+    dem, sph = _matched_pair(folders, tmp_path, roller={"first_tip_angle_deg": 340.0},
+                             placement={"axis_start_x_mm": None}, direction="forward",
+                             blades=1, layout="single")
+    assert cc.compare_cut_folders(dem, sph, out_dir=None).warnings == []
+
+
+def test_warns_of_another_blade_reverse_rotation_and_start_pose(folders, tmp_path):
+    dem, sph = _matched_pair(folders, tmp_path, roller={"blade": "IT225",
+                                                        "first_tip_angle_deg": 0.0},
+                             placement={"axis_start_x_mm": 260.0}, direction="reverse",
+                             blades=4, layout="section")
+    assert cc.compare_cut_folders(dem, sph, out_dir=None).warnings == [
+        "the runs cut with different blades: DEM IT225 (roller.blade), SPH IT245 "
+        "(blade.type): the comparison is not of one blade",
+        "the DEM roller has 4 blades (layout 'section'), the SPH run one: the DEM loads are "
+        "the whole roller's (use layout = \"single\")",
+        "the DEM run turns in reverse (kinematics.direction = \"reverse\", up-cut), the SPH "
+        "run forward (sph-cut always turns the blade forward, down-cut): the two cut "
+        "differently",
+        "the runs start the axis at different x: DEM placement.axis_start_x_mm = 260 mm, SPH "
+        "kinematics.axis_start_x_mm = 250 mm",
+        "the runs start the blade tip at different angles: DEM roller.first_tip_angle_deg = "
+        "0 deg, SPH kinematics.tip_start_angle_deg = -20 deg"]
+
+
+def test_reverse_rotation_warned_from_the_summary_alone(folders, tmp_path):
+    # a DEM folder without scene.json (older till): the summary's direction is enough
+    dem = _with_summary(folders[0], tmp_path, "dem", simulated_s=SPH_END, direction="reverse")
+    warnings = cc.compare_cut_folders(dem, folders[1], out_dir=None).warnings
+    assert len(warnings) == 1 and warnings[0].startswith("the DEM run turns in reverse")
+
+
+def test_figure_title_names_the_runs_blades(folders, tmp_path, monkeypatch):
+    import matplotlib.axes
+
+    titles = []
+    real = matplotlib.axes.Axes.set_title
+    monkeypatch.setattr(matplotlib.axes.Axes, "set_title",
+                        lambda self, label, *a, **k: titles.append(label) or
+                        real(self, label, *a, **k))
+    dem, sph = _matched_pair(folders, tmp_path, roller={"blade": "IT225"}, blades=1)
+    result = cc.compare_cut_folders(dem, sph, out_dir=None)
+    cc.plot_comparison(result, tmp_path / "other.png")
+    assert titles == ["DEM IT225 blade (solid), SPH IT245 blade (dashed)"]
+    assert result.runs["DEM"]["blade"] == "IT225" and result.runs["SPH"]["blade"] == "IT245"
+    same = cc.compare_cut_folders(*_matched_pair(folders, tmp_path / "b", blades=1),
+                                  out_dir=None)
+    assert cc.figure_title(same) == "Single IT245 blade, DEM (solid) and SPH (dashed)"
+    roller = cc.compare_cut_folders(*_matched_pair(folders, tmp_path / "c", blades=4),
+                                    out_dir=None)
+    assert cc.figure_title(roller) == \
+        "IT245 blade: DEM roller of 4 (solid), SPH one blade (dashed)"
+    # folders without scene.json record no blade: no name is made up
+    assert cc.figure_title(cc.compare_cut_folders(*folders, out_dir=None)) == \
+        "DEM (solid) and SPH (dashed)"

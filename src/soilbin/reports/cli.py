@@ -20,7 +20,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "with the ratio DEM/SPH where both have the quantity), the resampled series and a "
         "JSON summary (an earlier comparison's files in --out are replaced). With --run the two "
         "arguments are scene files, both checked, then run. Warns when a blade never touched "
-        "the soil or the runs' durations, kinematics or soil heights differ. Scenes: "
+        "the soil, the runs' durations, kinematics, soil heights, bins, blades or start "
+        "poses differ, or the DEM roller turns in reverse. Scenes: "
         "examples/comparison/; docs/comparison.md.")
     p.add_argument("dem", metavar="DEM_OUT_DIR",
                    help="output folder of `soilbin till` (with --run: its scene .toml)")

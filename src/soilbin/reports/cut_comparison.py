@@ -410,6 +410,52 @@ SOIL_HEIGHT_TOLERANCE = 0.05
 above which the runs are reported as different [-] (the DEM bed settles a little)."""
 
 
+POSE_TOLERANCE_MM = 0.5
+"""Difference of the axis start positions above which the runs are reported as
+different [mm]."""
+
+ANGLE_TOLERANCE_DEG = 0.1
+"""Difference of the tip start angles (modulo 360 degrees) above which the runs are
+reported as different [deg]."""
+
+
+def _section(data, key: str) -> dict:
+    """``data[key]`` where both are JSON objects, else ``{}`` (not recorded)."""
+    value = data.get(key) if isinstance(data, dict) else None
+    return value if isinstance(value, dict) else {}
+
+
+def _number(value) -> float | None:
+    ok = isinstance(value, int | float) and not isinstance(value, bool)
+    return float(value) if ok and math.isfinite(value) else None
+
+
+def blade_name(run: CutRun) -> str:
+    """The run's blade from its ``scene.json``: ``"IT245"``, ``"IT225"`` or ``"STL
+    <file name>"`` (DEM ``roller.blade`` / ``roller.blade_stl_path``, SPH ``blade.type`` /
+    ``blade.stl_path``); ``""`` where the folder records none."""
+    if run.method == "DEM":
+        section = _section(run.scene, "roller")
+        kind, stl = section.get("blade"), section.get("blade_stl_path")
+    else:
+        section = _section(run.scene, "blade")
+        kind, stl = section.get("type"), section.get("stl_path")
+    if not isinstance(kind, str) or not kind:
+        return ""
+    if kind == "stl" and isinstance(stl, str) and stl:
+        return f"STL {Path(stl).name}"
+    return kind
+
+
+def dem_direction(run: CutRun) -> str:
+    """The DEM run's rotation direction (``summary.json``, else ``scene.json``
+    ``kinematics.direction``); ``""`` where neither records it."""
+    value = run.summary.get("direction")
+    if not isinstance(value, str):
+        value = _section(run.scene, "kinematics").get("direction")
+    return value if isinstance(value, str) else ""
+
+
 def _blade_touched(run: CutRun) -> bool:
     """Whether the run's blade had a load: its summary's ``blade_touched_soil`` where it
     has one (both rooms write it), else any nonzero force sample."""
@@ -433,7 +479,12 @@ def comparison_warnings(dem: CutRun, sph: CutRun) -> list[str]:
     that differs (the DEM ``summary.json`` against the SPH ``scene.json``); a DEM settled
     surface more than :data:`SOIL_HEIGHT_TOLERANCE` off the SPH block height; a bin
     length or width that differs by as much (both ``scene.json``; a DEM folder of an
-    older version has none, and then they are not compared).
+    older version has none, and then they are not compared); a different blade
+    (:func:`blade_name`); a DEM roller of more than one blade; a DEM run turning in
+    reverse (``sph-cut`` always turns forward); an axis start x more than
+    :data:`POSE_TOLERANCE_MM` or a tip start angle more than :data:`ANGLE_TOLERANCE_DEG`
+    apart (both ``scene.json``, where both give one: a DEM scene without
+    ``placement.axis_start_x_mm`` places the axis itself).
     """
     out = []
     for run in (dem, sph):
@@ -444,22 +495,48 @@ def comparison_warnings(dem: CutRun, sph: CutRun) -> list[str]:
     if _differs(a, b, rel=DURATION_TOLERANCE):
         out.append(f"the runs simulate different durations: DEM {a:.4g} s, SPH {b:.4g} s "
                    "(only the shared span is compared)")
-    kin = sph.scene.get("kinematics", {})
+    kin = _section(sph.scene, "kinematics")
     for key, unit in (("forward_speed_m_per_h", "m/h"), ("rotation_rpm", "r/min"),
                       ("depth_mm", "mm")):
         a, b = dem.summary.get(key), kin.get(key)
         if _differs(a, b, rel=KINEMATICS_TOLERANCE):
             out.append(f"the runs differ in kinematics {key}: DEM {a:g} {unit}, SPH {b:g} "
                        f"{unit}")
-    a = dem.summary.get("soil_bin", {}).get("surface_height_mm")
-    b = sph.scene.get("bin", {}).get("height_mm")
+    a = _section(dem.summary, "soil_bin").get("surface_height_mm")
+    b = _section(sph.scene, "bin").get("height_mm")
     if _differs(a, b, rel=SOIL_HEIGHT_TOLERANCE):
         out.append(f"the soil heights differ: DEM settled surface {a:.4g} mm, SPH block "
                    f"bin.height_mm = {b:g} mm")
     for key in ("length_mm", "width_mm"):
-        a, b = dem.scene.get("bin", {}).get(key), sph.scene.get("bin", {}).get(key)
+        a, b = _section(dem.scene, "bin").get(key), _section(sph.scene, "bin").get(key)
         if _differs(a, b, rel=SOIL_HEIGHT_TOLERANCE):
             out.append(f"the bins differ in bin.{key}: DEM {a:g} mm, SPH {b:g} mm")
+    a, b = blade_name(dem), blade_name(sph)
+    if a and b and a != b:
+        out.append(f"the runs cut with different blades: DEM {a} (roller.blade), SPH {b} "
+                   "(blade.type): the comparison is not of one blade")
+    blades = _number(dem.summary.get("blades"))
+    if blades is not None and blades > 1:
+        out.append(f"the DEM roller has {blades:g} blades (layout "
+                   f"{dem.summary.get('layout', '?')!r}), the SPH run one: the DEM loads "
+                   "are the whole roller's (use layout = \"single\")")
+    if dem_direction(dem) == "reverse":
+        out.append("the DEM run turns in reverse (kinematics.direction = \"reverse\", "
+                   "up-cut), the SPH run forward (sph-cut always turns the blade forward, "
+                   "down-cut): the two cut differently")
+    a = _number(_section(dem.scene, "placement").get("axis_start_x_mm"))
+    b = _number(kin.get("axis_start_x_mm"))
+    if a is not None and b is not None and abs(a - b) > POSE_TOLERANCE_MM:
+        out.append(f"the runs start the axis at different x: DEM "
+                   f"placement.axis_start_x_mm = {a:g} mm, SPH kinematics.axis_start_x_mm "
+                   f"= {b:g} mm")
+    a = _number(_section(dem.scene, "roller").get("first_tip_angle_deg"))
+    b = _number(kin.get("tip_start_angle_deg"))
+    if a is not None and b is not None and \
+            abs((a - b + 180.0) % 360.0 - 180.0) > ANGLE_TOLERANCE_DEG:
+        out.append(f"the runs start the blade tip at different angles: DEM "
+                   f"roller.first_tip_angle_deg = {a:g} deg, SPH "
+                   f"kinematics.tip_start_angle_deg = {b:g} deg")
     return out
 
 
@@ -595,8 +672,9 @@ class CutComparison:
         Per table row: ``{"DEM": value, "SPH": value, "ratio": DEM / SPH, "unit": ...,
         "description": ...}`` (ratio NaN where SPH is 0 or a value is NaN).
     runs : dict of str -> dict
-        Per method: ``particles``, ``steps``, ``simulated_s``, ``wall_s`` from its
-        summary.
+        Per method: ``folder``; ``particles``, ``steps``, ``simulated_s``, ``wall_s`` from
+        its summary; ``blade`` (:func:`blade_name`, ``""`` when not recorded) and
+        ``blades`` (DEM: the summary's blade count; SPH: 1).
     figure_png, table_csv, table_md, timeseries_csv, summary_json : str
         Paths of the outputs ("" when not written).
     warnings : list of str
@@ -673,7 +751,8 @@ def compare_runs(dem: CutRun, sph: CutRun, *, interval: float | None = None,
         s = run.summary
         runs[m] = {"folder": run.folder, "particles": s.get("particles"),
                    "steps": s.get("steps"), "simulated_s": s.get("simulated_s"),
-                   "wall_s": s.get("wall_s")}
+                   "wall_s": s.get("wall_s"), "blade": blade_name(run),
+                   "blades": s.get("blades") if m == "DEM" else 1}
     time_base = {"start_s": float(base[0]), "end_s": float(base[-1]),
                  "interval_s": float(base[1] - base[0]) if len(base) > 1 else 0.0,
                  "samples": int(len(base))}
@@ -745,14 +824,34 @@ def timeseries_csv(result: CutComparison) -> str:
     return "\n".join([",".join(names)] + [",".join(f"{v:.9g}" for v in r) for r in rows]) + "\n"
 
 
+def figure_title(result: CutComparison) -> str:
+    """The figure's title, from the runs' blades (``result.runs``): "Single IT245 blade,
+    DEM (solid) and SPH (dashed)" when both cut the same blade and the DEM roller has one
+    blade; "DEM IT245 blade (solid), SPH IT225 blade (dashed)" when they differ; a
+    blade a folder does not record is left out."""
+    dem, sph = result.runs.get("DEM", {}), result.runs.get("SPH", {})
+    a, b = dem.get("blade") or "", sph.get("blade") or ""
+    if a and a == b:
+        blades = dem.get("blades")
+        if blades == 1:
+            return f"Single {a} blade, DEM (solid) and SPH (dashed)"
+        if isinstance(blades, int) and blades > 1:
+            return f"{a} blade: DEM roller of {blades} (solid), SPH one blade (dashed)"
+        return f"{a} blade, DEM (solid) and SPH (dashed)"
+    if not a and not b:
+        return "DEM (solid) and SPH (dashed)"
+    return (f"DEM{f' {a} blade' if a else ''} (solid), "
+            f"SPH{f' {b} blade' if b else ''} (dashed)")
+
+
 def plot_comparison(result: CutComparison, path: str | Path) -> Path:
     """The figure: blade force, drive torque, work and energy, layer mean speeds.
 
     Four panels on the common time base: (a) ``|F|``, the cutting resistance ``-F_x`` and
     the vertical force ``F_z``; (b) the drive torque; (c) the cumulative blade work of
     both methods, the DEM drive energy, the SPH plastic work and soil kinetic energy;
-    (d) the mean speed of the top, middle and deep layers. DEM solid, SPH dashed.
-    Written atomically (matplotlib, Agg).
+    (d) the mean speed of the top, middle and deep layers. DEM solid, SPH dashed; the
+    title names the blade(s) (:func:`figure_title`). Written atomically (matplotlib, Agg).
     """
     import matplotlib
 
@@ -794,7 +893,7 @@ def plot_comparison(result: CutComparison, path: str | Path) -> Path:
     ax.set_ylabel("layer mean speed [m/s]")
     ax.set_xlabel("time [s]")
     ax.legend(fontsize=7, ncol=2)
-    axes[0].set_title("Single IT245 blade, DEM (solid) and SPH (dashed)", fontsize=10)
+    axes[0].set_title(figure_title(result), fontsize=10)
     fig.tight_layout()
     try:
         return write_atomic(path, lambda p: fig.savefig(p, dpi=100, format="png"))
