@@ -661,3 +661,68 @@ def test_figure_title_names_the_runs_blades(folders, tmp_path, monkeypatch):
     # folders without scene.json record no blade: no name is made up
     assert cc.figure_title(cc.compare_cut_folders(*folders, out_dir=None)) == \
         "DEM (solid) and SPH (dashed)"
+
+
+# -- --run: folders, one file for both, empty scenes (audit 2026-12-25) --------------------
+
+def _run_args(dem, sph, out):
+    import argparse
+
+    return argparse.Namespace(dem=str(dem), sph=str(sph), out=str(out), json=False)
+
+
+@pytest.fixture
+def no_runs(monkeypatch):
+    """``soilbin.cli.main`` replaced: a scene that got past the checks would be recorded
+    here instead of starting a real (default: 10-minute) run."""
+    import soilbin.cli
+
+    calls = []
+    monkeypatch.setattr(soilbin.cli, "main", lambda argv: calls.append(argv) or 0)
+    return calls
+
+
+def test_run_with_two_folders_says_they_are_folders(folders, tmp_path, no_runs):
+    from soilbin.reports import cli as reports_cli
+
+    with pytest.raises(InputError) as exc:
+        reports_cli._run_scenes(_run_args(*folders, tmp_path / "o"))
+    assert f"--run: DEM_OUT_DIR {str(folders[0])!r} (the scene for `soilbin till`) is a " \
+           "folder: with --run both arguments are scene .toml files; to compare the output " \
+           "folders of earlier runs, leave out --run" in str(exc.value)
+    assert "does not exist" not in str(exc.value) and no_runs == []
+
+
+def test_run_refuses_one_file_for_both_scenes(tmp_path, no_runs):
+    from soilbin.reports import cli as reports_cli
+
+    scene = tmp_path / "afile"
+    scene.write_text("")
+    for other in (scene, tmp_path / "." / "afile"):
+        with pytest.raises(InputError, match=r"--run: '.*afile' is given as both scenes"):
+            reports_cli._run_scenes(_run_args(scene, other, tmp_path / "o"))
+    assert no_runs == []
+
+
+@pytest.mark.parametrize("which", ["dem", "sph"])
+@pytest.mark.parametrize("text", ["", "\n  \n", "# nothing but a comment\n"])
+def test_run_refuses_an_empty_scene_file(tmp_path, no_runs, which, text):
+    from soilbin.reports import cli as reports_cli
+
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    scenes = {m: os.path.join(root, "examples", "comparison", f"single_blade_{m}.toml")
+              for m in ("dem", "sph")}
+    empty = tmp_path / "empty.toml"
+    empty.write_text(text)
+    scenes[which] = empty
+    command = "till" if which == "dem" else "sph-cut"
+    with pytest.raises(InputError, match=rf"--run: scene file '.*empty\.toml' for `soilbin "
+                       rf"{command}` is empty \(no settings\)"):
+        reports_cli._run_scenes(_run_args(scenes["dem"], scenes["sph"], tmp_path / "o"))
+    assert no_runs == []
+
+
+def test_run_with_folders_on_the_command_line(folders, tmp_path):
+    proc = _cli(*folders, "--run", "--out", tmp_path / "o")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "is a folder: with --run both arguments are scene .toml files" in proc.stderr

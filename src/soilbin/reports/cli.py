@@ -54,10 +54,25 @@ def _check_scenes(args: argparse.Namespace) -> None:
     from soilbin.tillage.scene import scaled_scene as till_scaled
     from soilbin.tillage.soil_bin import resolve_calibrated
 
-    for command, scene in (("till", args.dem), ("sph-cut", args.sph)):
-        if not Path(scene).is_file():
+    scenes = (("till", "DEM_OUT_DIR", args.dem), ("sph-cut", "SPH_OUT_DIR", args.sph))
+    for command, name, scene in scenes:
+        path = Path(scene)
+        if path.is_dir():
+            raise InputError(f"--run: {name} {scene!r} (the scene for `soilbin {command}`) is "
+                             "a folder: with --run both arguments are scene .toml files; to "
+                             "compare the output folders of earlier runs, leave out --run")
+        if not path.is_file():
             raise InputError(f"--run: scene file {scene!r} for `soilbin {command}` does not "
                              "exist")
+    if Path(args.dem).resolve() == Path(args.sph).resolve():
+        raise InputError(f"--run: {args.dem!r} is given as both scenes: `soilbin till` and "
+                         "`soilbin sph-cut` read different scene files (examples/comparison/"
+                         "single_blade_dem.toml and single_blade_sph.toml)")
+    for command, _name, scene in scenes:
+        if not _has_settings(Path(scene)):
+            raise InputError(f"--run: scene file {scene!r} for `soilbin {command}` is empty "
+                             "(no settings): it would run the default scene of `soilbin "
+                             f"{command}`, not the blade to compare; give its scene file")
     dem, base = load_scene(args.dem)
     dem = till_scaled(dem, scale="default")
     dem = dem.model_copy(update={"bin": resolve_calibrated(dem.bin, base=base)})
@@ -67,6 +82,17 @@ def _check_scenes(args: argparse.Namespace) -> None:
     # the inner sph-cut prints these warnings itself
     check_cut(sph_scaled(load_toml(args.sph, CutScene), scale="default"),
               base=Path(args.sph).resolve().parent)
+
+
+def _has_settings(path) -> bool:
+    """Whether a scene file sets anything: False for an empty file or one of comments
+    only (a TOML file the scene loader cannot read is left to it to report)."""
+    import tomllib
+
+    try:
+        return bool(tomllib.loads(path.read_text(encoding="utf-8")))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError):
+        return True
 
 
 def _run_scenes(args: argparse.Namespace) -> tuple[str, str]:
