@@ -52,6 +52,30 @@ def test_geostatic_column_stays_at_rest():
     assert np.abs(state.v).max() < 2e-3
 
 
+def test_walls_extrapolate_with_the_initial_k0():
+    """The walls continue the soil's lateral stress with the K0 the soil started with
+    (Jaky's 1 - sin phi in sph-cut), not the elastic nu / (1 - nu): the soil at rest
+    sees the same ratio beyond the wall as inside. Until 2026-12-25 the walls used
+    0.43 against the soil's 0.5."""
+    soil = SoilParameters(density=1800.0, youngs_modulus=2e6, poisson_ratio=0.3,
+                          friction_angle=math.radians(30))
+    k0 = 1.0 - math.sin(soil.friction_angle)
+    model, state = build_soil_box(dim=2, length=0.1, height=0.05, spacing=0.01, soil=soil,
+                                  numerics=NumericalParameters(), k0=k0)
+    assert model.wall_lateral_ratio == pytest.approx(0.5)
+    solver = SolverSPH(model=model)
+    solver.start(state)
+    solver.step(state)  # the wall stresses of the step, from the initial soil stress
+    wall = (model.kind == 1) & (np.abs(state.stress[:, 2]) > 1.0)
+    assert wall.sum() > 20
+    ratio = state.stress[wall, 0] / state.stress[wall, 2]
+    np.testing.assert_allclose(ratio, k0, rtol=1e-9)
+    # without a k0 the initial state and the walls are both elastic
+    model, _ = build_soil_box(dim=2, length=0.1, height=0.05, spacing=0.01, soil=soil,
+                              numerics=NumericalParameters())
+    assert model.wall_lateral_ratio == pytest.approx(0.3 / 0.7)
+
+
 def test_soil_parameters_refuse_nonsense():
     with pytest.raises(InputError, match="poisson_ratio"):
         SoilParameters(density=1800, youngs_modulus=1e6, poisson_ratio=210, friction_angle=0.5)

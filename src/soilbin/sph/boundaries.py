@@ -74,7 +74,9 @@ def build_soil_box(*, dim: int, length: float, height: float, spacing: float,
         Start from the geostatic stress ``sigma_zz = -rho g (H - z)``,
         ``sigma_xx = sigma_yy = K0 sigma_zz``; else stress free.
     k0 : float or None
-        Lateral stress ratio of the initial state [-]; None uses ``nu / (1 - nu)``.
+        Lateral stress ratio of the initial state [-]; None uses ``nu / (1 - nu)``. The
+        walls extrapolate the soil's lateral stress with the same ratio
+        (:attr:`SphModel.wall_k0`), so the soil at rest stays in that state at the wall.
     gravity : float
         Gravitational acceleration along -z [m/s^2].
     soil_length : float or None
@@ -155,7 +157,7 @@ def build_soil_box(*, dim: int, length: float, height: float, spacing: float,
     model = SphModel(dim=dim, spacing=spacing, soil=soil, numerics=numerics, mass=mass,
                      kind=kind, gravity=np.array([0.0, 0.0, -gravity]),
                      periodic_length=length if periodic_x else 0.0, periodic_origin=0.0,
-                     bin_lo=bin_lo, bin_hi=bin_hi)
+                     bin_lo=bin_lo, bin_hi=bin_hi, wall_k0=k0)
     state = SphState(x=x, v=np.zeros_like(x), rho=rho, stress=stress,
                      plastic_strain=np.zeros(len(x)))
     return model, state

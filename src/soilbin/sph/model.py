@@ -235,6 +235,10 @@ class SphModel:
         soil particle outside it (thrown over a wall or off an open end, it would fall
         for ever) has left the bin, and the solver makes it :data:`KIND_LOST`. Default:
         no bound.
+    wall_k0 : float or None
+        Lateral stress ratio K0 with which the walls extrapolate the geostatic gradient
+        (:func:`soilbin.sph.kernels_cpu.wall_stress_extrapolate`) [-]: that of the initial
+        state (``build_soil_box(k0=...)``); None: the elastic ``nu / (1 - nu)``.
     """
 
     dim: int
@@ -248,6 +252,12 @@ class SphModel:
     periodic_origin: float = 0.0
     bin_lo: np.ndarray = field(default_factory=lambda: np.full(3, -np.inf))
     bin_hi: np.ndarray = field(default_factory=lambda: np.full(3, np.inf))
+    wall_k0: float | None = None
+
+    @property
+    def wall_lateral_ratio(self) -> float:
+        """K0 of the walls' stress extrapolation: :attr:`wall_k0`, or ``nu / (1 - nu)``."""
+        return self.soil.k0_elastic if self.wall_k0 is None else float(self.wall_k0)
 
     @property
     def smoothing_length(self) -> float:

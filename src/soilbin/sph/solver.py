@@ -161,7 +161,7 @@ class SolverSPH:
         nb_index, nb_count = self._neighbors(state)
         kernels_cpu.wall_stress_extrapolate(
             state.x, state.rho, state.stress, self.kind, nb_index, nb_count, num.kernel_id,
-            h, model.dim, model.periodic_length, g[0], g[1], g[2], soil.k0_elastic)
+            h, model.dim, model.periodic_length, g[0], g[1], g[2], model.wall_lateral_ratio)
         if num.artificial_stress > 0.0:
             kernels_cpu.artificial_stress_all(state.stress, state.rho, num.artificial_stress,
                                               self._art)

@@ -248,7 +248,8 @@ class SolverSPHCuda(SolverSPH):
         rows = (d["nb_index"], d["nb_count"], n, num.kernel_id, h)
         launch = self._launch(n)
         k.wall_stress_extrapolate[launch](d["x"], d["rho"], d["stress"], d["kind"], *rows,
-                                          model.dim, gx, gy, gz, *unit, soil.k0_elastic)
+                                          model.dim, gx, gy, gz, *unit,
+                                          model.wall_lateral_ratio)
         if num.artificial_stress > 0.0:  # else "art" stays zero
             k.artificial_stress_all[launch](d["stress"], d["rho"], n, num.artificial_stress,
                                             d["art"])
