@@ -24,6 +24,7 @@ device function (an ``@njit`` function called from a kernel); without a GPU the 
 answers 9.0 for it. Exit status 1 if any kernel fails to compile.
 """
 
+import argparse
 import importlib
 import importlib.util
 import os
@@ -115,9 +116,14 @@ def compile_all(types_file: Path) -> int:
     return failed
 
 
-def main() -> int:
-    if len(sys.argv) == 3 and sys.argv[1] == "--record":
-        record_argument_types(Path(sys.argv[2]))
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    # internal: the first half, run by the script itself under the CUDA simulator
+    parser.add_argument("--record", type=Path, metavar="TYPES_FILE", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.record is not None:
+        record_argument_types(args.record)
         return 0
     with tempfile.TemporaryDirectory() as folder:
         types_file = Path(folder) / "types.pkl"
