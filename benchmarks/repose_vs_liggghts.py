@@ -56,7 +56,7 @@ Known differences of the contact laws (the sources: LIGGGHTS-PUBLIC
 
 Usage::
 
-    python benchmarks/repose_vs_liggghts.py [--count 3000] [--seed 0] [--end-time 8]
+    python benchmarks/repose_vs_liggghts.py [--count 1000] [--seed 0] [--end-time 7]
         [--engine both|soilbin|liggghts] [--soilbin-rolling constant_torque|liggghts_cdt]
         [--out DIR] [--json out.json]
 

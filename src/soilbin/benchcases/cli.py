@@ -11,9 +11,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "a jittered lattice of r = 5 mm spheres falls into an open box (Hertz-Mindlin, "
         "dt = 1.25e-4 s).")
     sub = p.add_subparsers(dest="bench_case", metavar="CASE", required=True)
-    s = sub.add_parser("settle", help="the settling case of shared/bench",
+    s = sub.add_parser("settle", help="the LIGGGHTS/Yade settling case",
                        description="Run the settling case and print particle-steps per second, "
-                       "wall time and the final bed (centre-of-mass height, coordination).")
+                       "wall time and the final bed (centre-of-mass height, coordination). "
+                       "The case is the project's LIGGGHTS/Yade settling benchmark, rebuilt "
+                       "by soilbin.benchcases.settling; the measured figures, soilbin's "
+                       "beside LIGGGHTS', are in benchmarks/RESULTS.md of the repository.")
     s.add_argument("--particles", type=int, default=10206,
                    help="particle count, rounded to NX*NX*14 (default 10206, NX = 27)")
     s.add_argument("--steps", type=int, default=4000, help="time steps (default 4000 = 0.5 s)")

@@ -1,0 +1,57 @@
+"""What the help, the README and the docs tell users matches the code and the repository."""
+
+import argparse
+import importlib.util
+import re
+from pathlib import Path
+
+import pytest
+
+from soilbin.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_bench_points_at_what_the_repository_holds(capsys):
+    """``shared/bench`` is the project's reference folder, not in the repository."""
+    with pytest.raises(SystemExit):
+        main(["bench", "settle", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "shared/bench" not in text
+    assert "rebuilt by soilbin.benchcases.settling" in text and "benchmarks/RESULTS.md" in text
+    import soilbin.benchcases
+
+    for said in (soilbin.benchcases.__doc__, (ROOT / "README.md").read_text(encoding="utf-8")):
+        assert "shared/bench" not in said
+    assert (ROOT / "benchmarks" / "RESULTS.md").is_file()
+
+
+def test_the_repose_comparison_usage_line_shows_its_defaults(monkeypatch):
+    path = ROOT / "benchmarks" / "repose_vs_liggghts.py"
+    spec = importlib.util.spec_from_file_location("repose_vs_liggghts", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+
+    class Parsed(Exception):
+        pass
+
+    parse = argparse.ArgumentParser.parse_args
+
+    def defaults_only(self, args=None, namespace=None):
+        raise Parsed(vars(parse(self, [])))
+
+    monkeypatch.setattr(argparse.ArgumentParser, "parse_args", defaults_only)
+    with pytest.raises(Parsed) as info:
+        module.main([])
+    defaults = info.value.args[0]
+    usage = module.__doc__.split("Usage::", 1)[1]
+    for flag in ("count", "seed", "end-time"):
+        shown = re.search(rf"\[--{flag} ([0-9.]+)\]", usage).group(1)
+        assert float(shown) == defaults[flag.replace("-", "_")], flag
+
+
+def test_the_cuda_docs_give_one_kernel_count():
+    text = (ROOT / "docs" / "cuda.md").read_text(encoding="utf-8")
+    counts = set(re.findall(r"all (\d+) kernels compiled", " ".join(text.split())))
+    assert counts == {"26"}, counts
+    assert "all 14 kernels compile" not in text
