@@ -348,6 +348,10 @@ def template_table(templates: tuple[ClumpTemplate, ...] | list[ClumpTemplate]
 # User templates from TOML
 # ---------------------------------------------------------------------------------------
 
+MAX_TEMPLATE_RADIUS = 0.5
+"""Largest sphere radius of a user clump template [m]: above it, a length_unit mistake."""
+
+
 class ClumpTemplateConfig(ConfigModel):
     """One user clump template as written in TOML.
 
@@ -376,6 +380,16 @@ class ClumpTemplateConfig(ConfigModel):
         if bad:
             raise ValueError(f"template '{self.name}': radii {bad} {self.length_unit} "
                              "must be > 0")
+        scale = 1e-3 if self.length_unit == "mm" else 1.0
+        huge = [r for r in self.radii if r * scale > MAX_TEMPLATE_RADIUS]
+        if huge:
+            # a soil clump of spheres above half a metre is a length_unit mistake
+            # (length_unit = "m" with the numbers in mm gives metre-sized clumps)
+            hint = ('check length_unit (= "m"): are the numbers in mm?'
+                    if self.length_unit == "m" else "check length_unit and the radii")
+            raise ValueError(f"template '{self.name}': radii {huge} {self.length_unit} "
+                             f"exceed {MAX_TEMPLATE_RADIUS:g} m, the largest sphere radius "
+                             f"allowed; {hint}")
         c = np.asarray(self.centres, dtype=float)
         r = np.asarray(self.radii, dtype=float)
         # the union must be connected: a rigid clump of separate spheres is usually
@@ -401,6 +415,18 @@ class ClumpTemplateFile(ConfigModel):
     template: list[ClumpTemplateConfig] = field(..., min_length=1,
                                                 description="clump templates")
 
+    @model_validator(mode="after")
+    def _unique_names(self) -> ClumpTemplateFile:
+        # templates are referred to by name (mixes, outputs): two of one name is ambiguous
+        names = [t.name for t in self.template]
+        repeated = sorted({n for n in names if names.count(n) > 1})
+        if repeated:
+            where = "; ".join(f"'{n}' at [[template]] "
+                              + ", ".join(str(k + 1) for k, m in enumerate(names) if m == n)
+                              for n in repeated)
+            raise ValueError(f"template names must be unique: {where}; rename one of each")
+        return self
+
 
 def clump_template_from_config(config: ClumpTemplateConfig, *,
                                grid_count: int = MASS_GRID_COUNT) -> ClumpTemplate:
@@ -418,7 +444,8 @@ def load_clump_templates(path: str | Path) -> tuple[ClumpTemplate, ...]:
     ------
     InputError
         Missing file, invalid TOML, unknown keys, mismatched lengths, radii <= 0 or
-        spheres that do not touch.
+        above 0.5 m (:data:`MAX_TEMPLATE_RADIUS`: a length_unit mistake), spheres that do
+        not touch, or two templates of one name.
     """
     config = load_toml(path, ClumpTemplateFile)
     return tuple(clump_template_from_config(t) for t in config.template)
