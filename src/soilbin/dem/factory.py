@@ -327,6 +327,20 @@ def _region_arrays(region, r_min: float):
                      "closed TriangleMesh")
 
 
+def count_shares(fractions, fraction_basis: Literal["count", "mass"],
+                 masses) -> np.ndarray:
+    """Probability [-] that a drawn particle is each template.
+
+    ``fractions`` count particles (``fraction_basis = "count"``: normalised) or mass
+    (``"mass"``: each share over its template's mass, ``masses`` [kg]; at one density
+    the templates' volumes [m^3] give the same shares).
+    """
+    w = np.asarray(fractions, float)
+    if fraction_basis == "mass":
+        w = w / np.asarray(masses, float)
+    return w / w.sum()
+
+
 def factory_fill(*, region: FillRegionBox | FillRegionCylinder | TriangleMesh,
                  templates: tuple[ClumpTemplate, ...] | list[ClumpTemplate],
                  fractions: tuple[float, ...] | list[float],
@@ -381,7 +395,7 @@ def factory_fill(*, region: FillRegionBox | FillRegionCylinder | TriangleMesh,
     if target_bulk_density is not None and target_bulk_density <= 0:
         raise InputError(f"target_bulk_density = {target_bulk_density} kg/m^3 must be > 0")
     masses = np.array([clump_mass_properties(t, density=solid_density).mass for t in templates])
-    probs = w / w.sum() if fraction_basis == "count" else (w / masses) / (w / masses).sum()
+    probs = count_shares(w, fraction_basis, masses)
     offsets, radii, first = template_table(templates)
     kind, rp, lo, hi, volume, mesh_arrays = _region_arrays(region, float(radii.min()))
     target_mass = np.inf if target_bulk_density is None else target_bulk_density * volume

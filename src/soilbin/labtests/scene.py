@@ -119,12 +119,11 @@ def mean_particle_volume(config) -> float:
     ``fraction_basis = "count"``; with ``"mass"`` the count share of a template is its
     mass share over its mass (one density: over its volume)."""
     from soilbin.dem.clumps import clump_mass_properties
+    from soilbin.dem.factory import count_shares
 
     volumes = np.array([clump_mass_properties(t).volume for t in scene_templates(config)])
-    shares = np.asarray(config.mix.fractions, float)
-    if config.mix.fraction_basis == "mass":
-        shares = shares / volumes
-    return float(np.dot(shares / shares.sum(), volumes))
+    shares = count_shares(config.mix.fractions, config.mix.fraction_basis, volumes)
+    return float(np.dot(shares, volumes))
 
 
 def scene_builder(config):

@@ -305,12 +305,10 @@ def template_count_shares(config: SoilBinConfig) -> tuple[np.ndarray, np.ndarray
     draws them (``fraction_basis = "mass"``: a mass share over the template's volume, one
     density for all)."""
     from soilbin.dem.clumps import clump_mass_properties
+    from soilbin.dem.factory import count_shares
 
     volumes = np.array([clump_mass_properties(t).volume for t in bin_templates(config)])
-    w = np.asarray(config.mix.fractions, float)
-    if config.mix.fraction_basis == "mass":
-        w = w / volumes
-    return w / w.sum(), volumes
+    return count_shares(config.mix.fractions, config.mix.fraction_basis, volumes), volumes
 
 
 def mean_particle_volume(config: SoilBinConfig) -> float:

@@ -1,0 +1,14 @@
+"""The factory's count shares of a mix, by count or by mass (closed form)."""
+
+import numpy as np
+
+from soilbin.dem.factory import count_shares
+
+
+def test_mass_shares_become_count_shares_over_the_template_masses():
+    # Equal mass of a 1 kg and a 3 kg template: three light particles per heavy one.
+    np.testing.assert_allclose(count_shares((0.5, 0.5), "mass", (1.0, 3.0)), (0.75, 0.25),
+                               rtol=1e-15)
+    # By count the shares are only normalised, whatever the masses.
+    np.testing.assert_allclose(count_shares((2.0, 6.0), "count", (1.0, 3.0)), (0.25, 0.75),
+                               rtol=1e-15)
