@@ -228,8 +228,9 @@ def test_the_slip_scene_is_described_as_built():
         slip_module._build_stage)
 
 
-def test_the_funnel_plate_is_not_enlarged_at_full(monkeypatch):
-    """docs: at full the funnel's plate is as written; the lifting cylinder's scales."""
+def test_the_plate_is_enlarged_at_full_under_both_set_ups(monkeypatch):
+    """docs: at full the plate scales under the funnel too (2026-12-25; it was as written,
+    and the full funnel heap overran it)."""
     import numpy as np
 
     import soilbin.labtests.repose as repose_module
@@ -252,11 +253,12 @@ def test_the_funnel_plate_is_not_enlarged_at_full(monkeypatch):
     import soilbin.labtests.heap_profile as profile_module
 
     monkeypatch.setattr(profile_module, "measure_heap_profile", measure)
-    for setup, kept in (("funnel", 0), ("lifting_cylinder", 60)):
+    for setup, scale, kept in (("funnel", "full", 60), ("lifting_cylinder", "full", 60),
+                               ("funnel", "default", 0)):
         with pytest.raises(repose_module.SimulationError):
-            repose_module.run_repose_test(ReposeTestConfig(scale="full", setup=setup))
-        assert seen["n"] == kept, setup
-    assert "`plate_diameter_mm` is not enlarged at `full`" in _doc()
+            repose_module.run_repose_test(ReposeTestConfig(scale=scale, setup=setup))
+        assert seen["n"] == kept, (setup, scale)
+    assert "`plate_diameter_mm` is enlarged at `full` under the funnel too" in _doc()
 
 
 def _json_paragraph() -> str:

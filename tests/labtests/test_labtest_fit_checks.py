@@ -142,16 +142,17 @@ def test_a_bed_settled_too_tall_keeps_the_earlier_results(tmp_path, monkeypatch)
         assert words in message, (words, message)
 
 
-def test_the_full_scale_funnel_heap_is_warned_about_before_the_run():
-    """The full-scale funnel (12000 particles, the outlet 150 mm above the plate as
-    written) builds a heap of 170-223 mm at 25-35 deg; the default (3000: measured 110.1
-    mm at 30.93 deg, estimated 126 mm) and tiny (300 under a 69.6 mm outlet) do not."""
+def test_a_funnel_heap_that_may_reach_the_outlet_is_warned_about_before_the_run():
+    """12000 particles under the outlet as written (150 mm above the plate) build a heap
+    of 170-223 mm at 25-35 deg; the presets do not warn: default (3000: measured 110.1 mm
+    at 30.93 deg, estimated 126 mm), tiny (300 under a 69.6 mm outlet) and full (12000
+    under a 238 mm outlet, scaled since 2026-12-25)."""
     example = load_repose_config(FUNNEL_EXAMPLE)
-    for scale in ("tiny", "default"):
+    for scale in ("tiny", "default", "full"):
         assert repose_module.check_repose_inputs(
             example.model_copy(update={"scale": scale})) == []
     assert repose_module.check_repose_inputs(ReposeTestConfig(setup="funnel")) == []
-    full = example.model_copy(update={"scale": "full"})
+    full = example.model_copy(update={"scale": "full", "particle_count": 12000})
     (warning,) = repose_module.check_repose_inputs(full)
     for words in ("funnel.outlet_height_mm = 150 mm", "12000 particles may reach the funnel "
                   "outlet", "170-223 mm high at 25-35 deg", "above 223 mm"):
@@ -176,7 +177,10 @@ def test_the_funnel_warning_reaches_the_cli_before_the_run_and_the_result(
         raise InputError("stop here")
 
     monkeypatch.setattr(repose_module, "run_repose_test", runner)
-    assert main(["labtest", "repose", str(FUNNEL_EXAMPLE), "--scale", "full"]) == 2
+    many = tmp_path / "many.toml"
+    many.write_text(FUNNEL_EXAMPLE.read_text(encoding="utf-8").replace(
+        "seed = 1\n", "seed = 1\nparticle_count = 12000\n", 1), encoding="utf-8")
+    assert main(["labtest", "repose", str(many)]) == 2
     assert "soilbin labtest repose: warning: funnel.outlet_height_mm = 150 mm" in seen["stderr"]
     monkeypatch.undo()
     # the runner's result carries it (a campaign reads the record, not stderr)
@@ -192,5 +196,5 @@ def test_the_funnel_warning_reaches_the_cli_before_the_run_and_the_result(
                                message="")
     monkeypatch.setattr(repose_module, "_funnel", lambda config, **kw: heap)
     result = repose_module.run_repose_test(load_repose_config(FUNNEL_EXAMPLE).model_copy(
-        update={"scale": "full"}))
+        update={"particle_count": 12000}))
     assert "may reach the funnel outlet" in result.message

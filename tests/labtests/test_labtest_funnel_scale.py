@@ -1,4 +1,4 @@
-"""The funnel at the tiny scale: its heights scale, its diameters and the other scales do not.
+"""The funnel at the tiny and full scales: its heights scale, its diameters do not.
 
 Before 2026-12-24 the funnel was never scaled: ``--scale tiny`` poured its 300 particles
 from the 150 mm outlet written for the default heap of ~110 mm, and the heap came out flat
@@ -39,7 +39,25 @@ def test_tiny_funnel_scales_its_heights_and_keeps_its_diameters():
     assert funnel.top_diameter_mm == config.funnel.top_diameter_mm == 200.0
 
 
-@pytest.mark.parametrize("update", [{"scale": "default"}, {"scale": "full"},
+def test_full_funnel_scales_its_heights_and_its_plate():
+    # 2026-12-25: as written (150 mm) the full heap of 12000 (170-223 mm estimated) would
+    # reach the outlet and choke the pour, and overrun the 500 mm plate (~340 mm radius)
+    config = _funnel_config(scale="full")
+    factor = setup_length_factor(scale="full", particle_count=None)
+    assert factor == pytest.approx(4 ** (1 / 3))
+    funnel = repose_module.scaled_funnel(config)
+    assert funnel.cone_height_mm == pytest.approx(150.0 * factor)  # 238 mm
+    assert funnel.outlet_height_mm == pytest.approx(150.0 * factor)
+    assert funnel.outlet_diameter_mm == 70.0 and funnel.top_diameter_mm == 200.0
+    assert funnel.outlet_height > repose_module.funnel_heap_height(config, angle_deg=35.0)
+    assert repose_module.funnel_plate_factor(config) == pytest.approx(factor)
+    # the tiny heap keeps the plate as written (never shrunk)
+    assert repose_module.funnel_plate_factor(_funnel_config(scale="tiny")) == 1.0
+    assert repose_module.funnel_plate_factor(_funnel_config(scale="default")) == 1.0
+
+
+@pytest.mark.parametrize("update", [{"scale": "default"},
+                                    {"scale": "full", "particle_count": 12000},
                                     {"scale": "tiny", "particle_count": 300},
                                     {"scale": "default", "particle_count": 500}])
 def test_other_scales_and_explicit_counts_use_the_funnel_as_written(update):

@@ -33,14 +33,14 @@ says so (``settled = false`` and ``message``).
 
 Sizes: ``scale`` sets the count; the cylinder (diameter, height, lift height) and the
 plate scale by the cube root of the count ratio
-(:func:`~soilbin.labtests.scene.setup_length_factor`). The funnel scales at ``tiny`` only,
-and only its heights (:func:`scaled_funnel`): the cone height and the outlet's height
-above the plate. Its diameters stay as written, because the particles do not scale: the
+(:func:`~soilbin.labtests.scene.setup_length_factor`). The funnel scales only in its
+heights (:func:`scaled_funnel`): the cone height and the outlet's height above the plate;
+under the funnel the plate grows at ``full`` only (:func:`funnel_plate_factor`). Its
+diameters stay as written, because the particles do not scale: the
 outlet must stay ~4 clump lengths wide (a 50 mm outlet arched at 300 particles; the 32 mm
 outlet of a fully scaled funnel let through a pile 16 mm high), and a top scaled with the
 rest (93 mm over the 70 mm outlet, a near-vertical tube) dropped the charge as one slug
-that spread flat (3 seeds of 3 refused). At ``default`` and ``full`` the funnel is used
-as written.
+that spread flat (3 seeds of 3 refused). At ``default`` the funnel is used as written.
 """
 
 from __future__ import annotations
@@ -186,6 +186,15 @@ def funnel_heap_height(config: ReposeTestConfig, *, angle_deg: float) -> float:
     return (3.0 * volume * math.tan(math.radians(angle_deg)) ** 2 / math.pi) ** (1.0 / 3.0)
 
 
+def funnel_plate_factor(config: ReposeTestConfig) -> float:
+    """Factor on ``plate_diameter_mm`` under the funnel [-]: the set-up factor at ``full``
+    (1.59: the full heap, ~340 mm in base radius at 30 deg, would overrun the 500 mm plate
+    written for the default one), else 1 (the tiny heap is measured on the plate as
+    written, as before the full-scale change)."""
+    return max(1.0, setup_length_factor(scale=config.scale,
+                                        particle_count=config.particle_count))
+
+
 def _funnel_outlet_warning(config: ReposeTestConfig) -> str | None:
     """A warning when the funnel heap may reach the outlet (:func:`funnel_heap_height` at
     the steepest of :data:`FUNNEL_HEAP_ANGLES_DEG` not below the outlet), else None."""
@@ -193,7 +202,7 @@ def _funnel_outlet_warning(config: ReposeTestConfig) -> str | None:
     low, high = (funnel_heap_height(config, angle_deg=a) for a in FUNNEL_HEAP_ANGLES_DEG)
     if high < funnel.outlet_height:
         return None
-    scaled = " as scaled at tiny" if funnel is not config.funnel else ""
+    scaled = f" as scaled at {config.scale}" if funnel is not config.funnel else ""
     return (f"funnel.outlet_height_mm = {config.funnel.outlet_height_mm:g} mm: the heap of "
             f"{config.resolved_particle_count} particles may reach the funnel outlet "
             f"({funnel.outlet_height_mm:.4g} mm above the plate{scaled}): a cone of their "
@@ -295,18 +304,19 @@ def _lifting_cylinder(config: ReposeTestConfig, *, progress: bool,
 def scaled_funnel(config: ReposeTestConfig) -> FunnelGeometry:
     """The funnel of ``config`` as the run builds it.
 
-    At ``scale = "tiny"`` without an explicit ``particle_count`` the cone height and the
-    outlet's height above the plate are multiplied by
-    :func:`~soilbin.labtests.scene.setup_length_factor` (0.46: the tiny heap of 300
-    particles stands ~50 mm high, and a drop from the 150 mm written for the default
-    heap of ~110 mm spread it flat); the top and outlet diameters stay as written (the
-    particles do not scale, see the module docstring). At every other scale, and with an
-    explicit ``particle_count``, ``config.funnel`` itself.
+    At ``scale = "tiny"`` or ``"full"`` without an explicit ``particle_count`` the cone
+    height and the outlet's height above the plate are multiplied by
+    :func:`~soilbin.labtests.scene.setup_length_factor` (0.46 at tiny: the tiny heap of
+    300 particles stands ~50 mm high, and a drop from the 150 mm written for the default
+    heap of ~110 mm spread it flat; 1.59 at full: the full heap of 12000, an estimated
+    170-223 mm, would reach a 150 mm outlet and choke the pour); the top and outlet
+    diameters stay as written (the particles do not scale, see the module docstring). At
+    ``default``, and with an explicit ``particle_count``, ``config.funnel`` itself.
     """
     funnel = config.funnel
-    if config.scale != "tiny" or config.particle_count is not None:
-        return funnel
     factor = setup_length_factor(scale=config.scale, particle_count=config.particle_count)
+    if factor == 1.0:
+        return funnel
     return funnel.model_copy(update={"cone_height_mm": funnel.cone_height_mm * factor,
                                      "outlet_height_mm": funnel.outlet_height_mm * factor})
 
@@ -412,7 +422,7 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
             scale=config.scale, particle_count=config.particle_count)
     else:
         heap = _funnel(config, progress=progress, time_step=time_step, on_filled=clear)
-        plate_radius = 0.5 * config.plate_diameter
+        plate_radius = 0.5 * config.plate_diameter * funnel_plate_factor(config)
     clear()  # idempotent; a stubbed scene (the tests) never called it
     on_plate = np.hypot(heap.centres[:, 0], heap.centres[:, 1]) <= plate_radius
     centres, radii = heap.centres[on_plate], heap.radii[on_plate]
