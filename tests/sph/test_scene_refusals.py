@@ -51,11 +51,14 @@ def test_whole_cells_give_no_size_warning():
     assert plan.warnings[0].startswith("bin.length_mm = 605 mm is not a whole number")
 
 
-def test_tiny_scale_builds_160_mm_and_says_so():
-    plan = check_cut(scaled_scene(CutScene(), scale="tiny"))
+def test_tiny_scale_builds_160_mm_and_writes_it_into_its_scene():
+    # the preset's own coarsening is not the user's rounding: no warning at every tiny run
+    tiny = scaled_scene(CutScene(), scale="tiny")
+    assert tiny.bin.height_mm == 160.0 and tiny.bin.spacing_mm == 20.0
+    assert (tiny.bin.length_mm, tiny.bin.width_mm) == (600.0, 200.0)
+    plan = check_cut(tiny)
     assert plan.height == pytest.approx(0.16)
-    assert any("bin.height_mm = 150 mm" in w and "160 mm (8 cells)" in w
-               for w in plan.warnings)
+    assert not any("whole number" in w for w in plan.warnings)
 
 
 def test_soil_box_stress_and_walls_are_those_of_the_lattice_built():

@@ -142,8 +142,9 @@ SCALES = ("tiny", "default")
 
 def scaled_scene(scene: CutScene, *, scale: str) -> CutScene:
     """``scene`` at ``scale``: ``default`` unchanged; ``tiny`` coarsens the spacing to
-    20 mm, shortens the run to 0.25 s, samples at least every 5 ms and writes VTK every
-    0.05 s (a test-sized run); neither interval exceeds the (shortened) duration."""
+    20 mm (the bin's sizes become the whole cells it builds), shortens the run to 0.25 s,
+    samples at least every 5 ms and writes VTK every 0.05 s (a test-sized run); neither
+    interval exceeds the (shortened) duration."""
     if scale == "default":
         return scene
     if scale != "tiny":
@@ -156,8 +157,14 @@ def scaled_scene(scene: CutScene, *, scale: str) -> CutScene:
         # the file itself sets beyond its duration stays, for check_cut to refuse
         return min(max(interval, floor), duration) if interval <= run.duration else interval
 
+    from soilbin.sph.boundaries import lattice_extent
+
+    spacing = max(scene.bin.spacing_mm, 20.0)
+    # the sizes the coarser lattice builds (the 150 mm height: 160 mm, 8 cells), written
+    # into the scene so that the preset's own rounding is no warning
+    sizes = {key: lattice_extent(getattr(scene.bin, key), spacing) for key in BIN_SIZE_KEYS}
     return scene.model_copy(update={
-        "bin": scene.bin.model_copy(update={"spacing_mm": max(scene.bin.spacing_mm, 20.0)}),
+        "bin": scene.bin.model_copy(update={"spacing_mm": spacing, **sizes}),
         "run": run.model_copy(update={
             "duration": duration, "vtk_interval": coarser(run.vtk_interval, 0.05),
             "sample_interval": coarser(run.sample_interval, 0.005)})})
