@@ -67,3 +67,15 @@ def test_frictionless_spheres_shear_far_weaker():
               f"{r.packing_fraction:.3f}, {r.wall_s:.0f} s")
     print(report)
     assert 0.02 < r.residual_ratio < 0.2, report
+
+
+def test_a_surcharge_too_light_for_one_dead_load_layer_is_refused_before_the_pour():
+    # 1 Pa on 3 mm spheres: one layer would need ~63 kg/m^3, under materials.MIN_DENSITY;
+    # before, the dead-load Material refused it after the settle, with a g/cm^3 hint.
+    from soilbin.errors import InputError
+    from soilbin.labtests.shear_box import ShearBoxConfig, run_shear_box
+
+    with pytest.raises(InputError) as caught:
+        run_shear_box(ShearBoxConfig(surcharge=1.0))
+    text = str(caught.value)
+    assert "surcharge = 1 Pa" in text and "give 0 Pa (no dead load) or at least" in text

@@ -65,6 +65,7 @@ from typing import Literal
 import numpy as np
 
 from soilbin.config import ConfigModel, field
+from soilbin.errors import InputError
 from soilbin.units import GRAVITY
 
 DEAD_LOAD_DENSITY = 20000.0
@@ -236,6 +237,23 @@ def _layer(*, length: float, width: float, z: float, radius: float, radius_sprea
                            np.full(gx.size, z + 1.1 * r_max)])
     pos = pos + rng.uniform(-0.04 * step, 0.04 * step, pos.shape)
     return pos, radius * rng.uniform(1 - radius_spread, 1 + radius_spread, len(pos))
+
+
+def _check_dead_load(cfg: ShearBoxConfig, *, length: float, width: float) -> None:
+    """Refuse a ``surcharge`` [Pa] too light for one dead-load layer: its spheres would
+    need a density below the least a material may have (``materials.MIN_DENSITY``)."""
+    from soilbin.materials import MIN_DENSITY
+
+    _, radii = _layer(length=length, width=width, z=0.0, radius=cfg.radius,
+                      radius_spread=cfg.radius_spread, seed=cfg.seed + 7)
+    volume = 4.0 / 3.0 * math.pi * float(np.sum(radii**3))
+    density = cfg.surcharge * length * width / (GRAVITY * volume)
+    if density < MIN_DENSITY:
+        raise InputError(
+            f"surcharge = {cfg.surcharge:g} Pa: one layer of dead-load spheres "
+            f"(radius {cfg.radius * 1e3:g} mm) would need a density of {density:.3g} kg/m^3, "
+            f"below the least a material may have ({MIN_DENSITY:g}); give 0 Pa (no dead "
+            f"load) or at least {cfg.surcharge * MIN_DENSITY / density:.3g} Pa")
 
 
 def _grid_mesh(xs, ys, z: float, *, skip=(), name: str):
@@ -424,6 +442,9 @@ def run_shear_box(config: ShearBoxConfig | None = None) -> ShearBoxResult:
     travel = cfg.shear_displacement_diameters * d
     sliding = cfg.specimen == "sliding_spheres"
     margin = travel + 6 * d
+
+    if cfg.surcharge > 0 and not sliding:
+        _check_dead_load(cfg, length=length, width=width)
 
     def box_at(top: float) -> _Box:
         return _Box(length=length, width=width, lower_height=h_low, gap=gap, top=top,
