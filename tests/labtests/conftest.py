@@ -63,3 +63,20 @@ def make_cone_heap(*, angle_deg: float, height: float = 0.10, radius: float = 0.
 def cone_heap():
     """The :func:`make_cone_heap` generator."""
     return make_cone_heap
+
+
+@pytest.fixture
+def settled_grid_heap():
+    """A settled repose heap (``repose._Heap``) of 6 mm spheres on a square grid under a
+    cone of slope 0.5 rad and 0.1 m base radius: what a stubbed repose run returns."""
+    from soilbin.labtests.repose import _Heap
+    from soilbin.labtests.scene import SettleOutcome
+
+    r = 0.006
+    g = np.arange(-0.1, 0.1 + 1e-9, 2 * r)
+    x, y = (a.ravel() for a in np.meshgrid(g, g))
+    keep = np.hypot(x, y) <= 0.1
+    centres = np.column_stack([x[keep], y[keep],
+                               (0.1 - np.hypot(x[keep], y[keep])) * np.tan(0.5) + r])
+    return _Heap(centres=centres, radii=np.full(len(centres), r), particle_count=len(centres),
+                 outcome=SettleOutcome(True, 1.0, 1.0, ""), simulated_time=1.0, message="")

@@ -167,7 +167,7 @@ def test_a_funnel_heap_that_may_reach_the_outlet_is_warned_about_before_the_run(
 
 
 def test_the_funnel_warning_reaches_the_cli_before_the_run_and_the_result(
-        tmp_path, capsys, monkeypatch):
+        tmp_path, capsys, monkeypatch, settled_grid_heap):
     from soilbin.cli import main
 
     seen = {}
@@ -184,16 +184,7 @@ def test_the_funnel_warning_reaches_the_cli_before_the_run_and_the_result(
     assert "soilbin labtest repose: warning: funnel.outlet_height_mm = 150 mm" in seen["stderr"]
     monkeypatch.undo()
     # the runner's result carries it (a campaign reads the record, not stderr)
-    r = 0.006
-    g = np.arange(-0.1, 0.1 + 1e-9, 2 * r)
-    x, y = (a.ravel() for a in np.meshgrid(g, g))
-    keep = np.hypot(x, y) <= 0.1
-    centres = np.column_stack([x[keep], y[keep],
-                               (0.1 - np.hypot(x[keep], y[keep])) * np.tan(0.5) + r])
-    heap = repose_module._Heap(centres=centres, radii=np.full(len(centres), r),
-                               particle_count=len(centres),
-                               outcome=SettleOutcome(True, 1.0, 1.0, ""), simulated_time=1.0,
-                               message="")
+    heap = settled_grid_heap
     monkeypatch.setattr(repose_module, "_funnel", lambda config, **kw: heap)
     result = repose_module.run_repose_test(load_repose_config(FUNNEL_EXAMPLE).model_copy(
         update={"particle_count": 12000}))

@@ -169,24 +169,14 @@ def test_a_runner_refusal_keeps_the_earlier_results(tmp_path, monkeypatch, labte
     assert _untouched(out)
 
 
-def test_a_repose_run_clears_an_earlier_slip_runs_files(tmp_path, monkeypatch):
+def test_a_repose_run_clears_an_earlier_slip_runs_files(tmp_path, monkeypatch, settled_grid_heap):
     """"A folder never mixes two runs": a repose run into a folder of slip outputs used
     to leave the slip curve there."""
-    import numpy as np
 
     import soilbin.labtests.repose as repose_module
-    from soilbin.labtests.scene import LABTEST_OUTPUT_FILES, SettleOutcome
+    from soilbin.labtests.scene import LABTEST_OUTPUT_FILES
 
-    r = 0.006
-    g = np.arange(-0.1, 0.1 + 1e-9, 2 * r)
-    x, y = (a.ravel() for a in np.meshgrid(g, g))
-    keep = np.hypot(x, y) <= 0.1
-    centres = np.column_stack([x[keep], y[keep],
-                               (0.1 - np.hypot(x[keep], y[keep])) * np.tan(0.5) + r])
-    heap = repose_module._Heap(centres=centres, radii=np.full(len(centres), r),
-                               particle_count=len(centres),
-                               outcome=SettleOutcome(True, 1.0, 1.0, ""), simulated_time=1.0,
-                               message="")
+    heap = settled_grid_heap
     monkeypatch.setattr(repose_module, "_lifting_cylinder", lambda config, **kw: heap)
     out = tmp_path / "out"
     _earlier_run(out)
