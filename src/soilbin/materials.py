@@ -41,6 +41,11 @@ def _pa(value: float) -> str:
     return f"{mantissa}e{int(exponent)}" if exponent else mantissa
 
 
+def _positive_number(value) -> bool:
+    """A number above 0 (not a switch): one a unit hint can be given for."""
+    return isinstance(value, int | float) and not isinstance(value, bool) and value > 0
+
+
 def _modulus_hint(value: float) -> str:
     """What a modulus below MIN_MODULUS probably meant (the message of a refusal)."""
     return (f"below {_pa(MIN_MODULUS)} Pa, the least allowed: did you mean {value:g} GPa = "
@@ -55,30 +60,32 @@ class Material(ConfigModel):
     """
 
     name: str = field(..., description="material name, used to refer to it")
-    density: float = field(..., unit="kg/m^3", gt=0.0, le=MAX_DENSITY,
+    density: float = field(..., unit="kg/m^3", ge=MIN_DENSITY, le=MAX_DENSITY,
                            description="solid (particle) density, 100 to 30,000")
     poisson_ratio: float = field(..., unit="-", ge=0.0, lt=0.5, description="Poisson's ratio")
-    youngs_modulus: float | None = field(None, unit="Pa", gt=0.0,
+    youngs_modulus: float | None = field(None, unit="Pa", ge=MIN_MODULUS,
                                          description="Young's modulus, at least 1e4")
-    shear_modulus: float | None = field(None, unit="Pa", gt=0.0,
+    shear_modulus: float | None = field(None, unit="Pa", ge=MIN_MODULUS,
                                         description="shear modulus, at least 1e4")
     yield_strength: float | None = field(
         None, unit="Pa", gt=0.0,
         description="yield strength Y for the hysteretic spring model (K1 = 5 R* min(Y1, Y2)); "
         "optional here, required by that model (the lab-test configs check it at load)")
 
-    @field_validator("density")
+    # "before" validators: they name the unit meant ahead of the plain range check (ge),
+    # which the key tables show; zero and negative values get that plain check
+    @field_validator("density", mode="before")
     @classmethod
-    def _density_in_kg_per_m3(cls, value: float) -> float:
-        if value < MIN_DENSITY:
+    def _density_in_kg_per_m3(cls, value):
+        if _positive_number(value) and value < MIN_DENSITY:
             raise ValueError(f"below {MIN_DENSITY:g} kg/m^3, the least allowed: did you mean "
                              f"{value:g} g/cm^3 = {value * 1000:g} kg/m^3?")
         return value
 
-    @field_validator("youngs_modulus", "shear_modulus")
+    @field_validator("youngs_modulus", "shear_modulus", mode="before")
     @classmethod
-    def _modulus_in_pa(cls, value: float | None) -> float | None:
-        if value is not None and value < MIN_MODULUS:
+    def _modulus_in_pa(cls, value):
+        if _positive_number(value) and value < MIN_MODULUS:
             raise ValueError(_modulus_hint(value))
         return value
 
