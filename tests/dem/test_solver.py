@@ -165,8 +165,8 @@ def test_hscm_needs_yield_strength():
 @pytest.mark.parametrize("field,value,needle", [
     ("poisson_ratio", 210.0, "less than 0.5"),
     ("poisson_ratio", -0.1, "greater than or equal to 0"),
-    ("density", 0.0, "greater than 0"),
-    ("youngs_modulus", -5.0, "greater than 0"),
+    ("density", 0.0, "greater than or equal to 100"),
+    ("youngs_modulus", -5.0, "greater than or equal to 10000"),
 ])
 def test_nonsense_material_is_refused(field, value, needle):
     from soilbin.config import validate
