@@ -239,6 +239,14 @@ def _layer(*, length: float, width: float, z: float, radius: float, radius_sprea
     return pos, radius * rng.uniform(1 - radius_spread, 1 + radius_spread, len(pos))
 
 
+def _dead_load_density(cfg: ShearBoxConfig, radii: np.ndarray, *, length: float,
+                       width: float) -> float:
+    """Density [kg/m^3] at which spheres of ``radii`` [m] weigh ``surcharge`` over the
+    ``length x width`` box [m]."""
+    volume = 4.0 / 3.0 * math.pi * float(np.sum(radii**3))
+    return cfg.surcharge * length * width / (GRAVITY * volume)
+
+
 def _check_dead_load(cfg: ShearBoxConfig, *, length: float, width: float) -> None:
     """Refuse a ``surcharge`` [Pa] too light for one dead-load layer: its spheres would
     need a density below the least a material may have (``materials.MIN_DENSITY``)."""
@@ -246,8 +254,7 @@ def _check_dead_load(cfg: ShearBoxConfig, *, length: float, width: float) -> Non
 
     _, radii = _layer(length=length, width=width, z=0.0, radius=cfg.radius,
                       radius_spread=cfg.radius_spread, seed=cfg.seed + 7)
-    volume = 4.0 / 3.0 * math.pi * float(np.sum(radii**3))
-    density = cfg.surcharge * length * width / (GRAVITY * volume)
+    density = _dead_load_density(cfg, radii, length=length, width=width)
     if density < MIN_DENSITY:
         raise InputError(
             f"surcharge = {cfg.surcharge:g} Pa: one layer of dead-load spheres "
@@ -492,8 +499,7 @@ def run_shear_box(config: ShearBoxConfig | None = None) -> ShearBoxResult:
                                 radius_spread=cfg.radius_spread, seed=cfg.seed + 7 + k)
                          for k in range(layers)]
                 layer_r = np.concatenate([q for _, q in parts])
-                volume = 4.0 / 3.0 * math.pi * float(np.sum(layer_r**3))
-                density = cfg.surcharge * length * width / (GRAVITY * volume)
+                density = _dead_load_density(cfg, layer_r, length=length, width=width)
                 if density <= DEAD_LOAD_DENSITY:
                     break
                 layers += 1
