@@ -323,3 +323,21 @@ def test_a_state_of_other_laws_is_refused_with_its_history_width():
     other = dataclasses.replace(model, rolling_model=ROLLING_EPSD)
     with pytest.raises(InputError, match=r"contact history of 3 columns .* need 7"):
         SolverDEM(other, dt=1.25e-4, skin=0.0025, threads=1).step(state)
+
+
+def test_solver_with_a_wider_skin_rebuilds_the_list_it_is_given():
+    """A state whose list was built with a narrow skin (a first solver, a loaded restart)
+    run by a solver with a wider skin: the list is rebuilt with the wider skin, so two
+    approaching spheres still find each other and rebound (before: passed through)."""
+    b = _one_sphere_builder(gravity=(0.0, 0.0, 0.0))
+    b.add_spheres(positions=[[0, 0, 0], [0.013, 0, 0]], radii=0.005, material="soil",
+                  velocities=[[1, 0, 0], [-1, 0, 0]])
+    model, state = b.finalize()
+    first = SolverDEM(model)  # default skin: 2.5 mm, the 3 mm gap is not in the list
+    first.step(state)
+    assert state.neighbors.count[0] == 0
+    wide = SolverDEM(model, skin=0.02, dt=first.dt)
+    wide.run(state, steps=int(0.006 / first.dt))
+    assert state.neighbors.skin == 0.02
+    assert state.velocity[0, 0] < 0 < state.velocity[1, 0]  # rebounded
+    assert state.position[0, 0] < state.position[1, 0]

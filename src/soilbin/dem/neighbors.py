@@ -106,7 +106,8 @@ def initial_slots(radius: np.ndarray, skin: float) -> int:
 
 
 def rebuild(position: np.ndarray, radius: np.ndarray, neighbors: NeighborList,
-            spare: NeighborList | None = None, body: np.ndarray | None = None) -> NeighborList:
+            spare: NeighborList | None = None, body: np.ndarray | None = None,
+            skin: float | None = None) -> NeighborList:
     """Build a new Verlet list at ``position``, carrying the history of ``neighbors`` over.
 
     Parameters
@@ -122,13 +123,15 @@ def rebuild(position: np.ndarray, radius: np.ndarray, neighbors: NeighborList,
     body : ndarray of shape (n,), int32, optional
         Rigid body of each sphere; spheres of one clump are never neighbours. Default:
         every sphere its own body.
+    skin : float, optional
+        Skin of the new list [m]. Default: that of ``neighbors``.
 
     Returns
     -------
     NeighborList
         The new list.
     """
-    skin = neighbors.skin
+    skin = neighbors.skin if skin is None else float(skin)
     lo, cell_size, dims = grid_for(position, 2.0 * float(radius.max()) + skin)
     cell_start, cell_items = bin_particles(position, lo, cell_size, dims)
     slots = neighbors.slots

@@ -140,6 +140,14 @@ class SolverDEM:
                                       body=self._kernel_model.body)
             if state.meshes is not None:
                 state.meshes.gather_due = True  # mesh candidates follow the Verlet list
+        elif state.neighbors.skin != self.skin:
+            # a list built with another skin (a loaded state, another solver): the rebuild
+            # test uses this solver's skin, so the list must reach as far (history kept)
+            state.neighbors = rebuild(state.position, self._kernel_model.radius,
+                                      state.neighbors, body=self._kernel_model.body,
+                                      skin=self.skin)
+            if state.meshes is not None:
+                state.meshes.gather_due = True
         if self.model.mesh_count and state.meshes is None:
             from soilbin.dem.geometry import MeshContactSet
 
