@@ -130,3 +130,65 @@ def test_results_table_coded_only_when_unambiguous():
     # Actual values off the -1/0/+1 levels inside the ranges: actual, no question.
     halves = frame.assign(A=[0, 1, 0, 1, 0.5], B=[0, 0, 1, 1, 0.5])
     assert results_table(halves, response="Y", factors=unit).coded_input is False
+
+
+SPEED_DEPTH = """
+[[factor]]
+name = "A"
+unit = "rpm"
+low = 100
+high = 300
+
+[[factor]]
+name = "B"
+unit = "mm"
+low = 50
+high = 150
+"""
+
+
+@pytest.mark.parametrize("face", ["rotatable", "inscribed"])
+def test_coded_levels_other_than_pm1_are_not_read_as_actual(tmp_path, capsys, face):
+    """A coded rotatable (±1.414) or inscribed (±0.707) CCD with a factors file was read
+    as actual rpm and mm: exit 0, intercept -138613, VIF 1.9e5."""
+    factors = tmp_path / "f.toml"
+    factors.write_text(SPEED_DEPTH)
+    design = tmp_path / "design.csv"
+    assert main(["doe", "design", "--type", "central-composite", "--face", face,
+                 "--factors", str(factors), "--coded", "--out", str(design)]) == 0
+    frame = pd.read_csv(design)
+    a, b = frame["A"], frame["B"]
+    frame["Y"] = 40 + 2 * a - b + 0.5 * a * b - 1.5 * a**2 + np.linspace(0, 0.1, len(a))
+    results = tmp_path / "results.csv"
+    frame.to_csv(results, index=False)
+    capsys.readouterr()
+    assert main(["doe", "analyze", str(results), "--response", "Y", "--factors",
+                 str(factors)]) == 2
+    err = capsys.readouterr().err
+    assert "factor column 'A'" in err and "100..300" in err and "--coded" in err
+    assert "Traceback" not in err
+    assert main(["doe", "analyze", str(results), "--response", "Y", "--factors",
+                 str(factors), "--coded", "--json"]) == 0
+    coded = {c["term"]: c["estimate"] for c in
+             json.loads(capsys.readouterr().out)["coefficients_coded"]}
+    assert coded["A"] == pytest.approx(2, abs=0.05)
+    # Without a factors file the hint names --coded too.
+    assert main(["doe", "analyze", str(results), "--response", "Y"]) == 2
+    assert "--coded" in capsys.readouterr().err
+
+
+def test_actual_values_of_a_rotatable_design_are_still_actual():
+    """The actual settings of the same rotatable design (axial points outside the range)
+    are read as actual, as before; --actual forces actual for odd tables."""
+    from soilbin.doe.designs import central_composite
+    factors = [Factor(name="A", low=100, high=300), Factor(name="B", low=50, high=150)]
+    design = central_composite(factors, face="rotatable")
+    frame = pd.DataFrame(design.actual, columns=["A", "B"]).assign(Y=np.arange(design.run_count))
+    table = results_table(frame, response="Y", factors=factors)
+    assert table.coded_input is False
+    np.testing.assert_allclose(table.coded, design.coded, atol=1e-12)
+    coded_frame = pd.DataFrame(design.coded, columns=["A", "B"]).assign(Y=1.0)
+    with pytest.raises(InputError, match=r"'A' holds -1.41421..1.41421.*range 100..300"):
+        results_table(coded_frame, response="Y", factors=factors)
+    assert results_table(coded_frame, response="Y", factors=factors,
+                         coded=False).coded_input is False

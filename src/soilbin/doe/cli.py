@@ -152,7 +152,9 @@ def _add_table_arguments(p: argparse.ArgumentParser) -> None:
                          help="read the factor columns as actual values in the factors "
                          "file's units (needs --factors FILE.toml). Default: coded when "
                          "they hold only -1/0/+1, else actual; refused as ambiguous when "
-                         "such values also lie inside the factors' ranges")
+                         "such values also lie inside the factors' ranges, or when "
+                         "coded-looking values (e.g. ±1.414) read as actual fall outside "
+                         "the design region")
     p.add_argument("--model", choices=("linear", "2fi", "quadratic"), default="quadratic",
                    help="polynomial fitted in coded units: linear, 2fi (linear plus "
                    "two-factor interactions) or quadratic (2fi plus squares) "

@@ -9,6 +9,9 @@ Factor columns are read as **coded** values when every one of them holds only �
 they are **actual** values, and the factors (a factors file) are needed to code them. When
 the factors are given and the −1/0/+1 values also lie inside their actual ranges (a factor
 ranging 0..1 run at 0 and 1), the table is refused as ambiguous unless ``coded`` says which.
+Columns that look like coded levels other than −1/0/+1 (all within the rotatable axial
+distance ±(2^k)^(1/4)) but read as actual lie outside the design region are refused too,
+unless ``coded`` says which.
 
 Every problem a user can cause (a missing response, a non-numeric cell, a missing column,
 actual values without factors) raises :class:`~soilbin.errors.InputError` naming the
@@ -141,6 +144,35 @@ def _inside_ranges(factors: Sequence[Factor], settings: np.ndarray) -> bool:
     return True
 
 
+def _refuse_coded_read_as_actual(source: str, factors: Sequence[Factor],
+                                 columns: Sequence[str], settings: np.ndarray,
+                                 coded_values: np.ndarray) -> None:
+    """Refuse actual-read columns that look like coded levels other than -1/0/+1.
+
+    The largest coded distance a soilbin design writes is the axial distance of a
+    rotatable central composite design, alpha = (2^k)^(1/4). A column whose values all lie
+    within ±alpha (they look coded) is refused when, read as actual, it lands beyond ±alpha
+    (outside every design region) or mostly outside its factor's low..high range: a real
+    design in actual units has only its axial points (2 runs per factor) outside it.
+    """
+    k = len(columns)
+    alpha = (2.0 ** k) ** 0.25 * (1 + 1e-9)
+    for j, (col, f) in enumerate(zip(columns, factors, strict=True)):
+        raw, as_actual = settings[:, j], coded_values[:, j]
+        if np.max(np.abs(raw)) > alpha:
+            continue
+        tol = 1e-9 * (f.high - f.low)
+        outside = np.mean((raw < f.low - tol) | (raw > f.high + tol))
+        if np.max(np.abs(as_actual)) > alpha or outside > 0.5:
+            raise InputError(
+                f"{source}: factor column {col!r} holds {raw.min():g}..{raw.max():g}, "
+                f"which read as actual values lie outside its range {f.low:g}..{f.high:g} "
+                f"(coded {as_actual.min():.3g}..{as_actual.max():.3g}, beyond the design "
+                f"region); if they are coded levels (e.g. a rotatable design's ±{alpha:.4g}) "
+                "give --coded (coded=True); if they really are actual values, --actual "
+                "(coded=False)")
+
+
 def _default_factor_columns(columns: Sequence[str], response: str) -> list[str]:
     return [c for c in columns if c != response and c.strip().lower() not in ORDER_COLUMNS]
 
@@ -170,7 +202,9 @@ def results_table(frame, *, response: str, factor_columns: Sequence[str] | None 
         when ``factors`` are given and such −1/0/+1 values also lie inside every factor's
         low..high range (factors ranging 0..1, say), both readings are possible and the
         table is refused until ``coded`` is given (unless both give the same coded
-        values, as for factors ranging −1..1).
+        values, as for factors ranging −1..1). Also refused until ``coded`` is given:
+        a column that looks like coded levels (all within ±(2^k)^(1/4)) but read as actual
+        lies beyond that coded distance or mostly outside its factor's range.
     source : str, optional
         Name of the table for messages; default ``frame.attrs["source"]`` or ``"table"``.
 
@@ -183,7 +217,8 @@ def results_table(frame, *, response: str, factor_columns: Sequence[str] | None 
     InputError
         A missing column, a missing response, a non-numeric cell (with its row and column),
         actual values without factors, or values that read as coded and as actual alike
-        (``coded`` not given).
+        (``coded`` not given), or coded-looking values that read as actual leave the
+        design region (``coded`` not given).
     """
     source = source or frame.attrs.get("source", "table")
     columns = [str(c) for c in frame.columns]
@@ -274,13 +309,17 @@ def results_table(frame, *, response: str, factor_columns: Sequence[str] | None 
                     f"bookkeeping is taken as a factor ({', '.join(factor_columns)}). If "
                     f"{col!r} is another response, name the factor columns (--factors "
                     "A,B,C, factor_columns=...); if it is a factor, give the factors (a "
-                    "factors file) to code its actual values")
+                    "factors file) to code its actual values, or --coded (coded=True) if "
+                    "they are coded levels (e.g. a rotatable design's ±1.414)")
             raise InputError(
                 f"{source}: factor column {factor_columns[j]!r} holds actual values (e.g. "
                 f"{settings[i, j]:g} in row {i + 1}), not only -1/0/+1: give the factors "
                 "(a factors file) to code them, name the factor columns if it is not a "
-                "factor, or declare the columns coded")
+                "factor, or give --coded (coded=True) if they are coded levels")
         coded_values = to_coded(factors, settings)
+        if coded is None:
+            _refuse_coded_read_as_actual(source, factors, factor_columns, settings,
+                                         coded_values)
     return ResultsTable(source=source, factor_names=tuple(factor_columns),
                         response_name=response, coded=coded_values, response=values,
                         factors=None if factors is None else tuple(factors),
