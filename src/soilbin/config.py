@@ -188,7 +188,10 @@ def _error_lines(error: ValidationError, model: type[BaseModel], outer: tuple) -
     """The lines of :func:`describe_validation_error`, locations under ``outer``."""
     # Unknown keys first: a misspelt key is usually why a required field is missing.
     unknown, lines = [], []
-    for item in error.errors():
+    items = error.errors()
+    for item in items:
+        if _spurious_too_short(item, items):
+            continue
         loc = outer + tuple(item.get("loc", ()))
         location = _locate(model, loc)
         name = ".".join(str(p) for p in location.path) or "(top level)"
@@ -231,6 +234,25 @@ def _error_lines(error: ValidationError, model: type[BaseModel], outer: tuple) -
         message = str(cause) if kind == "value_error" and cause is not None else item.get("msg")
         lines.append(f"field '{name}' = {value!r}{unit_text}: {message}")
     return unknown + lines
+
+
+def _spurious_too_short(item: dict, items: list[dict]) -> bool:
+    """Whether ``item`` is the length error pydantic adds to a tuple whose items failed.
+
+    pydantic counts a ``tuple`` field's length after validating its items, so one bad
+    item of ``test = [{...}]`` (``min_length=1``) also reports the whole array "should
+    have at least 1 item after validation, not 0": a second, misleading line under the
+    item's own message. It is dropped when an item error lies under it and the array as
+    written is long enough.
+    """
+    if item.get("type") != "too_short":
+        return False
+    loc = tuple(item.get("loc", ()))
+    below = any(tuple(o.get("loc", ()))[:len(loc)] == loc and len(o.get("loc", ())) > len(loc)
+                for o in items)
+    value = item.get("input")
+    needed = (item.get("ctx") or {}).get("min_length", 0)
+    return below and isinstance(value, list | tuple) and len(value) >= needed
 
 
 def input_error(error: ValidationError, model: type[BaseModel], source: str = "") -> InputError:
