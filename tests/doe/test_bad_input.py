@@ -1,5 +1,6 @@
 """Bad results tables get an InputError that says what is wrong and where (row, column)."""
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -80,3 +81,25 @@ def test_unknown_columns_and_constant_response(tmp_path):
 def test_missing_file():
     with pytest.raises(InputError, match="no such results file"):
         read_results_csv("/nonexistent/results.csv")
+
+
+@pytest.mark.parametrize(("header", "message"), [
+    ("run,X1,X2,X1,Y1", "column name 'X1' appears twice (columns 2 and 4)"),
+    ("run,X1,X2,X3,Y1,Y1", "column name 'Y1' appears twice (columns 5 and 6)"),
+    ("run,X1,X2,X3, Y1,Y1 ", "column name 'Y1' appears twice (columns 5 and 6)"),
+])
+def test_duplicate_column_names_are_refused(tmp_path, header, message):
+    """pandas renamed a repeated header silently ('X1' -> 'X1.1'; the first 'Y1' used)."""
+    lines = _table_text()
+    extra = header.count(",") - lines[0].count(",")
+    lines = [header] + [line + ",0" * extra for line in lines[1:]]
+    with pytest.raises(InputError, match=re.escape(message)):
+        read_results_csv(_write(tmp_path, lines))
+
+
+def test_unreadable_csv_message_is_one_line(tmp_path):
+    lines = _table_text()
+    lines[2] += ",99"  # a ragged row
+    with pytest.raises(InputError, match="not a readable CSV table") as info:
+        read_results_csv(_write(tmp_path, lines))
+    assert "\n" not in str(info.value) and "Expected 5 fields" in str(info.value)

@@ -97,7 +97,8 @@ def read_results_csv(path: str | Path):
     Raises
     ------
     InputError
-        The file is missing, a folder, or not a readable CSV table.
+        The file is missing, a folder, not a readable CSV table, or its header names a
+        column twice.
     """
     import pandas as pd
 
@@ -110,7 +111,18 @@ def read_results_csv(path: str | Path):
     except FileNotFoundError:
         raise InputError(f"{path}: no such results file") from None
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not a readable CSV table ({exc})") from None
+        # one line: pandas' tokenizer messages end in a newline
+        raise InputError(f"{path}: not a readable CSV table ({' '.join(str(exc).split())})"
+                         ) from None
+    # pandas renames a repeated header ('X1' -> 'X1.1'), so read the header row as written.
+    header = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True,
+                         comment="#", header=None, nrows=1).iloc[0]
+    first: dict[str, int] = {}
+    for number, name in enumerate((str(c).strip() for c in header), start=1):
+        if name in first and name:  # empty names: pandas' 'Unnamed: n', never a factor
+            raise InputError(f"{path}: column name {name!r} appears twice (columns "
+                             f"{first[name]} and {number}); give each column its own name")
+        first[name] = number
     frame.columns = [str(c).strip() for c in frame.columns]
     frame.attrs["source"] = str(path)
     return frame
