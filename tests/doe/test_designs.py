@@ -7,6 +7,7 @@ import pytest
 
 from soilbin.doe import designs
 from soilbin.doe.factors import Factor
+from soilbin.doe.orthogonal_arrays import TAGUCHI_ARRAYS
 from soilbin.doe.reference import AOR_CODED
 from soilbin.errors import InputError
 
@@ -128,6 +129,38 @@ def test_taguchi_l9_is_a_strength_2_orthogonal_array():
         assert len(pairs) == 9  # every level pair exactly once
     with pytest.raises(InputError, match="1..4 factors"):
         designs.taguchi(_factors(5), array="L9")
+
+
+def _distinct(rows):
+    return len({tuple(r) for r in rows})
+
+
+@pytest.mark.parametrize("array", list(TAGUCHI_ARRAYS))
+def test_taguchi_gives_every_k_the_most_distinct_settings(array):
+    """The first k columns included interaction columns: L27 with 3 factors gave 9
+    distinct settings run 3 times each, L8 k=3 gave 4; and L27 allowed 12 factors, not 13."""
+    runs = int(array[1:])
+    assert designs.taguchi(_factors(1), array=array).run_count == runs
+    columns = {"L4": 3, "L8": 7, "L9": 4, "L12": 11, "L16": 15, "L27": 13, "L81": 40}[array]
+    designs.taguchi(_factors(columns), array=array)
+    with pytest.raises(InputError, match=f"1..{columns} factors"):
+        designs.taguchi(_factors(columns + 1), array=array)
+    for k in range(1, columns + 1):
+        d = designs.taguchi(_factors(k), array=array)
+        levels = len(set(d.coded[:, 0]))
+        best = min(runs, levels ** k)
+        if array == "L12" and k == 4:
+            best = 11  # every 4 columns of L12 repeat one setting
+        assert _distinct(d.coded) == best, (array, k)
+        for i, j in itertools.combinations(range(k), 2):  # every level pair equally often
+            pairs, counts = np.unique(d.coded[:, [i, j]], axis=0, return_counts=True)
+            assert len(pairs) == levels ** 2 and np.all(counts == runs // levels ** 2)
+
+
+def test_taguchi_l12_four_columns_never_reach_twelve_settings():
+    import pyDOE3
+    table = np.asarray(pyDOE3.get_orthogonal_array(TAGUCHI_ARRAYS["L12"]))
+    assert max(_distinct(table[:, list(c)]) for c in itertools.combinations(range(11), 4)) == 11
 
 
 def test_latin_hypercube_is_stratified_and_seeded():

@@ -29,7 +29,7 @@ import numpy as np
 
 from soilbin.atomic import write_text_atomic
 from soilbin.doe.factors import Factor, to_actual
-from soilbin.doe.orthogonal_arrays import TAGUCHI_ARRAYS
+from soilbin.doe.orthogonal_arrays import TAGUCHI_ARRAYS, TAGUCHI_FIRST_COLUMNS
 from soilbin.errors import InputError
 
 __all__ = [
@@ -517,26 +517,33 @@ def taguchi(factors: Sequence[Factor], *, array: str = "L9") -> Design:
     Parameters
     ----------
     factors : sequence of Factor
-        The factors; at most as many as the array has columns (L9: 4).
+        The factors; at most as many as the array has columns (L4: 3, L8: 7, L9: 4,
+        L12: 11, L16: 15, L27: 13, L81: 40).
     array : str
         ``"L4"``, ``"L8"``, ``"L9"``, ``"L12"``, ``"L16"``, ``"L27"`` or ``"L81"``. Two-level
-        arrays use the levels ±1, three-level arrays −1 / 0 / +1.
+        arrays use the levels ±1, three-level arrays (L9, L27, L81) −1 / 0 / +1.
 
     Returns
     -------
     Design
-        The first k columns of the array (for L27, its three-level columns).
+        k columns of the array, the independent ones first (L8: 1, 2, 4, then 3, 5, 6, 7;
+        L16: 1, 2, 4, 8, ...; L27: 1, 2, 5, ...; L81: 1, 2, 5, 14, ...; L12: 1, 2, 3, 4,
+        6, ...; see :data:`~soilbin.doe.orthogonal_arrays.TAGUCHI_FIRST_COLUMNS`), so k
+        factors get min(runs, levels^k) distinct settings (L12 at k = 4: 11 of 12), every
+        pair of columns balanced. Beyond the independent columns a factor shares a column
+        with an interaction of earlier ones.
     """
     import pyDOE3
 
-    name = TAGUCHI_ARRAYS.get(array.upper())
+    key = array.upper()
+    name = TAGUCHI_ARRAYS.get(key)
     if name is None:
         raise InputError(f"array = {array!r}: allowed are {', '.join(TAGUCHI_ARRAYS)}")
     table = np.asarray(pyDOE3.get_orthogonal_array(name), dtype=float)
-    if name.startswith("L27"):
-        table = table[:, 1:]  # drop the two-level column: keep the 3^12 part
     k = _check_factors(factors, minimum=1, kind=f"Taguchi {array}", maximum=table.shape[1])
-    table = table[:, :k]
+    first = [c - 1 for c in TAGUCHI_FIRST_COLUMNS.get(key, ())]
+    order = first + [c for c in range(table.shape[1]) if c not in first]
+    table = table[:, order[:k]]
     levels = table.max(axis=0, keepdims=True)
     coded = table * (2.0 / levels) - 1.0
     return _make("taguchi", factors, coded, ["array"] * len(coded))
