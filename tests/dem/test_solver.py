@@ -341,3 +341,18 @@ def test_solver_with_a_wider_skin_rebuilds_the_list_it_is_given():
     assert state.neighbors.skin == 0.02
     assert state.velocity[0, 0] < 0 < state.velocity[1, 0]  # rebounded
     assert state.position[0, 0] < state.position[1, 0]
+
+
+def test_rolling_friction_without_a_rolling_model_is_warned_about():
+    """rolling_model = "none" ignores a pair's rolling friction: finalize says so, naming
+    the pair, the value and the models to choose from."""
+    b = DemModelBuilder()
+    b.add_material(Material(name="soil", density=1250.0, youngs_modulus=1e7,
+                            poisson_ratio=0.3))
+    b.set_contact_pair("soil", "soil", ContactPair(restitution=0.5, static_friction=0.5,
+                                                   rolling_friction=0.2))
+    b.add_spheres(positions=[[0, 0, 0.01]], radii=0.005, material="soil")
+    with pytest.warns(UserWarning, match=r"'soil'-'soil': rolling_friction = 0.2 is ignored "
+                                         r"with rolling_model = 'none'; choose one of "
+                                         r"constant_torque, epsd"):
+        b.finalize()

@@ -8,6 +8,7 @@ initial :class:`~soilbin.dem.state.DemState` (what does). STYLE rule 1.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -61,11 +62,14 @@ class DemModel:
     radius : ndarray of shape (n,)
         Sphere radius [m].
     mass : ndarray of shape (n,)
-        Sphere mass [kg].
+        Mass the contact laws see [kg]: the sphere's own for a free sphere, its clump's
+        for a clump's sphere.
     inertia : ndarray of shape (n,)
-        Moment of inertia about the centre, 2/5 m r^2 [kg m^2].
+        2/5 ``mass`` r^2 [kg m^2] (for a clump's sphere, from the clump's mass).
     inv_mass, inv_inertia : ndarray of shape (n,)
-        1/mass [1/kg] and 1/inertia [1/(kg m^2)]; 0 for a particle whose rotation is fixed.
+        1/mass [1/kg] and 1/inertia [1/(kg m^2)] of the sphere's own integration: both 0
+        for a clump's sphere (the clump integrates its motion), ``inv_inertia`` 0 for a
+        sphere added with ``fixed_rotation=True``.
     material : ndarray of shape (n,), int32
         Material index of each sphere.
     pair_table : ndarray of shape (m, m, PAIR_SIZE)
@@ -191,7 +195,8 @@ class DemModelBuilder:
     rolling_model : {"none", "constant_torque", "epsd", "liggghts_cdt"}
         Rolling resistance: none, type A (EDEM standard), type C, or LIGGGHTS'
         ``rolling_friction cdt`` (type A weakened by |w_roll| / |w| when the pair twists;
-        for cross-engine checks).
+        for cross-engine checks). With "none" the pairs' ``rolling_friction`` is ignored;
+        :meth:`finalize` warns (UserWarning) for each pair in use that sets one above 0.
     gravity : tuple of 3 floats
         Gravitational acceleration [m/s^2].
     no_pull : bool
@@ -273,22 +278,35 @@ class DemModelBuilder:
         velocities, angular_velocities : array_like of shape (k, 3), optional
             Initial velocity [m/s] and angular velocity [rad/s].
         fixed_rotation : bool
-            Keep these spheres from rotating (a sliding block test, for instance).
+            Keep these spheres from rotating (a sliding block test, for instance); their
+            angular velocity stays 0 (a non-zero ``angular_velocities`` is refused).
+
+        Raises
+        ------
+        InputError
+            Arrays of the wrong shape, non-finite values, a radius <= 0, or a spin given
+            to fixed-rotation spheres.
         """
         pos = np.asarray(positions, dtype=np.float64)
         if pos.ndim != 2 or pos.shape[1] != 3:
             raise InputError(f"positions: expected shape (k, 3) [m], got {pos.shape}")
         k = pos.shape[0]
-        rad = np.broadcast_to(np.asarray(radii, dtype=np.float64), (k,)).copy()
+        rad = np.asarray(radii, dtype=np.float64)
+        if rad.shape not in ((), (k,)):
+            raise InputError(f"radii: expected one value or shape ({k},) for {k} spheres [m], "
+                             f"got shape {rad.shape}")
+        rad = np.broadcast_to(rad, (k,)).copy()
         if not np.all(np.isfinite(pos)):
             raise InputError("positions: every coordinate must be a finite number [m]")
         bad = np.flatnonzero(~(rad > 0.0) | ~np.isfinite(rad))
         if bad.size:
             raise InputError(f"radii[{bad[0]}] = {rad[bad[0]]!r} m: a radius must be > 0 m")
-        vel = (np.zeros((k, 3)) if velocities is None
-               else np.asarray(velocities, float).reshape(k, 3))
-        omega = (np.zeros((k, 3)) if angular_velocities is None
-                 else np.asarray(angular_velocities, float).reshape(k, 3))
+        vel = _per_sphere_vectors("velocities", velocities, k, "m/s")
+        omega = _per_sphere_vectors("angular_velocities", angular_velocities, k, "rad/s")
+        if fixed_rotation and np.any(omega != 0.0):
+            i = int(np.flatnonzero(np.any(omega != 0.0, axis=1))[0])
+            raise InputError(f"angular_velocities[{i}] = {omega[i].tolist()} rad/s: spheres "
+                             "with fixed_rotation=True do not rotate; give 0 rad/s")
         start = sum(b.position.shape[0] for b in self._spheres)
         self._spheres.append(_SphereBatch(pos, rad, vel.copy(), omega.copy(),
                                           self._material_index(material), fixed_rotation))
@@ -356,10 +374,10 @@ class DemModelBuilder:
         norms = np.linalg.norm(quat, axis=1)
         if not np.all(norms > 0):
             raise InputError("clump orientations: quaternions must be non-zero (w, x, y, z)")
-        vel = np.zeros((k, 3)) if velocities is None else np.asarray(velocities, float)
+        vel = _per_sphere_vectors("clump velocities", velocities, k, "m/s")
         start = sum(c[2].shape[0] for c in self._clumps)
         self._clumps.append((templates, ids.astype(np.int64), pos, quat / norms[:, None],
-                             vel.reshape(k, 3), self._material_index(material)))
+                             vel, self._material_index(material)))
         return range(start, start + k)
 
     def add_wall_plane(self, *, point, normal, material: str, velocity=(0.0, 0.0, 0.0)) -> int:
@@ -380,8 +398,8 @@ class DemModelBuilder:
         length = float(np.linalg.norm(n))
         if n.shape != (3,) or not length > 0 or not math.isfinite(length):
             raise InputError(f"wall normal = {normal!r}: must be a non-zero 3-vector")
-        self._walls.append((np.asarray(point, dtype=np.float64).reshape(3), n / length,
-                            np.asarray(velocity, dtype=np.float64).reshape(3),
+        self._walls.append((_vector3("wall point", point, "m"), n / length,
+                            _vector3("wall velocity", velocity, "m/s"),
                             self._material_index(material)))
         return len(self._walls) - 1
 
@@ -410,7 +428,7 @@ class DemModelBuilder:
 
     def set_domain(self, lo, hi) -> None:
         """Set the domain bounds [m]; particles leaving them stop the run."""
-        lo, hi = np.asarray(lo, float).reshape(3), np.asarray(hi, float).reshape(3)
+        lo, hi = _vector3("domain lo", lo, "m"), _vector3("domain hi", hi, "m")
         if not np.all(hi > lo):
             raise InputError(f"domain: hi {hi.tolist()} must exceed lo {lo.tolist()} [m]")
         self._domain = (lo, hi)
@@ -425,6 +443,15 @@ class DemModelBuilder:
             if (a, b) not in self._pairs:
                 raise InputError(f"no contact pair for materials '{self._materials[a].name}' and "
                                  f"'{self._materials[b].name}': set it with set_contact_pair")
+            mu_r = self._pairs[(a, b)].rolling_friction
+            if mu_r > 0 and self.rolling_model == "none":
+                # a warning, not a refusal: configs pick rolling_model = "none" on purpose
+                # and keep the default pairs' rolling friction (the slip check's spheres)
+                warnings.warn(
+                    f"contact pair '{self._materials[a].name}'-'{self._materials[b].name}': "
+                    f"rolling_friction = {mu_r:g} is ignored with rolling_model = 'none'; "
+                    "choose one of " + ", ".join(m for m in ROLLING_MODELS if m != "none")
+                    + " to use it", stacklevel=3)
         for (a, b), pair in self._pairs.items():
             ma, mb = self._materials[a], self._materials[b]
             row = np.zeros(PAIR_SIZE)
@@ -458,6 +485,10 @@ class DemModelBuilder:
         """
         from soilbin.dem.state import DemState
 
+        if not (math.isfinite(overlap_tolerance) and overlap_tolerance >= 0):
+            raise InputError(f"overlap_tolerance = {overlap_tolerance!r}: must be a finite "
+                             "fraction of a radius >= 0 [-]")
+        gravity = _vector3("gravity", self.gravity, "m/s^2")
         if not self._spheres and not self._clumps:
             raise InputError("the scene has no particles: add spheres with add_spheres(...) "
                              "or clumps with add_clumps(...)")
@@ -522,7 +553,7 @@ class DemModelBuilder:
             material=readonly_view(material), pair_table=readonly_view(table),
             wall_point=readonly_view(wall_point), wall_normal=readonly_view(wall_normal),
             wall_velocity=readonly_view(wall_velocity), wall_material=readonly_view(wall_material),
-            gravity=readonly_view(np.asarray(self.gravity, dtype=np.float64)),
+            gravity=readonly_view(gravity),
             normal_model=NORMAL_MODELS[self.normal_model],
             rolling_model=ROLLING_MODELS[self.rolling_model], no_pull=bool(self.no_pull),
             domain_lo=readonly_view(domain[0]), domain_hi=readonly_view(domain[1]),
@@ -546,6 +577,31 @@ class DemModelBuilder:
             state.clump_quaternion = clumps["clump_quaternion"].copy()
             state.clump_momentum = np.zeros_like(state.clump_position)
         return model, state
+
+
+def _vector3(name: str, value, unit: str) -> np.ndarray:
+    """``value`` as a finite 3-vector, or a one-line InputError naming ``name``."""
+    v = np.asarray(value, dtype=np.float64)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise InputError(f"{name} = {np.asarray(value).tolist()!r}: must be 3 finite "
+                         f"numbers [{unit}]")
+    return v
+
+
+def _per_sphere_vectors(name: str, value, k: int, unit: str) -> np.ndarray:
+    """Per-sphere 3-vectors of shape (k, 3) (zeros if None), checked finite."""
+    if value is None:
+        return np.zeros((k, 3))
+    v = np.asarray(value, dtype=np.float64)
+    if v.size == 3 * k:
+        v = v.reshape(k, 3)  # a flat array of 3 k values, as before
+    if v.shape != (k, 3):
+        raise InputError(f"{name}: expected shape ({k}, 3), a row per body [{unit}], "
+                         f"got {v.shape}")
+    bad = np.flatnonzero(~np.all(np.isfinite(v), axis=1))
+    if bad.size:
+        raise InputError(f"{name}[{bad[0]}] = {v[bad[0]].tolist()} {unit}: must be finite")
+    return v
 
 
 def _assemble_clumps(batches, materials, first_sphere: int) -> dict | None:

@@ -61,8 +61,11 @@ def skin_and_speed_limit(model, skin: float | None,
     domain plus the fastest wall, and at least 50 m/s.
     """
     skin = 0.5 * float(model.radius.min()) if skin is None else float(skin)
-    if not skin > 0:
-        raise InputError(f"skin = {skin!r} m: must be > 0 m")
+    if not (skin > 0 and math.isfinite(skin)):
+        raise InputError(f"skin = {skin!r} m: must be a finite length > 0 m")
+    if speed_limit is not None and not float(speed_limit) > 0:
+        raise InputError(f"speed_limit = {speed_limit!r} m/s: must be > 0 m/s "
+                         "(omit it for the default)")
     if speed_limit is None:
         height = float(np.max(model.domain_hi - model.domain_lo))
         g = float(np.linalg.norm(model.gravity))
@@ -241,7 +244,8 @@ class SolverDEM:
         outside = np.any((x < m.domain_lo) | (x > m.domain_hi), axis=1)
         speed = np.linalg.norm(np.where(np.isfinite(v), v, 0.0), axis=1)
         if not finite.all():
-            i, what = int(np.flatnonzero(~finite)[0]), "has a non-finite position or velocity"
+            i = int(np.flatnonzero(~finite)[0])
+            what = "has a non-finite position, velocity or angular velocity"
         elif outside.any():
             i, what = int(np.flatnonzero(outside)[0]), "left the domain"
         else:
@@ -259,7 +263,8 @@ class SolverDEM:
         raise SimulationError(
             f"blow-up at step {state.step} (t = {state.time:.6g} s): particle {i} {what} "
             f"(position {np.round(x[i], 6).tolist()} m, velocity {np.round(v[i], 4).tolist()} "
-            f"m/s). Likely cause: {cause}.")
+            f"m/s, angular velocity {np.round(state.angular_velocity[i], 4).tolist()} rad/s). "
+            f"Likely cause: {cause}.")
 
     # -- public ----------------------------------------------------------------------
     def step(self, state: DemState) -> None:
@@ -322,8 +327,11 @@ class SolverDEM:
         description : str
             Label of the progress bar.
         """
-        if steps < 0:
-            raise InputError(f"steps = {steps}: must be >= 0")
+        if not isinstance(steps, (int, np.integer)) or steps < 0:
+            raise InputError(f"steps = {steps!r}: must be a whole number >= 0")
+        if callback_every < 0:
+            raise InputError(f"callback_every = {callback_every}: must be >= 0 steps "
+                             "(0: never)")
         bar = None
         if progress:
             from tqdm import tqdm
