@@ -208,6 +208,9 @@ def test_cli_scale_adds_height_and_base_width_in_mm_to_the_table(photo_dir, caps
     assert "height mm" in header and "base mm" in header
     row = next(line for line in lines if "heap0.png" in line)
     assert f"{record['height_mm']:.1f}" in row and f"{record['base_width_mm']:.1f}" in row
+    # px / (px/mm) = mm: a product would pass the table check above
+    assert record["height_mm"] == pytest.approx(record["height_px"] / 3)
+    assert record["base_width_mm"] == pytest.approx(record["base_width_px"] / 3)
     # without a scale there is nothing in mm to show
     assert main(["repose-image", photo]) == 0
     assert "height mm" not in capsys.readouterr().out
@@ -280,3 +283,99 @@ def test_a_photo_given_twice_is_measured_once_with_a_note(photo_dir, capsys):
     assert f"note: {photo} is given 2 times; it is measured once" in captured.err
     assert main(["repose-image", str(photo)]) == 0
     assert "given" not in capsys.readouterr().err
+
+
+def test_an_unexpected_failure_on_one_photo_does_not_lose_the_batch(photo_dir, monkeypatch):
+    import soilbin.imaging.measure as measure
+
+    real = measure.measure_repose_photo
+
+    def failing_on_heap1(path, **kwargs):
+        if Path(path).name == "heap1.png":
+            raise RuntimeError("a pipeline bug\non two lines")
+        return real(path, **kwargs)
+
+    monkeypatch.setattr(measure, "measure_repose_photo", failing_on_heap1)
+    files = [photo_dir / f"heap{i}.png" for i in range(3)]
+    records, summary = measure_photo_batch(files, jobs=1)
+    assert [r["status"] for r in records] == ["ok", "error", "ok"]
+    reason = records[1]["reason"]
+    assert reason == (f"{files[1]}: cannot measure this photo (unexpected RuntimeError: a "
+                      "pipeline bug on two lines); please report it")
+    assert (summary.count, summary.errors) == (2, 1)
+
+
+def test_a_strip_photo_is_an_error_and_the_others_are_written(photo_dir, tmp_path, capsys):
+    strip = tmp_path / "strip.png"  # reduced by 4 to 1250 x 0 px
+    Image.fromarray(np.full((3, 5000), 90, np.uint8)).save(strip)
+    good = photo_dir / "heap0.png"
+    csv_path = tmp_path / "angles.csv"
+    status = main(["repose-image", str(strip), str(good), "--json", "--csv", str(csv_path),
+                   "--jobs", "2"])
+    assert status == 1
+    images = json.loads(capsys.readouterr().out)["images"]
+    assert [r["status"] for r in images] == ["error", "ok"]
+    assert images[0]["reason"].startswith(f"{strip}: photo of 5000 x 3 px (cols x rows), "
+                                          "reduced by 4 (max_size_px = 1600) to 1250 x 0 px")
+    assert [r["status"] for r in csv.DictReader(csv_path.open())] == ["error", "ok"]
+
+
+def test_csv_or_overlay_on_a_photo_is_refused(photo_dir, tmp_path, capsys):
+    photo = tmp_path / "g2.png"
+    named_like_overlay = tmp_path / "g2-overlay.png"
+    for path in (photo, named_like_overlay):
+        path.write_bytes((photo_dir / "heap0.png").read_bytes())
+    before = photo.read_bytes()
+    assert main(["repose-image", str(photo), "--csv", str(photo)]) == 2
+    err = capsys.readouterr().err
+    assert f"--csv {photo} is the photo {photo}, which is being measured" in err
+    assert len(err.strip().splitlines()) == 1
+    assert main(["repose-image", str(photo), str(named_like_overlay),
+                 "--overlay-dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert (f"the overlay {named_like_overlay} of {photo} is the photo {named_like_overlay}"
+            in err), err
+    assert photo.read_bytes() == before and named_like_overlay.read_bytes() == before
+
+
+def test_an_overlay_folder_inside_the_photo_folder_is_not_measured_again(photo_dir, tmp_path,
+                                                                         capsys):
+    folder = tmp_path / "photos"
+    folder.mkdir()
+    (folder / "g2.png").write_bytes((photo_dir / "heap0.png").read_bytes())
+    for _ in range(2):
+        assert main(["repose-image", str(folder), "--overlay-dir", str(folder), "--json",
+                     "--jobs", "1"]) == 0
+        captured = capsys.readouterr()
+        assert [Path(r["file"]).name for r in json.loads(captured.out)["images"]] == ["g2.png"]
+    assert sorted(p.name for p in folder.iterdir()) == ["g2-overlay.png", "g2.png"]
+    assert (f"skipped 1 overlay file: {folder / 'g2-overlay.png'} (written by --overlay-dir; "
+            "not a photo)") in captured.err
+
+
+def test_a_photo_by_relative_and_absolute_path_is_one_photo(photo_dir, tmp_path, capsys,
+                                                            monkeypatch):
+    (tmp_path / "a.png").write_bytes((photo_dir / "heap0.png").read_bytes())
+    monkeypatch.chdir(tmp_path)
+    assert main(["repose-image", "a.png", str(tmp_path / "a.png"), "--json"]) == 0
+    captured = capsys.readouterr()
+    assert [r["file"] for r in json.loads(captured.out)["images"]] == ["a.png"]
+    assert "note: a.png is given 2 times; it is measured once" in captured.err
+
+
+def test_overlay_names_that_differ_only_in_case_are_numbered(photo_dir, tmp_path):
+    for folder, name in (("a", "IMG_1.png"), ("b", "img_1.png")):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / name).write_bytes((photo_dir / "heap0.png").read_bytes())
+    records, _ = measure_photo_batch([tmp_path / "a", tmp_path / "b"],
+                                     overlay_dir=tmp_path / "ov", jobs=1)
+    assert [Path(r["overlay"]).name for r in records] == ["001-IMG_1-overlay.png",
+                                                          "002-img_1-overlay.png"]
+
+
+@pytest.mark.parametrize("roi", ["1.5,0,100,100", "0,0,100.2,100"])
+def test_roi_refuses_fractions_of_a_pixel(photo_dir, roi, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["repose-image", str(photo_dir / "heap0.png"), "--roi", roi])
+    assert exit_info.value.code == 2
+    assert f"roi_px = '{roi}': expected 4 whole pixel numbers" in capsys.readouterr().err

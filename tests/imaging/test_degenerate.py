@@ -138,6 +138,16 @@ def test_non_image_arrays_raise_input_error(image):
         measure_repose_angle(image)
 
 
+@pytest.mark.parametrize("shape", [(3, 5000), (5000, 3)])
+def test_a_strip_reduced_to_nothing_raises_naming_the_size_and_the_reduction(shape):
+    from soilbin.imaging.preprocess import prepare_working_image
+
+    rows, cols = shape
+    with pytest.raises(InputError, match=rf"photo of {cols} x {rows} px \(cols x rows\), "
+                       r"reduced by 4 \(max_size_px = 1600\) to .* at least 2 px per side"):
+        prepare_working_image(np.zeros(shape, np.uint8), options=ReposeImageOptions())
+
+
 def test_nan_pixels_raise_input_error():
     image = np.zeros((50, 50))
     image[3, 3] = np.nan

@@ -117,25 +117,65 @@ UNREAD_IMAGE_SUFFIXES = (".heic", ".heif", ".avif", ".webp", ".gif", ".jp2", ".j
                          ".cr2", ".cr3", ".nef", ".arw", ".raf", ".orf", ".rw2")
 """Image file endings that a folder may hold but are not read: reported when skipped."""
 
+OVERLAY_SUFFIX = "-overlay.png"
+"""Ending of the overlay files this module writes (``<stem>-overlay.png``,
+``NNN-<stem>-overlay.png``): skipped when a folder is expanded, so an overlay folder that
+is also the photo folder does not feed the overlays back in as photos."""
+
 _NOTE_NAME_COUNT = 5  # skipped files named in a note; the rest are counted
 
 
-def _folder_files(folder: Path) -> tuple[list[Path], list[Path]]:
-    """Photos of a folder, and its image files in a format that is not read.
+def _folder_files(folder: Path) -> tuple[list[Path], list[Path], list[Path]]:
+    """Photos of a folder, its image files in a format that is not read, its overlays.
 
-    Hidden files are neither: a Mac writes a ``._`` side file of metadata beside every
+    Hidden files are none of them: a Mac writes a ``._`` side file of metadata beside every
     photo on a USB stick (``._IMG_0001.JPG``), which would be measured as a broken photo.
     """
-    photos, unread = [], []
+    photos, unread, overlays = [], [], []
     for path in sorted(p for p in folder.iterdir() if p.is_file()):
         suffix = path.suffix.lower()
         if path.name.startswith("."):
             continue
-        if suffix in PHOTO_SUFFIXES:
+        if path.name.lower().endswith(OVERLAY_SUFFIX):
+            overlays.append(path)
+        elif suffix in PHOTO_SUFFIXES:
             photos.append(path)
         elif suffix in UNREAD_IMAGE_SUFFIXES:
             unread.append(path)
-    return photos, unread
+    return photos, unread, overlays
+
+
+def skipped_overlay_files(paths: Sequence[str | Path]) -> list[Path]:
+    """Overlay files (``*-overlay.png``) in the given folders, which are not measured.
+
+    Parameters
+    ----------
+    paths : sequence of path-like
+        Photo files and folders, as for :func:`collect_photo_paths`; a file given by name
+        is measured whatever its name, so only folders are searched.
+
+    Returns
+    -------
+    list of Path
+        By folder and name.
+    """
+    return [p for entry in paths if Path(entry).is_dir()
+            for p in _folder_files(Path(entry))[2]]
+
+
+def skipped_overlays_note(skipped: Sequence[Path]) -> str:
+    """One line naming the overlay files of the folders that were not measured.
+
+    Examples
+    --------
+    >>> skipped_overlays_note([Path("photos/a-overlay.png")])
+    'skipped 1 overlay file: photos/a-overlay.png (written by --overlay-dir; not a photo)'
+    """
+    names = ", ".join(str(p) for p in skipped[:_NOTE_NAME_COUNT])
+    if len(skipped) > _NOTE_NAME_COUNT:
+        names += f" and {len(skipped) - _NOTE_NAME_COUNT} more"
+    return (f"skipped {len(skipped)} overlay file{'s' if len(skipped) > 1 else ''}: {names} "
+            "(written by --overlay-dir; not a photo)")
 
 
 def skipped_image_files(paths: Sequence[str | Path]) -> list[Path]:
@@ -189,12 +229,26 @@ def _given_photo_paths(paths: Sequence[str | Path]) -> list[Path]:
     return found
 
 
+def _same_file_key(path: Path) -> Path:
+    """What two paths to one photo share: the absolute path with links resolved."""
+    return path.resolve()
+
+
+def _first_given(found: Sequence[Path]) -> dict[Path, Path]:
+    """Each photo once, by :func:`_same_file_key`, named as first given, in that order."""
+    first: dict[Path, Path] = {}
+    for path in found:
+        first.setdefault(_same_file_key(path), path)
+    return first
+
+
 def repeated_photo_paths(paths: Sequence[str | Path]) -> dict[Path, int]:
     """Photos that ``paths`` give more than once (folders expanded), and how often.
 
     :func:`collect_photo_paths` keeps each only once; the command says so. Paths are
-    compared as written (``photos/a.png`` and ``./photos/a.png`` are the same, a link or
-    an absolute path to the same file is not).
+    compared after ``Path.resolve()``: ``photos/a.png``, ``./photos/a.png``, the absolute
+    path and a symbolic link to the file are one photo (a hard link is another). Each is
+    named as it was first given.
 
     Examples
     --------
@@ -206,8 +260,9 @@ def repeated_photo_paths(paths: Sequence[str | Path]) -> dict[Path, int]:
     True
     """
     found = _given_photo_paths(paths)
-    counts = {p: found.count(p) for p in dict.fromkeys(found)}
-    return {p: n for p, n in counts.items() if n > 1}
+    keys = [_same_file_key(p) for p in found]
+    first = _first_given(found)
+    return {first[k]: n for k in first if (n := keys.count(k)) > 1}
 
 
 def collect_photo_paths(paths: Sequence[str | Path]) -> list[Path]:
@@ -223,7 +278,9 @@ def collect_photo_paths(paths: Sequence[str | Path]) -> list[Path]:
     Returns
     -------
     list of Path
-        In the order given, each file once.
+        In the order given, each file once (compared as in :func:`repeated_photo_paths`),
+        as first written. A folder's overlay files (:data:`OVERLAY_SUFFIX`) are skipped
+        (see :func:`skipped_overlay_files`).
 
     Raises
     ------
@@ -232,7 +289,7 @@ def collect_photo_paths(paths: Sequence[str | Path]) -> list[Path]:
         files skipped for their format).
     """
     found = _given_photo_paths(paths)
-    unique = list(dict.fromkeys(found))
+    unique = list(_first_given(found).values())
     if not unique:
         skipped = skipped_image_files(paths)
         raise InputError(f"no photos ({', '.join(PHOTO_SUFFIXES)}) in "
@@ -241,14 +298,46 @@ def collect_photo_paths(paths: Sequence[str | Path]) -> list[Path]:
     return unique
 
 
+def refuse_photo_as_output(output: str | Path, photos: Sequence[Path], *, what: str,
+                           hint: str) -> None:
+    """Refuse an output file that is one of the photos being measured (it would be lost).
+
+    Parameters
+    ----------
+    output : path-like
+        The file to be written.
+    photos : sequence of Path
+        The photos of the batch.
+    what : str
+        The output as the user knows it, for the message (e.g. ``"--csv angles.csv"``).
+    hint : str
+        What to do instead, for the message.
+
+    Raises
+    ------
+    InputError
+        ``output`` resolves to a photo's path, or is the same file (a hard link, another
+        spelling on a case-insensitive disk).
+    """
+    output = Path(output)
+    target = output.resolve()
+    for photo in photos:
+        if target == photo.resolve() or (output.exists() and photo.exists()
+                                         and os.path.samefile(output, photo)):
+            raise InputError(f"{what} is the photo {photo}, which is being measured: "
+                             f"writing it would overwrite the photo; {hint}")
+
+
 def _overlay_paths(paths: Sequence[Path], overlay_dir: Path | None) -> list[Path | None]:
     if overlay_dir is None:
         return [None] * len(paths)
-    stems = [p.stem for p in paths]
+    # case-folded: IMG_1.JPG and img_1.png are one file name on macOS and Windows disks
+    stems = [p.stem.casefold() for p in paths]
     clash = {s for s in stems if stems.count(s) > 1}
     # numbered from 1, as the photos are in the report (#1, #2, ...)
-    return [overlay_dir / (f"{i:03d}-{p.stem}-overlay.png" if p.stem in clash
-                           else f"{p.stem}-overlay.png") for i, p in enumerate(paths, start=1)]
+    return [overlay_dir / (f"{i:03d}-{p.stem}{OVERLAY_SUFFIX}" if p.stem.casefold() in clash
+                           else f"{p.stem}{OVERLAY_SUFFIX}")
+            for i, p in enumerate(paths, start=1)]
 
 
 def measure_photo_file(path: Path, options: ReposeImageOptions, overlay: Path | None) -> dict:
@@ -266,8 +355,9 @@ def measure_photo_file(path: Path, options: ReposeImageOptions, overlay: Path | 
     Returns
     -------
     dict
-        The record (keys :data:`RECORD_KEYS`); an unreadable file gives ``status ==
-        "error"`` and the reason, naming the file.
+        The record (keys :data:`RECORD_KEYS`); an unreadable file, or a photo on which
+        the measuring fails unexpectedly (any other exception), gives ``status ==
+        "error"`` and a one-line reason naming the file.
     """
     from soilbin.imaging.measure import measure_repose_photo
     from soilbin.imaging.overlay import write_overlay
@@ -278,6 +368,13 @@ def measure_photo_file(path: Path, options: ReposeImageOptions, overlay: Path | 
         result = measure_repose_photo(path, options=options)
     except SoilbinError as exc:
         record.update(status="error", reason=str(exc))
+        return record
+    except Exception as exc:
+        # a pipeline bug on one odd photo must not lose the batch (the other photos' CSV
+        # and JSON): recorded like an unreadable file; only the measuring is guarded
+        message = " ".join(str(exc).split()) or "no message"
+        record.update(status="error", reason=f"{path}: cannot measure this photo (unexpected "
+                      f"{type(exc).__name__}: {message}); please report it")
         return record
     record.update(result.summary())
     if overlay is not None:
@@ -330,7 +427,8 @@ def measure_photo_batch(paths: Sequence[str | Path], *,
         Settings for every photo.
     overlay_dir : path-like, optional
         Folder for the overlays, ``<photo stem>-overlay.png`` each (prefixed with the
-        photo's number, ``001-`` for the first, when two photos share a stem).
+        photo's number, ``001-`` for the first, when two photos share a stem, upper and
+        lower case counted alike).
     jobs : int, optional
         Worker processes; one per core (at most one per photo) by default. 1 runs in this
         process.
@@ -345,9 +443,10 @@ def measure_photo_batch(paths: Sequence[str | Path], *,
     Raises
     ------
     InputError
-        If a path does not exist, no photo is found, ``jobs`` is below 1, or ``overlay_dir``
-        is a file or cannot be written to (checked before any photo is measured). An
-        unreadable or unmeasurable photo does not raise: its record says why.
+        If a path does not exist, no photo is found, ``jobs`` is below 1, ``overlay_dir``
+        is a file or cannot be written to, or an overlay would overwrite one of the photos
+        (checked before any photo is measured). An unreadable or unmeasurable photo does
+        not raise: its record says why.
     """
     options = options if options is not None else ReposeImageOptions()
     files = collect_photo_paths(paths)
@@ -358,6 +457,10 @@ def measure_photo_batch(paths: Sequence[str | Path], *,
     if out_dir is not None:  # a file or an unwritable place fails now, not after the work
         prepare_output_dir(out_dir, what="overlay folder")
     overlays = _overlay_paths(files, out_dir)
+    for photo, overlay in zip(files, overlays, strict=True):
+        if overlay is not None:  # a photo named like an overlay, in the overlay folder
+            refuse_photo_as_output(overlay, files, what=f"the overlay {overlay} of {photo}",
+                                   hint="give another overlay folder")
     tasks = [(str(f), options.model_dump_json(), str(o) if o else None)
              for f, o in zip(files, overlays, strict=True)]
     jobs = min(jobs, len(tasks))

@@ -13,23 +13,29 @@ from __future__ import annotations
 import argparse
 
 
-def _numbers(text: str, count: int, kind: type) -> tuple:
+def _numbers(text: str, count: int) -> tuple[float, ...]:
     parts = [p for p in text.replace(";", ",").split(",") if p.strip()]
     if len(parts) != count:
         raise argparse.ArgumentTypeError(f"expected {count} comma-separated numbers, got "
                                          f"{text!r}")
     try:
-        return tuple(kind(float(p)) if kind is int else kind(p) for p in parts)
+        return tuple(float(p) for p in parts)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not numbers: {text!r}") from None
 
 
 def _roi(text: str) -> tuple:
-    return _numbers(text, 4, int)
+    values = _numbers(text, 4)
+    # a pixel index: 1.5 is refused, not cut to 1 (a region one pixel off would pass)
+    if not all(v.is_integer() for v in values):
+        raise argparse.ArgumentTypeError(
+            f"roi_px = {text!r}: expected 4 whole pixel numbers col_min,row_min,col_max,"
+            "row_max (photo pixels)")
+    return tuple(int(v) for v in values)
 
 
 def _base_line(text: str) -> tuple:
-    return _numbers(text, 4, float)
+    return _numbers(text, 4)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -54,10 +60,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="pipeline options (keys of ReposeImageOptions, see docs/imaging.md); "
                    "the flags below override it")
     p.add_argument("--roi", type=_roi, metavar="C0,R0,C1,R1", default=None,
-                   help="region of interest in photo pixels (col_min,row_min,col_max,row_max)")
+                   help="region of interest in photo pixels (col_min,row_min,col_max,row_max; "
+                   "whole numbers, 0 or more)")
     p.add_argument("--base-line", type=_base_line, metavar="X1,Y1,X2,Y2", default=None,
                    help="two points on the horizontal base line (photo pixels): levels "
-                   "a tilted photo and ignores everything below the line")
+                   "a tilted photo and ignores everything below the line; a value "
+                   "starting with '-' needs the form --base-line=X1,Y1,X2,Y2")
     p.add_argument("--px-per-mm", type=float, metavar="SCALE", default=None,
                    help="image scale [px/mm]: adds the heap height and base width in mm to "
                    "the table (columns 'height mm', 'base mm'), the JSON and the CSV")
@@ -120,13 +128,14 @@ LOG_WIDTH = 120
 """Line width of the report when standard output is not a terminal [characters]."""
 
 
-def print_report(records: list[dict], summary, skipped_note: str | None = None, *,
-                 lengths_mm: bool = False) -> None:
+def print_report(records: list[dict], summary, skipped_notes: str | list[str] | None = None,
+                 *, lengths_mm: bool = False) -> None:
     """Print the per-photo table, the reasons and warnings, and the batch statistics.
 
-    ``skipped_note`` (the image files of the folders that were not read) is printed after
-    the notes of the photos. ``lengths_mm`` (an image scale was given) adds the columns
-    ``height mm`` and ``base mm`` (heap height and base width).
+    ``skipped_notes`` (one line, or a list of lines, on the files of the folders that were
+    not read: other image formats, overlays) are printed after the notes of the photos.
+    ``lengths_mm`` (an image scale was given) adds the columns ``height mm`` and ``base
+    mm`` (heap height and base width).
     """
     import sys
     from pathlib import Path
@@ -163,7 +172,9 @@ def print_report(records: list[dict], summary, skipped_note: str | None = None, 
     console = Console(width=None if sys.stdout.isatty() else LOG_WIDTH)
     console.print(table)
     # notes and the batch line are one line each, however long: no wrapping (soft_wrap)
-    for note in notes + ([escape(skipped_note)] if skipped_note else []):
+    if isinstance(skipped_notes, str):
+        skipped_notes = [skipped_notes]
+    for note in notes + [escape(n) for n in skipped_notes or []]:
         console.print(note, soft_wrap=True)
     left_out = summary.excluded + summary.errors
     head = (f"batch: {summary.count} of {len(records)} photos measured"
@@ -209,34 +220,43 @@ def _run(args: argparse.Namespace) -> int:
     from soilbin.imaging.batch import (
         collect_photo_paths,
         measure_photo_batch,
+        refuse_photo_as_output,
         repeated_photo_paths,
         skipped_files_note,
         skipped_image_files,
+        skipped_overlay_files,
+        skipped_overlays_note,
     )
     from soilbin.outdir import prepare_output_dir
     from soilbin.strict_json import json_text
 
     options = options_from_args(args)
-    collect_photo_paths(args.photos)  # a missing photo stops the command before any output
+    # a missing photo stops the command before any output
+    photos = collect_photo_paths(args.photos)
     for path, times in repeated_photo_paths(args.photos).items():
         print(f"soilbin repose-image: note: {path} is given {times} times; it is measured "
               "once", file=sys.stderr)
-    # the outputs are checked before the batch is measured, not after
+    # the outputs are checked before the batch is measured, not after (the overlays are
+    # checked against the photos by measure_photo_batch, before it measures)
     if args.csv:
         check_csv_target(args.csv)
+        refuse_photo_as_output(args.csv, photos, what=f"--csv {args.csv}",
+                               hint="give another CSV path")
     if args.overlay_dir:
         prepare_output_dir(args.overlay_dir, what="--overlay-dir")
     records, summary = measure_photo_batch(args.photos, options=options,
                                            overlay_dir=args.overlay_dir, jobs=args.jobs)
     skipped = skipped_image_files(args.photos)
-    note = skipped_files_note(skipped) if skipped else None
+    overlays = skipped_overlay_files(args.photos)
+    notes = ([skipped_files_note(skipped)] if skipped else []) + (
+        [skipped_overlays_note(overlays)] if overlays else [])
     if args.csv:
         write_text_atomic(args.csv, _csv_text(records))
     if args.json:
         print(json_text({"images": records, "summary": summary.as_dict(),
                           "options": options.model_dump(mode="json")}, indent=2))
-        if note:  # standard output stays one JSON object
+        for note in notes:  # standard output stays one JSON object
             print(f"soilbin repose-image: {note}", file=sys.stderr)
     else:
-        print_report(records, summary, note, lengths_mm=options.px_per_mm is not None)
+        print_report(records, summary, notes, lengths_mm=options.px_per_mm is not None)
     return 0 if all(r["status"] == "ok" for r in records) else 1

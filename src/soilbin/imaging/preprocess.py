@@ -179,7 +179,8 @@ def prepare_working_image(image: np.ndarray, *, options: ReposeImageOptions
     Raises
     ------
     InputError
-        If the region of interest or the base line do not fit the photo.
+        If the region of interest or the base line do not fit the photo, or the reduction
+        leaves fewer than 2 px on a side (a strip such as 3 x 5000 px).
     """
     from skimage.transform import rotate
 
@@ -187,7 +188,16 @@ def prepare_working_image(image: np.ndarray, *, options: ReposeImageOptions
     offset, span = _value_range(array)
     photo_shape = array.shape[:2]
     array, roi = _crop_roi(array, options.roi_px)
-    array, scale = _reduce(array, options.max_size_px)
+    reduced, scale = _reduce(array, options.max_size_px)
+    if min(reduced.shape[:2]) < 2:  # a long thin strip: nothing left to segment
+        raise InputError(
+            f"photo of {photo_shape[1]} x {photo_shape[0]} px (cols x rows)"
+            + (f", region of interest {array.shape[1]} x {array.shape[0]} px"
+               if options.roi_px is not None else "")
+            + f", reduced by {scale} (max_size_px = {options.max_size_px}) to "
+            f"{reduced.shape[1]} x {reduced.shape[0]} px: the working image needs at least "
+            "2 px per side; crop the photo to the heap or raise max_size_px")
+    array = reduced
     grey = _luminance((array.astype(np.float64) - offset) / span)
     if options.base_line_px is None:
         return grey, WorkingFrame(photo_shape=photo_shape, roi_px=roi, scale=scale)
