@@ -131,6 +131,16 @@ def test_taguchi_l9_is_a_strength_2_orthogonal_array():
         designs.taguchi(_factors(5), array="L9")
 
 
+@pytest.mark.parametrize(("k", "runs"), [(24, 32), (27, 32), (32, 40), (35, 40)])
+def test_plackett_burman_sizes_pydoe3_cannot_build_fall_back_with_a_warning(k, runs):
+    """24-27 and 32-35 factors (28 and 36 runs) raised pyDOE3's AssertionError."""
+    with pytest.warns(UserWarning, match=f"cannot build the {runs - 4}-run design, so "
+                      f"{runs} runs"):
+        d = designs.plackett_burman(_factors(k))
+    assert d.coded.shape == (runs, k)
+    np.testing.assert_array_equal(d.coded.T @ d.coded, runs * np.eye(k))
+
+
 def _distinct(rows):
     return len({tuple(r) for r in rows})
 

@@ -496,18 +496,40 @@ def fractional_factorial(factors: Sequence[Factor], *, generators: str | None = 
                  ["factorial"] * len(points) + ["center"] * center_points)
 
 
+def _pb_buildable(runs: int) -> bool:
+    """Whether pyDOE3's ``pbdesign`` builds ``runs`` runs: 2^e, 12·2^e or 20·2^e."""
+    return any(runs % base == 0 and (runs // base) & (runs // base - 1) == 0
+               for base in (1, 12, 20))
+
+
 def plackett_burman(factors: Sequence[Factor]) -> Design:
-    """Plackett-Burman screening design (runs: the next multiple of 4 above k).
+    """Plackett-Burman screening design.
+
+    Runs: the next multiple of 4 above k (k + 1 to k + 4) when pyDOE3 can build it, i.e.
+    it is 2^e, 12·2^e or 20·2^e (4, 8, 12, 16, 20, 24, 32, 40, 48, 64, 80, 96, ...);
+    otherwise (28 runs for 24-27 factors, 36 for 32-35, 44, 52, 56, 60, ...) the next size
+    it can build, with a warning saying so. The factors take the first k columns; every
+    pair of columns is orthogonal.
 
     Parameters
     ----------
     factors : sequence of Factor, 2 or more
         The factors.
     """
+    import warnings
+
     import pyDOE3
 
-    _check_factors(factors, minimum=2, kind="Plackett-Burman")
-    points = pyDOE3.pbdesign(len(factors))
+    k = _check_factors(factors, minimum=2, kind="Plackett-Burman")
+    wanted = 4 * (k // 4 + 1)
+    runs = wanted
+    while not _pb_buildable(runs):
+        runs += 4
+    if runs != wanted:
+        warnings.warn(f"Plackett-Burman for {k} factors: pyDOE3 cannot build the {wanted}-run "
+                      f"design, so {runs} runs are used (sizes it builds: 2^e, 12·2^e, "
+                      "20·2^e runs: 4, 8, 12, 16, 20, 24, 32, 40, 48, 64, ...)", stacklevel=2)
+    points = pyDOE3.pbdesign(runs - 1)[:, :k]
     return _make("plackett-burman", factors, points, ["array"] * len(points))
 
 
