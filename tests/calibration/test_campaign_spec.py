@@ -191,3 +191,94 @@ def test_a_design_the_doe_refuses_leaves_no_campaign_folder(write_campaign, tmp_
     with pytest.raises(InputError, match="no such design"):
         campaign_module.run_campaign(campaign, out_dir=out, workers=1, progress=False)
     assert not out.exists()
+
+
+def test_two_tests_on_one_contact_pair_are_refused(write_campaign, tmp_path, capsys,
+                                                   campaign_text):
+    # calibrated.toml has one table per pair: the second test's parameters were dropped
+    second = campaign_text().split("[[test]]")[1].replace('id = "repose"', 'id = "other"')
+    msg = _refused(write_campaign, tmp_path, capsys, campaign_text() + "[[test]]" + second)
+    assert ("tests 'repose' and 'other' both calibrate the contact pair soil_soil: they "
+            "would give two conflicting parameter sets") in msg
+    # on separate pairs they load
+    text = campaign_text() + "[[test]]" + second.replace(
+        'test = "analytic_standin"', 'test = "analytic_standin"\npair = "soil_plate"')
+    assert [t.key for t in load_campaign(write_campaign(text, "ok.toml")).test] == \
+        ["repose", "other"]
+
+
+def test_a_response_the_test_does_not_return_is_refused(write_campaign, tmp_path, capsys,
+                                                        campaign_text):
+    text = campaign_text().replace('test = "analytic_standin"',
+                                   'test = "analytic_standin"\nresponse = "angle_image_dg"')
+    msg = _refused(write_campaign, tmp_path, capsys, text)
+    assert msg.endswith("test.0: response = 'angle_image_dg': analytic_standin returns "
+                        "angle_deg, angle_exact_deg")
+    text = campaign_text().replace('test = "analytic_standin"',
+                                   'test = "analytic_standin"\nresponse = "angle_exact_deg"')
+    assert load_campaign(write_campaign(text, "ok.toml")).test[0].response == "angle_exact_deg"
+
+
+def test_a_registered_test_without_responses_is_not_checked(write_campaign, campaign_text,
+                                                            monkeypatch):
+    # registrations written before VirtualTest.responses existed keep working
+    import dataclasses
+
+    from soilbin.calibration import virtual_tests
+
+    plain = dataclasses.replace(virtual_tests.REGISTRY["analytic_standin"], name="plain",
+                                responses=None)
+    monkeypatch.setitem(virtual_tests.REGISTRY, "plain", plain)
+    text = campaign_text().replace('test = "analytic_standin"',
+                                   'test = "plain"\nresponse = "anything_deg"')
+    assert load_campaign(write_campaign(text)).test[0].response == "anything_deg"
+    with pytest.raises(InputError, match="response = 'x' is not one of its responses"):
+        virtual_tests.register_virtual_test(dataclasses.replace(plain, response="x",
+                                                                responses=("angle_deg",)))
+
+
+@pytest.mark.parametrize("bad", ["rep/ose", "..", ".", "a b", "../x"])
+def test_a_test_id_that_is_no_file_name_is_refused(write_campaign, tmp_path, capsys,
+                                                   campaign_text, bad):
+    text = campaign_text().replace('id = "repose"', f'id = "{bad}"')
+    msg = _refused(write_campaign, tmp_path, capsys, text)
+    assert f"field 'test.0.id' = {bad!r}: a test id names the campaign's files" in msg
+    assert "letters, digits, '_', '.' and '-' only" in msg
+
+
+def test_ids_with_dots_dashes_and_underscores_load(write_campaign, campaign_text):
+    text = campaign_text().replace('id = "repose"', 'id = "Repose_2.v-1"')
+    assert load_campaign(write_campaign(text)).test[0].key == "Repose_2.v-1"
+
+
+def test_a_design_of_one_factor_is_refused(write_campaign, tmp_path, capsys, campaign_text,
+                                           standin_factors):
+    one = standin_factors.split("[[test.factor]]")[3]
+    assert "static_friction" in one
+    text = campaign_text().replace(standin_factors, "[[test.factor]]" + one).replace(
+        'test = "analytic_standin"',
+        'test = "analytic_standin"\ndesign = "latin_hypercube"\nsamples = 10')
+    msg = _refused(write_campaign, tmp_path, capsys, text)
+    assert "test.0: factor: latin_hypercube needs at least 2 factors, got 1" in msg
+
+
+@pytest.mark.parametrize("factors, samples, needed", [(3, 10, 11), (2, 6, 7)])
+def test_a_latin_hypercube_too_small_for_the_quadratic_is_refused(
+        write_campaign, tmp_path, capsys, campaign_text, standin_factors, factors, samples,
+        needed):
+    from soilbin.calibration.spec import quadratic_runs_needed
+
+    assert quadratic_runs_needed(factors) == needed   # the analysis' own rule
+    kept = "[[test.factor]]".join(standin_factors.split("[[test.factor]]")[:factors + 1])
+    text = campaign_text().replace(standin_factors, kept).replace(
+        'test = "analytic_standin"',
+        f'test = "analytic_standin"\ndesign = "latin_hypercube"\nsamples = {samples}')
+    msg = _refused(write_campaign, tmp_path, capsys, text)
+    assert (f"test.0: samples = {samples}: a latin_hypercube in {factors} factors needs at "
+            f"least {needed} runs") in msg
+    ok = text.replace(f"samples = {samples}", f"samples = {needed}")
+    assert load_campaign(write_campaign(ok, "ok.toml")).test[0].samples == needed
+    # without [[test.factor]] the suggested ranges vary three parameters
+    bare = text.split("[[test.factor]]")[0].replace(f"samples = {samples}", "samples = 10")
+    msg = _refused(write_campaign, tmp_path / "bare", capsys, bare)
+    assert "a latin_hypercube in 3 factors needs at least 11 runs" in msg

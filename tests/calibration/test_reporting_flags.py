@@ -3,6 +3,8 @@
 One stand-in campaign (a test double, not physics) with two tests on the repose surface:
 ``far`` asks for 75 deg, above the surface's ~62 deg maximum in the design region, and
 ``noisy`` drowns the surface in 20 deg of noise, so that its model is not significant.
+Each calibrates its own contact pair (a campaign refuses two tests on one pair); the
+stand-in's surface does not depend on the pair.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ noise_sd_deg = 0.5
 [[test]]
 id = "noisy"
 test = "analytic_standin"
+pair = "soil_plate"
 [test.target]
 value_deg = 34.98
 [test.settings]
@@ -76,8 +79,8 @@ def test_unreachable_target_is_said_on_console_files_and_report_top(flagged):
     # reads directly (only the pair tables are data)
     text = (folder / "calibrated.toml").read_text(encoding="utf-8")
     assert "# target far (soil_soil): 75 deg, NOT reachable" in text
-    assert "# target noisy (soil_soil): 34.98 deg, reachable" in text
-    assert set(tomllib.loads(text)) == {"soil_soil"}
+    assert "# target noisy (soil_plate): 34.98 deg, reachable" in text
+    assert set(tomllib.loads(text)) == {"soil_soil", "soil_plate"}
     from soilbin.config import validate
     from soilbin.labtests.config import ReposeTestConfig
 
@@ -85,6 +88,7 @@ def test_unreachable_target_is_said_on_console_files_and_report_top(flagged):
     assert lab.soil_soil.static_friction == pytest.approx(
         tomllib.loads(text)["soil_soil"]["static_friction"])
     record = json.loads((folder / "calibrated.json").read_text(encoding="utf-8"))
+    assert set(record["calibrated"]) == {"soil_soil", "soil_plate"}
     assert record["targets"]["far"]["target_reachable"] is False
     assert record["targets"]["far"]["note"] == sentence
     # the report says it at the top, before the first test's section

@@ -21,7 +21,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from soilbin.calibration.spec import CampaignSpec, VirtualTestSpec, doe_factors
+from soilbin.calibration.spec import (
+    CampaignSpec,
+    VirtualTestSpec,
+    doe_factors,
+    quadratic_runs_needed,
+)
 from soilbin.calibration.store import CampaignStore
 from soilbin.errors import InputError
 
@@ -184,7 +189,7 @@ def analyze_test(store: CampaignStore, campaign: CampaignSpec, test: VirtualTest
     used = [r for r in table if r["status"] == "done"]
     missing = len({r["point"] for r in table} - {r["point"] for r in used})
     k = len(names)
-    needed = (k + 1) * (k + 2) // 2 + 1
+    needed = quadratic_runs_needed(k)
     if len(used) < needed:
         failed = [r for r in table if r["status"] == "failed"]
         first = failed[0]["error"].splitlines()[0] if failed else "none"

@@ -37,10 +37,11 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 from pathlib import Path
 from typing import Literal
 
-from pydantic import model_validator
+from pydantic import field_validator, model_validator
 
 from soilbin.config import ConfigModel, field, load_toml, validate
 from soilbin.errors import InputError
@@ -55,6 +56,26 @@ Scale = Literal["tiny", "default", "full"]
 PARAMETER_LIMITS = {"restitution": (0.0, 1.0), "rolling_friction": (0.0, 1.0),
                     "static_friction": (0.0, 10.0)}
 """Physically allowed (exclusive low, inclusive high) range of each parameter [-]."""
+
+TEST_ID_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
+"""A test id names the campaign's files and folders (``analysis/<id>.json``,
+``report/figures/<id>/``) and is a segment of the ``/``-separated run keys."""
+
+
+def quadratic_runs_needed(factor_count: int) -> int:
+    """Finished runs a full quadratic model in ``factor_count`` factors needs [-]: its
+    (k + 1)(k + 2)/2 terms plus one residual degree of freedom for the ANOVA."""
+    k = int(factor_count)
+    return (k + 1) * (k + 2) // 2 + 1
+
+
+TEST_ID_RULE = ("a test id names the campaign's files and folders: letters, digits, '_', "
+                "'.' and '-' only (no '/' or spaces), and not '.' or '..'")
+
+
+def is_test_id(value: str) -> bool:
+    """Whether ``value`` may be a test id (:data:`TEST_ID_PATTERN`, not ``.``/``..``)."""
+    return bool(TEST_ID_PATTERN.fullmatch(value)) and value not in (".", "..")
 
 
 class TargetSpec(ConfigModel):
@@ -141,6 +162,13 @@ class VirtualTestSpec(ConfigModel):
         """The test's id in the campaign."""
         return self.id or self.test
 
+    @field_validator("id")
+    @classmethod
+    def _check_id(cls, value: str | None) -> str | None:
+        if value is not None and not is_test_id(value):
+            raise ValueError(TEST_ID_RULE)
+        return value
+
     @model_validator(mode="after")
     def _check(self) -> VirtualTestSpec:
         from soilbin.calibration.virtual_tests import get_virtual_test
@@ -148,22 +176,39 @@ class VirtualTestSpec(ConfigModel):
             vt = get_virtual_test(self.test)
         except InputError as exc:
             raise ValueError(str(exc)) from None
+        if self.id is None and not is_test_id(self.test):
+            raise ValueError(f"test = {self.test!r} is the default id: set id = ... ("
+                             f"{TEST_ID_RULE})")
+        if (self.response is not None and vt.responses is not None
+                and self.response not in vt.responses):
+            raise ValueError(f"response = {self.response!r}: {self.test} returns "
+                             f"{', '.join(vt.responses)}")
         if self.target.value_deg is not None:
             lo, hi = vt.target_range_deg
             if not lo <= self.target.value_deg <= hi:
                 raise ValueError(f"target.value_deg = {self.target.value_deg} deg is outside "
                                  f"any plausible {self.test} angle ({lo}-{hi} deg)")
+        # without [[test.factor]] the suggested ranges vary all three parameters
+        count = len(PARAMETER_LIMITS) if self.factor is None else len(self.factor)
         if self.factor is not None:
             names = [f.name for f in self.factor]
             if len(set(names)) != len(names):
                 raise ValueError(f"factor names {names}: each parameter at most once")
-            if len(names) < 2 and self.design != "latin_hypercube":
-                raise ValueError(f"{self.design} needs at least 2 factors, got {len(names)}")
+            if len(names) < 2:
+                # the analysis plots and samples factor pairs: one factor fails after the runs
+                raise ValueError(f"factor: {self.design} needs at least 2 factors, got "
+                                 f"{len(names)}")
             if len(names) < 3 and self.design == "box_behnken":
-                raise ValueError(f"box_behnken needs 3 or more factors, got {len(names)} "
-                                 "(for 2, use central_composite)")
-        if self.design == "latin_hypercube" and self.samples is None:
-            raise ValueError("design = 'latin_hypercube' needs samples")
+                raise ValueError(f"factor: box_behnken needs 3 or more factors, got "
+                                 f"{len(names)} (for 2, use central_composite)")
+        if self.design == "latin_hypercube":
+            needed = quadratic_runs_needed(count)
+            if self.samples is None:
+                raise ValueError("design = 'latin_hypercube' needs samples")
+            if self.samples < needed:
+                raise ValueError(f"samples = {self.samples}: a latin_hypercube in {count} "
+                                 f"factors needs at least {needed} runs, the quadratic "
+                                 f"model's {needed - 1} terms plus 1 for the ANOVA")
         return self
 
 
@@ -200,6 +245,17 @@ class CampaignSpec(ConfigModel):
         keys = [t.key for t in self.test]
         if len(set(keys)) != len(keys):
             raise ValueError(f"test ids {keys}: each must be unique (set id = ...)")
+        from soilbin.calibration.virtual_tests import get_virtual_test
+        by_pair: dict[str, str] = {}
+        for t in self.test:
+            pair = t.pair or get_virtual_test(t.test).pair
+            if pair in by_pair:
+                # calibrated.toml has one table per pair: a second set would be dropped
+                raise ValueError(f"tests '{by_pair[pair]}' and '{t.key}' both calibrate the "
+                                 f"contact pair {pair}: they would give two conflicting "
+                                 "parameter sets for it; set pair = ... of one of them to "
+                                 "another pair, or run them as two campaigns")
+            by_pair[pair] = t.key
         for t in self.test:
             _check_settings(self, t)
         return self

@@ -68,6 +68,11 @@ class VirtualTest:
         ``"physics"`` or ``"test double"``.
     description : str
         One line for listings and the report.
+    responses : tuple of str or None
+        The keys of the result dict that a campaign may name as ``response`` (angles
+        [deg]); a campaign naming another key is refused before any run. None (the
+        default, for tests registered before this field existed): not checked, a wrong
+        key fails each run.
     """
 
     name: str
@@ -78,6 +83,7 @@ class VirtualTest:
     settings_model: str | None
     kind: str
     description: str
+    responses: tuple[str, ...] | None = None
 
 
 REGISTRY: dict[str, VirtualTest] = {}
@@ -90,9 +96,17 @@ def register_virtual_test(test: VirtualTest) -> None:
     The runner must be importable by name in every worker (a module of an installed
     package), since worker processes and Dask workers resolve it themselves.
     """
+    from soilbin.calibration.spec import TEST_ID_RULE, is_test_id
+
     if test.pair not in PAIRS:
         raise InputError(f"virtual test '{test.name}': pair '{test.pair}' is not one of "
                          f"{', '.join(PAIRS)}")
+    if not is_test_id(test.name):
+        raise InputError(f"virtual test name = {test.name!r}: it is the default test id, "
+                         f"and {TEST_ID_RULE}")
+    if test.responses is not None and test.response not in test.responses:
+        raise InputError(f"virtual test '{test.name}': response = {test.response!r} is not "
+                         f"one of its responses ({', '.join(test.responses)})")
     REGISTRY[test.name] = test
 
 
@@ -188,15 +202,18 @@ register_virtual_test(VirtualTest(
     name="repose", runner="soilbin.calibration.virtual_tests:run_repose", pair="soil_soil",
     response="angle_deg", target_range_deg=(5.0, 75.0),
     settings_model="soilbin.labtests.config:ReposeTestConfig", kind="physics",
-    description="angle of repose (DEM funnel or lifting cylinder), soilbin.labtests"))
+    description="angle of repose (DEM funnel or lifting cylinder), soilbin.labtests",
+    responses=("angle_deg", "angle_image_deg", "angle_image_left_deg",
+               "angle_image_right_deg")))
 register_virtual_test(VirtualTest(
     name="slip", runner="soilbin.calibration.virtual_tests:run_slip", pair="soil_plate",
     response="angle_deg", target_range_deg=(1.0, 75.0),
     settings_model="soilbin.labtests.config:SlipTestConfig", kind="physics",
-    description="sliding angle on a tilting 65Mn plate (DEM), soilbin.labtests"))
+    description="sliding angle on a tilting 65Mn plate (DEM), soilbin.labtests",
+    responses=("angle_deg",)))
 register_virtual_test(VirtualTest(
     name="analytic_standin", runner="soilbin.calibration.standin:run_standin",
     pair="soil_soil", response="angle_deg", target_range_deg=(1.0, 85.0),
     settings_model="soilbin.calibration.standin:StandinSettings", kind="test double",
     description="TEST DOUBLE: a known smooth surface of the factors with seeded noise "
-    "(not physics)"))
+    "(not physics)", responses=("angle_deg", "angle_exact_deg")))
