@@ -37,8 +37,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=None, metavar="DIR",
                    help="campaign folder (default: ./<campaign name>)")
     p.add_argument("--new", action="store_true",
-                   help="start a new campaign in DIR even if it holds a different one (the "
-                   "old one is moved to DIR/previous-<time>/)")
+                   help="start a new campaign in DIR, doing every run again: the campaign it "
+                   "holds (changed or not) is moved to DIR/previous-<time>/")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="run again every run whose attempts all failed (after raising "
+                   "timeout_s, or fixing a runner): one new attempt with a new seed, and "
+                   "'retries' retries of it; finished runs are kept")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-report", action="store_true",
                    help="skip the HTML report (write it later with soilbin report DIR)")
@@ -87,6 +91,15 @@ def _calibrate(args: argparse.Namespace) -> int:
                          "which a campaign rewrites; keep the campaign file outside --out "
                          "(or name it differently)")
     executor = "dask" if args.scheduler else args.executor
+    if args.retry_failed:
+        if args.new:
+            raise InputError("--retry-failed with --new: --new does every run again; give "
+                             "one of them")
+        _requeue_failed(campaign, out)
+    if executor == "dask":
+        from soilbin.calibration.executor import dask_timeout_note
+        print(f"soilbin calibrate: warning: {dask_timeout_note(campaign.timeout_s)}",
+              file=sys.stderr)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         summary = run_campaign(campaign, out_dir=out, base_dir=base_dir, executor=executor,
@@ -131,6 +144,23 @@ def _calibrate(args: argparse.Namespace) -> int:
     print(f"calibrated parameters: {summary['exported']['toml']}")
     print(f"report: {summary['report']}")
     return 0
+
+
+def _requeue_failed(campaign, out) -> None:
+    """``--retry-failed``: queue the failed runs of the campaign folder ``out`` again."""
+    from soilbin.calibration.executor import requeue_failed
+    from soilbin.calibration.spec import fingerprint, fingerprint_data
+    from soilbin.calibration.store import DATABASE_NAME, CampaignStore
+
+    if not (out / DATABASE_NAME).exists():
+        return  # a new campaign: nothing has failed yet
+    store = CampaignStore.open(out, fingerprint=fingerprint(campaign),
+                               fingerprint_data=fingerprint_data(campaign))
+    try:
+        count = requeue_failed(store, retries=campaign.retries, base_seed=campaign.seed)
+    finally:
+        store.close()
+    print(f"soilbin calibrate: {count} failed run(s) queued again", file=sys.stderr)
 
 
 def _report(args: argparse.Namespace) -> int:

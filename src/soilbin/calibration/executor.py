@@ -8,22 +8,31 @@ or any other error becomes ``status = "failed"`` with the diagnostic.
 
 The driver (:func:`execute_runs`, in the campaign's own process) is the only writer of the
 store. A failed attempt is kept, and retried ``retries`` times (default once) with a new
-seed derived from the retry's key; a failure never stops the campaign.
+seed derived from the retry's key; a failure never stops the campaign. A local worker
+process that dies (a segfault, the OOM killer, ``os._exit``) breaks the pool: every run in
+flight is then recorded as failed (the pool cannot say which one the dead process ran),
+the pool is started anew and the retries go on. Each run carries its virtual test's
+registration (:class:`~soilbin.calibration.virtual_tests.VirtualTest`), so a test
+registered in the campaign's process runs in workers that never registered it.
 
 Engines:
 
 ``local``
     :class:`concurrent.futures.ProcessPoolExecutor`, one process per core (``workers``),
-    spawn start method, one Numba thread each (:data:`WORKER_ENVIRONMENT`).
+    spawn start method, one Numba thread each (:data:`WORKER_ENVIRONMENT`), at most one
+    run per worker handed over at a time (so the runs in flight are known).
 ``dask``
     :mod:`distributed`: a ``LocalCluster`` of ``workers`` single-threaded workers (one
     Numba thread each when they are processes), or an
     existing scheduler (``scheduler="tcp://host:8786"``, e.g. one started by
     dask-jobqueue on an HPC cluster). The campaign folder must be on a file system that
-    the workers share (they write the artifacts).
+    the workers share (they write the artifacts). Dask runs tasks in worker threads,
+    where no alarm can stop a run: ``timeout_s`` is checked only when a run returns (a
+    slower run is stored as failed), a run that hangs holds its worker (warned at start).
 
 Resume: runs stored as ``pending`` or ``running`` (interrupted by Ctrl-C or ``kill -9``)
-are run again with their stored seed; ``done`` and ``failed`` runs are never redone. In
+are run again with their stored seed; ``done`` and ``failed`` runs are not redone, unless
+:func:`requeue_failed` (``calibrate --retry-failed``) gives failed ones a new round. In
 deterministic mode a run's seed depends only on the base seed and its key, so the
 results equal those of an uninterrupted campaign whatever the order of completion.
 """
@@ -39,11 +48,13 @@ import threading
 import time
 import traceback
 import uuid
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Literal
 
 from soilbin.calibration.store import CampaignStore, artifact_folder_name, derive_seed, run_key
+from soilbin.calibration.virtual_tests import REGISTRY, VirtualTest
 from soilbin.errors import SimulationError
 
 
@@ -54,7 +65,8 @@ class RunTimeoutError(SimulationError):
 @contextmanager
 def _time_limit(seconds: float):
     """Raise :class:`RunTimeoutError` after ``seconds`` (main thread of a process only;
-    elsewhere, e.g. in threaded Dask workers, the limit is checked after the run)."""
+    elsewhere, e.g. in Dask workers, which run tasks in threads, :func:`perform_run` checks
+    the limit only after the run returns)."""
     usable = (threading.current_thread() is threading.main_thread()
               and hasattr(signal, "SIGALRM") and seconds > 0)
     if not usable:
@@ -147,7 +159,8 @@ def local_cluster(workers: int, *, processes: bool = True):
                             dashboard_address=None, **extra)
 
 
-def perform_run(config: dict, campaign_dir: str, timeout_s: float) -> dict:
+def perform_run(config: dict, campaign_dir: str, timeout_s: float,
+                test: VirtualTest | None = None) -> dict:
     """Run one virtual test in a worker and return its outcome (never raises).
 
     Parameters
@@ -159,6 +172,9 @@ def perform_run(config: dict, campaign_dir: str, timeout_s: float) -> dict:
         The campaign folder (artifacts go to ``runs/<key>/``).
     timeout_s : float
         Wall-clock limit [s].
+    test : VirtualTest, optional
+        The registration of ``config["test"]`` in the campaign's process, registered here
+        too (a spawned worker holds only the built-in tests); None: look it up here.
 
     Returns
     -------
@@ -168,7 +184,7 @@ def perform_run(config: dict, campaign_dir: str, timeout_s: float) -> dict:
         ``artifacts``.
     """
     from soilbin import __version__
-    from soilbin.calibration.virtual_tests import resolve_runner
+    from soilbin.calibration.virtual_tests import register_virtual_test, resolve_runner
 
     started = time.time()
     key = config["run_key"]
@@ -180,6 +196,8 @@ def perform_run(config: dict, campaign_dir: str, timeout_s: float) -> dict:
                "soilbin_version": __version__, "host": socket.gethostname(),
                "started_at": started}
     try:
+        if test is not None:
+            register_virtual_test(test)
         runner = resolve_runner(config["test"])
         with _time_limit(timeout_s):
             result = runner(config, staging)
@@ -219,6 +237,32 @@ def retry_row(row: dict, *, base_seed: int) -> dict:
     return {**{k: row[k] for k in ("phase", "test_id", "point", "repeat", "point_type",
                                    "coded", "parameters")},
             "run_key": key, "attempt": attempt, "seed": seed, "config": config}
+
+
+def _retried(row: dict, retries: int) -> bool:
+    """Whether a failed attempt gets a retry: its attempt is below the budget's last one
+    (``retries``, or the ``last_attempt`` that :func:`requeue_failed` stored)."""
+    return int(row["attempt"]) < int(row["config"].get("last_attempt", retries))
+
+
+def requeue_failed(store: CampaignStore, *, retries: int, base_seed: int) -> int:
+    """Give every run whose attempts all failed a new round: one more attempt (new seed)
+    and ``retries`` retries of it. For failures whose cause is outside the fingerprint
+    (``timeout_s``, a runner fixed or installed since). Returns the runs queued."""
+    latest: dict[str, dict] = {}
+    done = set()
+    for r in store.runs():  # insertion order: a later attempt comes after its failure
+        chain = r["run_key"].rsplit("/", 1)[0]
+        if r["status"] == "done":
+            done.add(chain)
+        latest[chain] = r
+    new = []
+    for chain, r in latest.items():
+        if chain not in done and r["status"] == "failed":
+            retry = retry_row(r, base_seed=base_seed)
+            retry["config"]["last_attempt"] = retry["attempt"] + int(retries)
+            new.append(retry)
+    return store.add_runs(new)
 
 
 class _Progress:
@@ -270,7 +314,7 @@ def _missing_retries(store: CampaignStore, *, retries: int, base_seed: int) -> N
     keys = {r["run_key"] for r in rows}
     new = []
     for r in rows:
-        if r["status"] == "failed" and int(r["attempt"]) < retries:
+        if r["status"] == "failed" and _retried(r, retries):
             retry = retry_row(r, base_seed=base_seed)
             if retry["run_key"] not in keys:
                 new.append(retry)
@@ -313,6 +357,8 @@ def execute_runs(store: CampaignStore, *, executor: Literal["local", "dask"] = "
     """
     _missing_retries(store, retries=retries, base_seed=base_seed)
     todo = store.runs(status=("pending", "running"))
+    if todo and executor == "dask":
+        warnings.warn(dask_timeout_note(timeout_s), RuntimeWarning, stacklevel=2)
     workers = int(workers or os.cpu_count() or 1)
     bar = _Progress(total=len(todo), enabled=progress and bool(todo), label=label)
     try:
@@ -326,12 +372,20 @@ def execute_runs(store: CampaignStore, *, executor: Literal["local", "dask"] = "
     return {"done": bar.done, "failed": bar.failed}
 
 
+def dask_timeout_note(timeout_s: float) -> str:
+    """The warning of a Dask campaign: its timeout cannot stop a run."""
+    return (f"timeout_s = {timeout_s:g} s is checked only when a run returns under Dask "
+            "(its workers run tasks in threads, where no alarm can stop a run): a slower "
+            "run is stored as failed, but a run that hangs holds its worker until it "
+            "returns; the local executor stops a run at the limit")
+
+
 def _finish(store: CampaignStore, row: dict, outcome: dict, *, retries: int, base_seed: int,
             bar: _Progress) -> dict | None:
     """Record an outcome; return the retry row to submit, if any."""
     store.record(row["run_key"], outcome)
     bar.advance(outcome["status"])
-    if outcome["status"] == "failed" and int(row["attempt"]) < retries:
+    if outcome["status"] == "failed" and _retried(row, retries):
         retry = retry_row(row, base_seed=base_seed)
         store.add_runs([retry])
         bar.grow(1)
@@ -342,25 +396,49 @@ def _finish(store: CampaignStore, row: dict, outcome: dict, *, retries: int, bas
 def _drive_local(store, todo, *, workers, scheduler, dask_processes, timeout_s, retries,
                  base_seed, bar) -> None:
     from concurrent.futures import FIRST_COMPLETED, wait
+    from concurrent.futures.process import BrokenProcessPool
 
     directory = str(store.directory.resolve())
-    pool = local_pool(workers)
+    queue = list(todo)  # rows not yet handed to a worker
     running = {}
+    pool = local_pool(workers)
     try:
-        for row in todo:
-            store.mark_queued(row["run_key"])
-            running[pool.submit(perform_run, row["config"], directory, timeout_s)] = row
-        while running:
-            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+        while queue or running:
+            broken = False
+            try:
+                # one run per worker at a time: then the runs in flight are those submitted
+                while queue and len(running) < workers:
+                    row = queue[0]
+                    future = pool.submit(perform_run, row["config"], directory, timeout_s,
+                                         REGISTRY.get(row["config"]["test"]))
+                    queue.pop(0)
+                    store.mark_queued(row["run_key"])
+                    running[future] = row
+            except BrokenProcessPool:  # a worker died since the last wait
+                broken = True
+            finished = set()
+            if running and not broken:
+                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                broken = any(isinstance(f.exception(), BrokenProcessPool) for f in finished)
+            if broken:
+                # results that came in before the break are kept; the rest died with it
+                finished = {f for f in running if f.done() and f.exception() is None}
+                died = {f: running.pop(f) for f in set(running) - finished}
+                how = _stop_broken_pool(pool)
+                pool = local_pool(workers)
+                for row in died.values():
+                    outcome = _worker_died(row, how=how, in_flight=len(died))
+                    retry = _finish(store, row, outcome, retries=retries,
+                                    base_seed=base_seed, bar=bar)
+                    if retry is not None:
+                        queue.append(retry)
             for future in finished:
                 row = running.pop(future)
                 outcome = _outcome_of(future, row)
                 retry = _finish(store, row, outcome, retries=retries, base_seed=base_seed,
                                 bar=bar)
                 if retry is not None:
-                    store.mark_queued(retry["run_key"])
-                    running[pool.submit(perform_run, retry["config"], directory,
-                                        timeout_s)] = retry
+                    queue.append(retry)
     except BaseException:  # Ctrl-C: stop now, not after the runs in progress
         _stop_workers(pool)
         raise
@@ -368,8 +446,32 @@ def _drive_local(store, todo, *, workers, scheduler, dask_processes, timeout_s, 
         pool.shutdown(wait=not running, cancel_futures=True)
 
 
+def _stop_broken_pool(pool) -> str:
+    """Shut a broken pool down; how its dead process(es) ended, for the diagnostic."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=True, cancel_futures=True)
+    # the pool terminates (SIGTERM) the processes that outlived the dead one
+    codes = sorted({p.exitcode for p in processes
+                    if p.exitcode not in (None, 0, -signal.SIGTERM)})
+    if not codes:
+        return "exit code unknown"
+    return ", ".join(f"killed by {signal.Signals(-c).name}" if c < 0 and
+                     -c in signal.valid_signals() else f"exit code {c}" for c in codes)
+
+
+def _worker_died(row: dict, *, how: str, in_flight: int) -> dict:
+    """The failed outcome of a run that was in flight when a worker process died."""
+    now = time.time()
+    others = ("it was the only run in flight" if in_flight == 1 else
+              f"{in_flight} runs were in flight and the process pool cannot tell which one "
+              "the dead process ran, so each is recorded as failed")
+    return {"run_key": row["run_key"], "status": "failed",
+            "error": f"worker process died ({how}) while this run was in flight; {others}",
+            "started_at": now, "finished_at": now, "wall_s": 0.0}
+
+
 def _outcome_of(future, row: dict) -> dict:
-    """The outcome of a finished future; a crashed worker becomes a failed run."""
+    """The outcome of a finished future; an error outside the run becomes a failed run."""
     try:
         return future.result()
     except Exception as exc:  # noqa: BLE001 - a broken worker is a failed run
@@ -396,6 +498,13 @@ def _connect_scheduler(client_class, address: str):
                          "run again with a working --scheduler to resume)") from None
 
 
+def _submit_dask(client, row: dict, directory: str, timeout_s: float):
+    """Submit one run to Dask, with its virtual test's registration (see perform_run)."""
+    return client.submit(perform_run, row["config"], directory, timeout_s,
+                         REGISTRY.get(row["config"]["test"]), pure=False,
+                         key=f"soilbin-run-{uuid.uuid4().hex}")
+
+
 def _drive_dask(store, todo, *, workers, scheduler, dask_processes, timeout_s, retries,
                 base_seed, bar) -> None:
     from distributed import Client, as_completed
@@ -413,19 +522,21 @@ def _drive_dask(store, todo, *, workers, scheduler, dask_processes, timeout_s, r
         futures = []
         for row in todo:
             store.mark_queued(row["run_key"])
-            future = client.submit(perform_run, row["config"], directory, timeout_s,
-                                   pure=False, key=f"soilbin-run-{uuid.uuid4().hex}")
+            future = _submit_dask(client, row, directory, timeout_s)
             rows[future.key] = row
             futures.append(future)
         pending = as_completed(futures)
+        # only as_completed holds the futures: a finished one that some client holds is
+        # recomputed when its worker dies, and would overwrite its stored run's artifacts
+        futures.clear()
         for future in pending:
             row = rows.pop(future.key)
             outcome = _outcome_of(future, row)
+            future.release()
             retry = _finish(store, row, outcome, retries=retries, base_seed=base_seed, bar=bar)
             if retry is not None:
                 store.mark_queued(retry["run_key"])
-                new = client.submit(perform_run, retry["config"], directory, timeout_s,
-                                    pure=False, key=f"soilbin-run-{uuid.uuid4().hex}")
+                new = _submit_dask(client, retry, directory, timeout_s)
                 rows[new.key] = retry
                 pending.add(new)
     finally:

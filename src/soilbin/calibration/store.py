@@ -27,8 +27,8 @@ unfinished one (run again on resume, with the same seed).
 
 The table ``meta`` holds the ``fingerprint`` of the campaign (see
 :func:`soilbin.calibration.spec.fingerprint`): opening a folder with a different one is
-refused, unless a new campaign is started explicitly (``new=True``), which moves the old
-store and artifacts into ``previous-<time>/``.
+refused, unless a new campaign is started explicitly (``new=True``, changed fingerprint or
+not), which moves the old store and artifacts into ``previous-<time>/``.
 """
 
 from __future__ import annotations
@@ -133,7 +133,8 @@ class CampaignStore:
         fingerprint_data : dict, optional
             The data behind the fingerprint, kept to explain a mismatch.
         new : bool
-            Start a new campaign when the folder holds a different one.
+            Start a new campaign: a campaign the folder holds (changed or not) is moved
+            into ``previous-<time>/`` and every run is done again.
 
         Raises
         ------
@@ -170,7 +171,7 @@ class CampaignStore:
         if path.exists():
             db = _connect(path)
             stored = _meta(db, "fingerprint")
-            if stored is not None and stored != fingerprint:
+            if new or (stored is not None and stored != fingerprint):
                 if not new:
                     changed = _changed_sections(_meta(db, "fingerprint_data"),
                                                 fingerprint_data)

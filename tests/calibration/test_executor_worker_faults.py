@@ -1,0 +1,176 @@
+"""The executor against faults outside a run: a worker process that dies, a virtual test
+registered only in the campaign's process, runs that failed for a reason the campaign file
+no longer has (``--retry-failed``, ``--new``).
+
+The runners wrap the analytic stand-in (a test double, not physics).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from soilbin.calibration import virtual_tests
+from soilbin.calibration.campaign import run_campaign
+from soilbin.calibration.spec import load_campaign
+from soilbin.calibration.store import CampaignStore
+from soilbin.calibration.virtual_tests import VirtualTest
+
+RUNNERS = """
+import os
+
+from soilbin.calibration.standin import run_standin
+
+
+def plain(config, out_dir):
+    return run_standin(config, out_dir)
+
+
+def dies_first(config, out_dir):  # the worker process dies, as in a segfault
+    if config.get("point") == 2 and config.get("attempt") == 0:
+        os._exit(3)
+    return run_standin(config, out_dir)
+
+
+def dies_always(config, out_dir):
+    if config.get("point") == 2:
+        os._exit(3)
+    return run_standin(config, out_dir)
+"""
+
+
+@pytest.fixture
+def custom_test(tmp_path, monkeypatch):
+    """Register ``name`` -> ``faulty_runners:<function>`` in this process only (a spawned
+    worker imports the module from the inherited sys.path, but never registers it)."""
+    folder = tmp_path / "runners"
+    folder.mkdir()
+    (folder / "faulty_runners.py").write_text(RUNNERS)
+    monkeypatch.syspath_prepend(str(folder))
+
+    def register(name: str, function: str) -> None:
+        monkeypatch.setitem(virtual_tests.REGISTRY, name, VirtualTest(
+            name=name, runner=f"faulty_runners:{function}", pair="soil_soil",
+            response="angle_deg", target_range_deg=(1.0, 85.0),
+            settings_model="soilbin.calibration.standin:StandinSettings",
+            kind="test double", description="stand-in behind a custom registration"))
+    return register
+
+
+def _chains(store: CampaignStore) -> dict[str, list[dict]]:
+    chains: dict[str, list[dict]] = {}
+    for r in store.runs():
+        chains.setdefault(r["run_key"].rsplit("/", 1)[0], []).append(r)
+    return chains
+
+
+def test_a_worker_that_dies_fails_its_run_and_the_campaign_goes_on(
+        write_campaign, campaign_text, custom_test, tmp_path):
+    custom_test("dies_first", "dies_first")
+    path = write_campaign(campaign_text().replace('"analytic_standin"', '"dies_first"'))
+    out = tmp_path / "c"
+    summary = run_campaign(load_campaign(path), out_dir=out, workers=2, progress=False,
+                           report=False, stop_after_design=True)
+    store = CampaignStore.open(out)
+    try:
+        died = store.runs(status="failed")
+        assert "design/repose/p002/r00/a0" in {r["run_key"] for r in died}
+        # the pool cannot tell which run in flight died: each is failed, and retried
+        assert all(r["error"].startswith("worker process died (exit code 3) while this run "
+                                         "was in flight") for r in died), died
+        chains = _chains(store)
+        assert len(chains) == 17
+        assert all(rows[-1]["status"] == "done" and rows[-1]["attempt"] == 1
+                   for rows in chains.values() if rows[0]["status"] == "failed")
+        assert all(rows[-1]["status"] == "done" for rows in chains.values())
+        assert not store.runs(status=("pending", "running"))
+    finally:
+        store.close()
+    assert summary["runs"] == {"done": 17, "failed": len(died)}
+
+
+def test_a_run_that_always_kills_its_worker_is_failed_without_a_traceback(
+        write_campaign, campaign_text, custom_test, tmp_path, capsys):
+    from soilbin.cli import main
+
+    custom_test("dies_always", "dies_always")
+    path = write_campaign(campaign_text().replace('"analytic_standin"', '"dies_always"'))
+    out = tmp_path / "c"
+    assert main(["calibrate", str(path), "--out", str(out), "--workers", "1",
+                 "--no-progress", "--no-report"]) == 0
+    err = capsys.readouterr().err
+    assert "Traceback" not in err, err
+    store = CampaignStore.open(out)
+    try:
+        failed = store.runs(status="failed")
+        assert [r["run_key"] for r in failed] == ["design/repose/p002/r00/a0",
+                                                  "design/repose/p002/r00/a1"]
+        assert all("it was the only run in flight" in r["error"] for r in failed)
+        assert store.counts() == {"done": 16 + 2, "failed": 2}
+    finally:
+        store.close()
+
+
+@pytest.mark.parametrize("executor", ["local", "dask"])
+def test_a_test_registered_in_the_campaign_process_runs_in_the_workers(
+        write_campaign, campaign_text, custom_test, tmp_path, executor):
+    custom_test("myshear", "plain")
+    path = write_campaign(campaign_text().replace('"analytic_standin"', '"myshear"'))
+    if executor == "dask":
+        # Dask cannot stop a run at timeout_s; the campaign says so at start
+        with pytest.warns(RuntimeWarning, match=r"timeout_s = 3600 s is checked only when "
+                          r"a run returns under Dask"):
+            summary = run_campaign(load_campaign(path), out_dir=tmp_path / "c",
+                                   executor="dask", workers=1, progress=False,
+                                   report=False, stop_after_design=True)
+    else:
+        summary = run_campaign(load_campaign(path), out_dir=tmp_path / "c", workers=1,
+                               progress=False, report=False, stop_after_design=True)
+    assert summary["runs"] == {"done": 17}
+
+
+def test_retry_failed_redoes_runs_whose_attempts_all_failed(write_campaign, campaign_text,
+                                                            tmp_path, capsys):
+    from soilbin.cli import main
+
+    # point 3 fails its first attempt and, with retries = 0, stays failed
+    path = write_campaign(campaign_text(fail_first_attempt="[3]", extra="retries = 0"))
+    out = tmp_path / "c"
+    cmd = ["calibrate", str(path), "--out", str(out), "--workers", "1", "--no-progress",
+           "--no-report"]
+    assert main(cmd) == 0
+    assert main(cmd) == 0  # a resume keeps the failed run failed
+    store = CampaignStore.open(out)
+    started = {r["run_key"]: r["started_at"] for r in store.runs(status="done")}
+    assert [r["run_key"] for r in store.runs(status="failed")] == ["design/repose/p003/r00/a0"]
+    store.close()
+    capsys.readouterr()
+
+    assert main(cmd + ["--retry-failed"]) == 0
+    assert "1 failed run(s) queued again" in capsys.readouterr().err
+    store = CampaignStore.open(out)
+    try:
+        retry = [r for r in store.runs() if r["run_key"] == "design/repose/p003/r00/a1"]
+        assert len(retry) == 1 and retry[0]["status"] == "done"
+        assert retry[0]["config"]["last_attempt"] == 1  # a fresh round: 1 + retries (0)
+        # finished runs are kept as they were
+        assert all(r["started_at"] == started[r["run_key"]]
+                   for r in store.runs(status="done") if r["run_key"] in started)
+    finally:
+        store.close()
+
+    assert main(cmd + ["--retry-failed", "--new"]) == 2
+    assert "--retry-failed with --new" in capsys.readouterr().err
+
+
+def test_new_starts_afresh_even_when_the_campaign_is_unchanged(write_campaign, campaign_text,
+                                                               tmp_path):
+    campaign = load_campaign(write_campaign(campaign_text(fail_first_attempt="[3]",
+                                                          extra="retries = 0")))
+    out = tmp_path / "c"
+    run_campaign(campaign, out_dir=out, workers=1, progress=False, report=False,
+                 stop_after_design=True)
+    summary = run_campaign(campaign, out_dir=out, workers=1, progress=False, report=False,
+                           stop_after_design=True, new=True)
+    previous = list(out.glob("previous-*"))
+    assert len(previous) == 1 and (previous[0] / "campaign.sqlite").exists()
+    assert summary["runs"] == {"done": 16, "failed": 1}  # every run done again
