@@ -14,16 +14,16 @@ from soilbin.errors import InputError
 from soilbin.materials import ContactPair, Material
 
 
-def _scene():
+def _scene(radius=0.005, restitution=0.4):
     """Spheres, clumps, plane walls and a rotating mesh paddle: every kind of history."""
     b = DemModelBuilder(normal_model="hscm", rolling_model="epsd")
     b.add_material(Material(name="soil", density=2600.0, shear_modulus=5e6, poisson_ratio=0.36,
                             yield_strength=2e6))
-    b.set_contact_pair("soil", "soil", ContactPair(restitution=0.4, static_friction=0.6,
-                                                   rolling_friction=0.08))
+    b.set_contact_pair("soil", "soil", ContactPair(restitution=restitution,
+                                                   static_friction=0.6, rolling_friction=0.08))
     grid = np.stack(np.meshgrid(np.arange(6), np.arange(6), np.arange(3), indexing="ij"),
                     -1).reshape(-1, 3) * 0.0125 + [0.01, 0.01, 0.01]
-    b.add_spheres(positions=grid, radii=0.005, material="soil")
+    b.add_spheres(positions=grid, radii=radius, material="soil")
     b.add_clumps(template=template_three_sphere(), positions=grid[:18] + [0, 0, 0.05],
                  material="soil")
     for point, normal in (((0, 0, 0), (0, 0, 1)), ((0, 0, 0), (1, 0, 0)),
@@ -87,3 +87,50 @@ def test_checkpoint_of_another_scene_is_refused(tmp_path):
     other, _ = b.finalize()
     with pytest.raises(InputError, match="different scene"):
         state_load(path, other)
+
+
+@pytest.mark.parametrize(("change", "named"), [
+    ({"radius": 0.004}, "sphere radii differ"),
+    ({"restitution": 0.9}, "contact-pair parameters differ"),
+])
+def test_checkpoint_of_the_same_counts_but_other_particles_or_pairs_is_refused(
+        tmp_path, change, named):
+    """Same counts and material names, other radii or restitution: refused, naming it."""
+    model, state = _scene()
+    path = state_save(tmp_path / "run.ckpt.npz", model, state)
+    other, _ = _scene(**change)
+    with pytest.raises(InputError, match=f"different scene: .*{named}"):
+        state_load(path, other)
+    again, _ = _scene()   # the same scene built again loads
+    restored, _ = state_load(path, again)
+    assert np.array_equal(restored.position, state.position)
+
+
+def test_checkpoint_without_digest_is_checked_on_counts_only(tmp_path):
+    """Files written before 2026-12-25 (no digest) still load into a scene of the same
+    counts and material names (a saved soil bin is also keyed by its configuration)."""
+    model, state = _scene()
+    arrays, meta = checkpoint_load(state_save(tmp_path / "run.ckpt.npz", model, state))
+    del meta["model"]["digest"]
+    old = checkpoint_save(tmp_path / "old.ckpt.npz", arrays=arrays, metadata=meta)
+    restored, _ = state_load(old, model)
+    assert np.array_equal(restored.position, state.position)
+    meta["model"]["particles"] += 1
+    checkpoint_save(old, arrays=arrays, metadata=meta)
+    with pytest.raises(InputError, match=f"different scene: particles: checkpoint "
+                                         f"{model.particle_count + 1}, this scene "
+                                         f"{model.particle_count}"):
+        state_load(old, model)
+
+
+def test_checkpoint_that_is_not_a_state_is_refused(tmp_path):
+    model, state = _scene()
+    generic = checkpoint_save(tmp_path / "generic.npz", arrays={"x": np.zeros(3)},
+                              metadata={"step": 0})
+    with pytest.raises(InputError, match="not a soilbin DEM state checkpoint"):
+        state_load(generic, model)
+    arrays, meta = checkpoint_load(state_save(tmp_path / "run.ckpt.npz", model, state))
+    del arrays["state_torque"]
+    partial = checkpoint_save(tmp_path / "partial.npz", arrays=arrays, metadata=meta)
+    with pytest.raises(InputError, match=r"not a soilbin DEM state checkpoint \(no state_torque"):
+        state_load(partial, model)

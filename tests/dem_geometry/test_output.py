@@ -1,5 +1,6 @@
 """VTK output (round trip through meshio, .pvd series) and atomic checkpoints."""
 
+import json
 import xml.etree.ElementTree as ET
 
 import meshio
@@ -118,3 +119,36 @@ def test_damaged_or_foreign_checkpoint_is_refused(tmp_path):
         checkpoint_load(tmp_path / "missing.npz")
     with pytest.raises(InputError, match="JSON"):
         checkpoint_save(tmp_path / "m.npz", arrays={}, metadata={"f": object()})
+
+
+@pytest.mark.parametrize(("record", "says"), [
+    (b"{not json", "not JSON"),
+    (b"\xff\xfe", "not JSON"),
+    (b"[1, 2]", "JSON list, not an object"),
+    (b'{"format_version": 1, "checksum": ""}', "no 'metadata' object"),
+])
+def test_malformed_metadata_record_is_refused(tmp_path, record, says):
+    path = tmp_path / "bad.npz"
+    with open(path, "wb") as f:
+        np.savez(f, x=np.zeros(2), __checkpoint_meta__=np.frombuffer(record, np.uint8))
+    with pytest.raises(InputError, match=f"not a soilbin checkpoint .*{says}"):
+        checkpoint_load(path)
+
+
+def test_changed_metadata_is_refused(tmp_path):
+    """The metadata (step, time, model fingerprint) is under a checksum too."""
+    path = checkpoint_save(tmp_path / "ck.npz", arrays=state(3), metadata={"step": 3})
+    with np.load(path) as data:
+        payload = {k: data[k] for k in data.files}
+    record = json.loads(payload["__checkpoint_meta__"].tobytes())
+    record["metadata"]["step"] = 4
+    payload["__checkpoint_meta__"] = np.frombuffer(json.dumps(record).encode(), np.uint8)
+    with open(path, "wb") as f:
+        np.savez(f, **payload)
+    with pytest.raises(InputError, match="metadata checksum mismatch"):
+        checkpoint_load(path)
+    del record["metadata_checksum"]   # as written before 2026-12-25: arrays checked only
+    payload["__checkpoint_meta__"] = np.frombuffer(json.dumps(record).encode(), np.uint8)
+    with open(path, "wb") as f:
+        np.savez(f, **payload)
+    assert checkpoint_load(path)[1] == {"step": 4}

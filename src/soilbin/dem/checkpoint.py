@@ -2,12 +2,13 @@
 
 A checkpoint is one ``.npz`` file holding the arrays of a state (positions, velocities,
 quaternions, contact history, ...) and a JSON metadata record (step, time, seed, model
-fingerprint) with the format version and a SHA-256 checksum over every array's name,
-dtype, shape and bytes. It is written through :func:`soilbin.atomic.write_atomic`, so a
-crash while writing leaves the previous checkpoint untouched; a load verifies the
-checksum, so a damaged file is refused with a clear message instead of restarting from
-corrupt data. Arrays are stored bit for bit (no compression loss), which a deterministic
-restart needs.
+fingerprint) with the format version, a SHA-256 checksum over every array's name,
+dtype, shape and bytes, and one over the metadata (files written before 2026-12-25 lack
+the latter and load with their arrays checked). It is written through
+:func:`soilbin.atomic.write_atomic`, so a crash while writing leaves the previous
+checkpoint untouched; a load verifies the checksums, so a damaged file is refused with a
+clear message instead of restarting from corrupt data. Arrays are stored bit for bit (no
+compression loss), which a deterministic restart needs.
 """
 
 from __future__ import annotations
@@ -39,6 +40,11 @@ def _checksum(arrays: dict[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
+def _metadata_checksum(metadata) -> str:
+    # of the record as read back (keys as strings), in a canonical order
+    return hashlib.sha256(json.dumps(metadata, sort_keys=True).encode()).hexdigest()
+
+
 def checkpoint_save(path: str | Path, *, arrays: dict[str, np.ndarray],
                     metadata: dict) -> Path:
     """Write a checkpoint atomically.
@@ -65,9 +71,12 @@ def checkpoint_save(path: str | Path, *, arrays: dict[str, np.ndarray],
                              f"({a.dtype}); store numeric arrays only")
         clean[key] = a
     try:
+        text = json.dumps(metadata)
         meta = json.dumps({"format_version": CHECKPOINT_FORMAT_VERSION,
-                           "checksum": _checksum(clean), "metadata": metadata})
-    except TypeError as exc:
+                           "checksum": _checksum(clean),
+                           "metadata_checksum": _metadata_checksum(json.loads(text)),
+                           "metadata": metadata})
+    except (TypeError, ValueError) as exc:
         raise InputError(f"checkpoint metadata is not JSON-serialisable ({exc})") from None
     payload = dict(clean)
     payload[_META_KEY] = np.frombuffer(meta.encode(), dtype=np.uint8)
@@ -90,7 +99,8 @@ def checkpoint_load(path: str | Path) -> tuple[dict[str, np.ndarray], dict]:
     Raises
     ------
     InputError
-        Missing file, not a checkpoint, another format version, or a checksum mismatch.
+        Missing file, not a checkpoint (no or a malformed metadata record), another format
+        version, or a checksum mismatch (arrays or metadata).
     """
     path = Path(path)
     if not path.is_file():
@@ -103,10 +113,24 @@ def checkpoint_load(path: str | Path) -> tuple[dict[str, np.ndarray], dict]:
     raw = arrays.pop(_META_KEY, None)
     if raw is None:
         raise InputError(f"{path}: not a soilbin checkpoint (no metadata record)")
-    meta = json.loads(raw.tobytes().decode())
+    try:
+        meta = json.loads(raw.tobytes().decode())
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise InputError(f"{path}: not a soilbin checkpoint (the metadata record is not "
+                         f"JSON: {exc})") from None
+    if not isinstance(meta, dict):
+        raise InputError(f"{path}: not a soilbin checkpoint (the metadata record is a JSON "
+                         f"{type(meta).__name__}, not an object)")
     if meta.get("format_version") != CHECKPOINT_FORMAT_VERSION:
         raise InputError(f"{path}: checkpoint format version {meta.get('format_version')}; "
                          f"this soilbin reads version {CHECKPOINT_FORMAT_VERSION}")
+    if not isinstance(meta.get("metadata"), dict):
+        raise InputError(f"{path}: not a soilbin checkpoint (its metadata record holds no "
+                         f"'metadata' object)")
     if _checksum(arrays) != meta.get("checksum"):
         raise InputError(f"{path}: checksum mismatch; the checkpoint is damaged")
+    # files written before 2026-12-25 hold no metadata checksum: their arrays are checked
+    if meta.get("metadata_checksum", _metadata_checksum(meta["metadata"])) != \
+            _metadata_checksum(meta["metadata"]):
+        raise InputError(f"{path}: metadata checksum mismatch; the checkpoint is damaged")
     return arrays, meta["metadata"]

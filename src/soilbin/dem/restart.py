@@ -9,6 +9,7 @@ uninterrupted run would (tested). Files are written atomically and verified on l
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 import numpy as np
@@ -28,11 +29,60 @@ _NEIGHBOR_ARRAYS = ("index", "count", "owned", "history_start", "partner", "hist
 _ROW_NEIGHBOR_ARRAYS = ("index", "count", "owned", "history", "position_at_build")
 
 
+# What a checkpoint's scene must share with the scene it is loaded into, beyond the
+# counts: (what the error names, the model's arrays). Walls and meshes are not in it:
+# only their counts must match (their history is stored per wall and mesh).
+_DIGESTS = (
+    ("sphere radii", ("radius",)),
+    ("sphere masses or inertias", ("mass", "inertia", "inv_mass", "inv_inertia",
+                                   "gravity_mass")),
+    ("sphere materials", ("material",)),
+    ("clump membership", ("body", "clump_sphere_start", "clump_sphere_index",
+                          "clump_template", "clump_body_offset")),
+    ("clump masses or inertias", ("clump_mass", "clump_inertia")),
+    ("contact-pair parameters", ("pair_table", "normal_model", "rolling_model", "no_pull")),
+)
+
+
+def _digest(model, names) -> str:
+    h = hashlib.sha256()
+    for name in names:
+        value = getattr(model, name)
+        a = np.asarray(() if value is None else value)
+        if a.dtype.kind == "f":
+            # 30 of the 52 mantissa bits (9 digits): the same scene rebuilt on another
+            # machine may differ in the last bits (an eigen-decomposition) yet still loads
+            mantissa, exponent = np.frexp(a.astype(np.float64))
+            a = np.ldexp(np.round(np.ldexp(mantissa, 30)), exponent - 30)
+        else:
+            a = a.astype(np.int64)
+        h.update(f"{name}{a.shape}".encode())
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()[:16]
+
+
 def model_fingerprint(model) -> dict:
-    """Counts that a checkpoint must match to be loaded into ``model``."""
+    """What a checkpoint must match to be loaded into ``model``: the counts, the material
+    names, and digests of the particle arrays and contact-pair parameters (``digest``)."""
     return {"particles": model.particle_count, "clumps": model.clump_count,
             "walls": model.wall_count, "meshes": model.mesh_count,
-            "materials": [m.name for m in model.materials]}
+            "materials": [m.name for m in model.materials],
+            "digest": {what: _digest(model, names) for what, names in _DIGESTS}}
+
+
+def _scene_differences(saved, model) -> list[str]:
+    """What differs between the fingerprint ``saved`` and ``model`` (empty: the same)."""
+    if not isinstance(saved, dict):
+        return [f"no model fingerprint ({saved!r})"]
+    this = model_fingerprint(model)
+    differ = [f"{key}: checkpoint {saved.get(key)}, this scene {this[key]}" for key in this
+              if key != "digest" and saved.get(key) != this[key]]
+    # files written before 2026-12-25 hold no digest: checked on the counts and names only
+    digest = saved.get("digest", this["digest"])
+    if not isinstance(digest, dict):
+        return differ + [f"digest {digest!r}"]
+    return differ + [f"{what} differ" for what in this["digest"]
+                     if digest.get(what) != this["digest"][what]]
 
 
 def state_save(path: str | Path, model, state: DemState, *, metadata: dict | None = None) -> Path:
@@ -64,9 +114,15 @@ def state_load(path: str | Path, model) -> tuple[DemState, dict]:
         If the file is damaged or belongs to a different scene.
     """
     arrays, meta = checkpoint_load(path)
-    if meta.get("model") != model_fingerprint(model):
-        raise InputError(f"{path}: checkpoint of a different scene ({meta.get('model')}); "
-                         f"this scene is {model_fingerprint(model)}")
+    missing = [k for k in ("model", "time", "step", "forces_current") if k not in meta]
+    missing += [f"state_{k}" for k in _STATE_ARRAYS if f"state_{k}" not in arrays]
+    if missing:
+        raise InputError(f"{path}: not a soilbin DEM state checkpoint (no "
+                         f"{', '.join(missing[:3])}{', ...' if len(missing) > 3 else ''}); "
+                         f"write one with soilbin.dem.restart.state_save")
+    differ = _scene_differences(meta["model"], model)
+    if differ:
+        raise InputError(f"{path}: checkpoint of a different scene: {'; '.join(differ)}")
     state = DemState(**{k: arrays[f"state_{k}"].copy() for k in _STATE_ARRAYS},
                      time=float(meta["time"]), step=int(meta["step"]),
                      forces_current=bool(meta["forces_current"]))
