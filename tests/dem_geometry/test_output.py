@@ -10,9 +10,11 @@ import pytest
 import soilbin.dem.checkpoint as checkpoint_module
 from soilbin.dem.checkpoint import checkpoint_load, checkpoint_save
 from soilbin.dem.kinematics import KinematicsRotation, pose_at
-from soilbin.dem.meshes import mesh_box
-from soilbin.dem.vtk_output import PvdCollection, VtkSeries, vtk_write_particles
+from soilbin.dem.meshes import mesh_box, mesh_plate
+from soilbin.dem.model import DemModelBuilder
+from soilbin.dem.vtk_output import PvdCollection, StateVtkWriter, VtkSeries, vtk_write_particles
 from soilbin.errors import InputError
+from soilbin.materials import ContactPair, Material
 
 
 def particles(n=40, seed=0):
@@ -61,6 +63,36 @@ def test_series_lists_steps_and_meshes_carry_their_pose(tmp_path):
     again.truncate_after(0.1)
     assert [e[0] for e in PvdCollection(tmp_path / "particles.pvd").entries] == [0.0, 0.1]
     assert not list(tmp_path.glob(".*.tmp"))   # atomic writes left no temporaries
+
+
+def test_mesh_names_that_are_not_file_names_give_readable_series(tmp_path):
+    """Names with XML characters, a slash, a leading '..', 'particles' or a shared file name:
+    every .pvd parses, lists files in the folder that exist, and reads back."""
+    b = DemModelBuilder()
+    b.add_material(Material(name="s", density=2600.0, shear_modulus=5e7, poisson_ratio=0.3))
+    b.set_contact_pair("s", "s", ContactPair(restitution=0.5, static_friction=0.3))
+    b.add_spheres(positions=[[0, 0, 0.01]], radii=0.005, material="s")
+    names = ['R&D "blade" <1>', "tine/left", "../up", "particles", "a b", "a_b", ""]
+    for name in names:
+        b.add_wall_mesh(mesh_plate(size_x=0.1, size_y=0.1, name=name), material="s")
+    model, state = b.finalize()
+    StateVtkWriter(model, tmp_path / "vtk")(state)
+    pvds = sorted(p.name for p in (tmp_path / "vtk").iterdir() if p.suffix == ".pvd")
+    assert pvds == sorted(["R_D_blade_1_.pvd", "tine_left.pvd", "_up.pvd",
+                           "mesh3_particles.pvd", "mesh4_a_b.pvd", "mesh5_a_b.pvd",
+                           "mesh6_.pvd", "particles.pvd"])
+    for pvd in pvds:
+        (dataset,) = ET.parse(tmp_path / "vtk" / pvd).getroot().iter("DataSet")
+        assert dataset.get("file") == pvd[:-4] + "_00000000.vtu"
+        assert (tmp_path / "vtk" / dataset.get("file")).is_file()
+    StateVtkWriter(model, tmp_path / "vtk")   # a second writer reads them back
+    assert not (tmp_path / "up.pvd").exists()
+
+
+def test_pvd_file_names_are_escaped(tmp_path):
+    collection = PvdCollection(tmp_path / "s.pvd")
+    collection.add(time=0.0, file='R&D "x" <1>.vtu')
+    assert PvdCollection(tmp_path / "s.pvd").entries == [(0.0, 'R&D "x" <1>.vtu')]
 
 
 def state(seed):

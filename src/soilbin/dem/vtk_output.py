@@ -16,8 +16,10 @@ Use :class:`VtkSeries` during a run::
 
 from __future__ import annotations
 
+import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
@@ -214,7 +216,7 @@ class PvdCollection:
         lines = ['<?xml version="1.0"?>',
                  '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
                  "  <Collection>"]
-        lines += [f'    <DataSet timestep="{t!r}" group="" part="0" file="{f}"/>'
+        lines += [f'    <DataSet timestep="{t!r}" group="" part="0" file={quoteattr(f)}/>'
                   for t, f in self.entries]
         lines += ["  </Collection>", "</VTKFile>", ""]
         write_text_atomic(self.path, "\n".join(lines))
@@ -260,6 +262,21 @@ class VtkSeries:
         return path
 
 
+def file_safe_name(name: str) -> str:
+    """``name`` as a file name: each run of characters other than letters, digits, ``.``,
+    ``_`` and ``-`` becomes one ``_``, and leading dots are dropped (no hidden files, no
+    ``..``); empty stays empty."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).lstrip(".")
+
+
+def _mesh_series_names(names: list[str]) -> list[str]:
+    """File-safe series names of the meshes, one file each: ``mesh<k>_<name>`` for a name
+    that is empty, taken by the particles, or shared (after :func:`file_safe_name`)."""
+    safe = [file_safe_name(n) for n in names]
+    return [f"mesh{k}_{n}" if not n or n == "particles" or safe.count(n) > 1 else n
+            for k, n in enumerate(safe)]
+
+
 class StateVtkWriter:
     """Writes a DEM scene for ParaView every N steps: spheres and posed meshes.
 
@@ -267,7 +284,9 @@ class StateVtkWriter:
     callback_every=N)``) and call it once before the run for the initial frame. Files:
     ``particles.pvd`` (spheres with radius, velocity, angular velocity, force and the
     template id: -1 for a free sphere, else the clump's template index), one
-    ``<mesh name>.pvd`` per mesh at its pose, and ``walls.vtu`` (the plane walls' faces
+    ``<mesh name>.pvd`` per mesh at its pose (the name made file-safe by
+    :func:`file_safe_name`, and ``mesh<k>_<name>`` where that is empty, ``particles`` or
+    shared by two meshes), and ``walls.vtu`` (the plane walls' faces
     around the scene of the first frame, written once: planes do not move) when the scene
     has plane walls.
 
@@ -285,10 +304,8 @@ class StateVtkWriter:
         self._pose_at = pose_at
         self.model = model
         self.particles = VtkSeries(directory=directory, name="particles")
-        names = [body.mesh.name for body in model.meshes]
-        self.meshes = [VtkSeries(directory=directory,
-                                 name=f"mesh{k}_{name}" if names.count(name) > 1 else name)
-                       for k, name in enumerate(names)]
+        names = _mesh_series_names([body.mesh.name for body in model.meshes])
+        self.meshes = [VtkSeries(directory=directory, name=name) for name in names]
         template = np.full(model.particle_count, -1, dtype=np.int32)
         if model.clump_count:
             counts = np.diff(model.clump_sphere_start)
