@@ -75,3 +75,19 @@ def test_a_file_as_out_is_refused_before_the_verification_table(tmp_path, monkey
 def test_a_too_small_count_names_the_flag_and_its_value(capsys):
     assert main(["demo", "--particles", "3", "--skip-verify"]) == 2
     assert "--particles 3: must be at least 14" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("steps", "frames", "written"), [
+    (10, 3, [0, 3, 6, 9, 10]),   # the last step too, though 3 does not divide 10
+    (8, 4, [0, 2, 4, 6, 8]),     # it is not written twice
+    (3, 5, [0, 1, 2, 3]),        # more frames than steps: every step
+])
+def test_demo_writes_the_initial_frame_every_nth_step_and_the_last(
+        tmp_path, stub_solver, capsys, steps, frames, written):
+    out = tmp_path / "demo"
+    assert main(["demo", "--skip-verify", "--particles", "14", "--out", str(out), "--json",
+                 "--steps", str(steps), "--frames", str(frames)]) == 0
+    capsys.readouterr()
+    assert _pvd_files(out / "particles.pvd") == [f"particles_{k:08d}.vtu" for k in written]
+    assert sorted(p.name for p in out.glob("particles_*.vtu")) == _pvd_files(
+        out / "particles.pvd")

@@ -21,7 +21,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--particles", type=int, default=2016,
                    help="particle count, rounded to NX*NX*14 (default 2016)")
     p.add_argument("--steps", type=int, default=4000, help="time steps of 1.25e-4 s (4000)")
-    p.add_argument("--frames", type=int, default=20, help="VTU snapshots to write (20)")
+    p.add_argument("--frames", type=int, default=20,
+                   help="particle snapshots (VTU) after the initial one: at every "
+                   "(STEPS // FRAMES)-th step (every step when FRAMES > STEPS), and at the "
+                   "last step when it is not one of those (default 20: with STEPS 4000, "
+                   "steps 0, 200, ..., 4000)")
     p.add_argument("--threads", type=int, default=None, help="CPU threads (default: all)")
     p.add_argument("--skip-verify", action="store_true", help="skip the verification table")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -64,9 +68,11 @@ def _demo(args: argparse.Namespace) -> int:
     snapshot = StateVtkWriter(model, out)
     snapshot(state)
     start = time.perf_counter()
-    solver.run(state, steps=args.steps, callback=snapshot,
-               callback_every=max(1, args.steps // args.frames), progress=not args.json,
-               description="settling")
+    every = max(1, args.steps // args.frames)
+    solver.run(state, steps=args.steps, callback=snapshot, callback_every=every,
+               progress=not args.json, description="settling")
+    if args.steps % every:  # the settled bed is the frame that matters most
+        snapshot(state)
     wall = time.perf_counter() - start
     n = model.particle_count
     summary.update({
