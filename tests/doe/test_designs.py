@@ -1,6 +1,7 @@
 """Designs: run counts, point sets and orthogonality against their textbook definitions."""
 
 import itertools
+import re
 
 import numpy as np
 import pytest
@@ -139,6 +140,36 @@ def test_plackett_burman_sizes_pydoe3_cannot_build_fall_back_with_a_warning(k, r
         d = designs.plackett_burman(_factors(k))
     assert d.coded.shape == (runs, k)
     np.testing.assert_array_equal(d.coded.T @ d.coded, runs * np.eye(k))
+
+
+@pytest.mark.parametrize(("build", "words"), [
+    (lambda: designs.full_factorial(_factors(24), levels=3),
+     "full factorial design of 24 factors would have 282,429,536,481 runs (levels (--levels) 3"),
+    (lambda: designs.latin_hypercube(_factors(3), samples=10**8, seed=1, criterion="random"),
+     "would have 100,000,000 runs (samples (--samples) 100000000)"),
+    (lambda: designs.latin_hypercube(_factors(3), samples=6000, seed=1),
+     "samples (--samples) = 6000: the maximin criterion"),
+    (lambda: designs.central_composite(_factors(20)), "central composite design of 20"),
+    (lambda: designs.box_behnken(_factors(3), center_points=10**9),
+     "center_points (--center) 1000000000"),
+    (lambda: designs.fractional_factorial(_factors(24), resolution=24),
+     "would have 8,388,608 runs"),
+])
+def test_designs_too_large_are_refused_before_they_are_built(build, words):
+    """A 3-level full factorial of 24 factors asked numpy for 49 TiB; 1e8 LHS samples hung."""
+    with pytest.raises(InputError, match=re.escape(words)) as info:
+        build()
+    assert f"at most {designs.MAX_RUNS}" in str(info.value) or "at most 5000" in str(info.value)
+    # the largest allowed still builds
+    assert designs.latin_hypercube(_factors(2), samples=designs.MAX_RUNS, seed=1,
+                                   criterion="random").run_count == designs.MAX_RUNS
+
+
+def test_count_errors_name_the_command_line_option():
+    with pytest.raises(InputError, match=re.escape("center_points (--center) = -1")):
+        designs.box_behnken(_factors(3), center_points=-1)
+    with pytest.raises(InputError, match=re.escape("samples (--samples) = 1")):
+        designs.latin_hypercube(_factors(3), samples=1, seed=0)
 
 
 def _distinct(rows):

@@ -4,7 +4,8 @@ Each function returns a :class:`Design`: the coded settings in *standard order* 
 order Design-Expert lists as "Std"), the kind of each point (factorial, axial, edge, centre,
 ...), and a run order. The point sets come from pyDOE3; this module puts them in
 Design-Expert's standard order (two-level factorial parts in Yates order, the first factor
-changing fastest; centre points last), attaches the factors, and randomises.
+changing fastest; centre points last), attaches the factors, and randomises. A design of
+more than :data:`MAX_RUNS` (100 000) runs is refused before any point is built.
 
 Examples
 --------
@@ -33,6 +34,7 @@ from soilbin.doe.orthogonal_arrays import TAGUCHI_ARRAYS, TAGUCHI_FIRST_COLUMNS
 from soilbin.errors import InputError
 
 __all__ = [
+    "MAX_RUNS",
     "Design",
     "box_behnken",
     "central_composite",
@@ -163,10 +165,35 @@ def _check_factors(factors: Sequence[Factor], *, minimum: int, kind: str,
     return k
 
 
+# Most runs a design may have. A full factorial of 3 levels and 24 factors asked numpy for
+# 49 TiB and a Latin hypercube of 1e8 samples ran for hours; no physical or DEM campaign
+# has 1e5 runs. Checked before any point is built.
+MAX_RUNS = 100_000
+
+# pyDOE3's maximin criterion holds all pairwise distances of 5 candidate designs: 5000
+# samples take 1.4 s and 100 MB, 10 000 samples 6 s and 400 MB.
+MAX_MAXIMIN_SAMPLES = 5000
+
+# The command-line option of each keyword, so a message reached from the CLI names both.
+_OPTIONS = {"center_points": "--center", "samples": "--samples", "levels": "--levels"}
+
+
+def _label(name: str) -> str:
+    option = _OPTIONS.get(name)
+    return f"{name} ({option})" if option else name
+
+
 def _check_count(value: int, name: str, *, minimum: int = 0) -> int:
     if int(value) != value or value < minimum:
-        raise InputError(f"{name} = {value!r}: must be an integer >= {minimum}")
+        raise InputError(f"{_label(name)} = {value!r}: must be an integer >= {minimum}")
     return int(value)
+
+
+def _check_runs(runs: int, kind: str, k: int, cause: str) -> None:
+    """Refuse a design of more than :data:`MAX_RUNS` runs before building it."""
+    if runs > MAX_RUNS:
+        raise InputError(f"a {kind} design of {k} factors would have {runs:,} runs "
+                         f"({cause}); at most {MAX_RUNS} are allowed")
 
 
 def _yates(points: np.ndarray) -> np.ndarray:
@@ -207,6 +234,8 @@ def box_behnken(factors: Sequence[Factor], *, center_points: int = 5) -> Design:
 
     k = _check_factors(factors, minimum=3, kind="Box-Behnken")
     center_points = _check_count(center_points, "center_points")
+    _check_runs(2 * k * (k - 1) + center_points, "Box-Behnken", k,
+                f"2k(k-1) edge points + {_label('center_points')} {center_points}")
     edges = pyDOE3.bbdesign(k, center=0)
     blocks = []
     # pyDOE3 lists the pairs in the order (0,1), (0,2), ..., each as a 2^2 block; regroup
@@ -250,6 +279,9 @@ def central_composite(factors: Sequence[Factor], *,
     pyface = {"faced": "ccf", "rotatable": "ccc", "inscribed": "cci"}.get(face)
     if pyface is None:
         raise InputError(f"face = {face!r}: allowed are 'faced', 'rotatable', 'inscribed'")
+    _check_runs(2 ** k + 2 * k + center_points, "central composite", k,
+                f"2^k factorial + 2k axial points + {_label('center_points')} "
+                f"{center_points}")
     points = pyDOE3.ccdesign(k, center=(0, 0), alpha="rotatable", face=pyface)
     n_fact = 2 ** k
     factorial, axial = points[:n_fact], points[n_fact:n_fact + 2 * k]
@@ -280,8 +312,11 @@ def full_factorial(factors: Sequence[Factor], *, levels: int = 2,
 
     k = _check_factors(factors, minimum=1, kind="full factorial")
     if levels not in (2, 3):
-        raise InputError(f"levels = {levels!r}: allowed are 2 and 3")
+        raise InputError(f"{_label('levels')} = {levels!r}: allowed are 2 and 3")
     center_points = _check_count(center_points, "center_points")
+    _check_runs(levels ** k + center_points, "full factorial", k,
+                f"{_label('levels')} {levels} ^ {k} + {_label('center_points')} "
+                f"{center_points}")
     grid = pyDOE3.fullfact([levels] * k)  # first column fastest, values 0..levels-1
     grid = grid * (2.0 / (levels - 1)) - 1.0
     coded = np.vstack([grid, np.zeros((center_points, k))])
@@ -464,6 +499,9 @@ def fractional_factorial(factors: Sequence[Factor], *, generators: str | None = 
         if len(words) != k:
             raise InputError(f"generators {generators!r} has {len(words)} words; "
                              f"expected one per factor ({k})")
+        base = {c for w in words for c in w.lower() if c.isalpha()}
+        _check_runs(2 ** len(base) + center_points, "fractional factorial", k,
+                    f"{len(base)} base factors in the generators")
         try:
             points = pyDOE3.fracfact(generators)
         except ValueError as exc:
@@ -482,6 +520,8 @@ def fractional_factorial(factors: Sequence[Factor], *, generators: str | None = 
                 f"fraction has resolution at most k = {k}; use a full factorial "
                 "(--type full-factorial), which aliases no effects")
         runs = 2 ** sum(1 for w in found.split() if len(w) == 1)
+        _check_runs(runs + center_points, "fractional factorial", k,
+                    f"the fewest runs found at resolution {res}")
         try:
             points = pyDOE3.fracfact_by_res(k, res)
         except ValueError:  # "design not possible": it misses the half fractions
@@ -581,7 +621,8 @@ def latin_hypercube(factors: Sequence[Factor], *, samples: int, seed: int,
     factors : sequence of Factor, 1 or more
         The factors.
     samples : int
-        Number of runs n (>= 2).
+        Number of runs n (2 to :data:`MAX_RUNS`, 100 000; with ``"maximin"`` at most
+        :data:`MAX_MAXIMIN_SAMPLES`, 5000).
     seed : int
         Seed; the same seed gives the same points.
     criterion : {"random", "center", "maximin", "correlation"}
@@ -591,9 +632,15 @@ def latin_hypercube(factors: Sequence[Factor], *, samples: int, seed: int,
 
     _check_factors(factors, minimum=1, kind="Latin hypercube")
     samples = _check_count(samples, "samples", minimum=2)
+    _check_runs(samples, "Latin hypercube", len(factors), f"{_label('samples')} {samples}")
     if criterion not in ("random", "center", "maximin", "correlation"):
         raise InputError(f"criterion = {criterion!r}: allowed are random, center, maximin, "
                          "correlation")
+    if criterion == "maximin" and samples > MAX_MAXIMIN_SAMPLES:
+        raise InputError(f"{_label('samples')} = {samples}: the maximin criterion compares "
+                         f"all n(n-1)/2 pairs of points, so at most {MAX_MAXIMIN_SAMPLES} "
+                         "samples (criterion='random', 'center' or 'correlation', in "
+                         f"latin_hypercube(), allow up to {MAX_RUNS})")
     unit = pyDOE3.lhs(len(factors), samples=samples,
                       criterion=None if criterion == "random" else criterion, seed=int(seed))
     design = _make("latin-hypercube", factors, 2.0 * unit - 1.0, ["space-filling"] * samples)

@@ -474,7 +474,7 @@ def reduce_backward(surface: ResponseSurface, *, alpha_out: float = 0.1,
         The reduced model (``model`` is ``"reduced <order>"``); the input if nothing left.
     """
     if not 0.0 < alpha_out < 1.0:
-        raise InputError(f"alpha_out = {alpha_out!r}: must lie in (0, 1)")
+        raise InputError(f"alpha_out (--alpha-out) = {alpha_out!r}: must lie in (0, 1)")
     current = surface
     while True:
         coefs = current.coefficients()
