@@ -18,6 +18,7 @@ from soilbin.imaging import (
     measure_repose_side_view,
     render_heap_photo,
 )
+from soilbin.imaging.measure import SIDE_VIEW_OPTIONS
 
 
 def test_constant_image_is_blank():
@@ -115,14 +116,35 @@ def test_flat_band_on_the_base_is_not_a_heap():
     assert result.status == "excluded" and result.reason.startswith("no heap")
 
 
-def test_wavy_outline_is_a_poor_fit():
-    # A heap whose outline is a sine wave, not a straight flank: R² far below 0.95.
+@pytest.mark.parametrize("fit_method", ["theil-sen", "ransac"])
+def test_wavy_outline_is_a_poor_fit(fit_method):
+    # A heap whose outline is a sine wave, not a straight flank: R² far below 0.95, or (RANSAC,
+    # whose R² is over its inliers) a line through a fifth of the band.
     rows, cols = np.mgrid[0:300, 0:600]
     top = 150 + 60 * np.sin(cols / 600 * 6 * np.pi) - 0.1 * np.abs(cols - 300)
     view = rows > top
-    result = measure_repose_side_view(view)
+    options = SIDE_VIEW_OPTIONS.model_copy(update={"fit_method": fit_method})
+    result = measure_repose_side_view(view, options=options)
     assert result.status == "excluded"
-    assert "R²" in result.reason or "does not rise" in result.reason, result.reason
+    assert ("R²" in result.reason or "does not rise" in result.reason
+            or "of the fitting band" in result.reason), result.reason
+
+
+@pytest.mark.parametrize("fit_method", ["theil-sen", "ransac"])
+def test_kinked_flank_is_excluded(fit_method):
+    # 50 deg for 150 px below the apex, then 20 deg: RANSAC alone fits the 20 deg part (76 %
+    # of the band, R² 0.9996 over it); Theil-Sen's line through all of it has R² 0.937.
+    rows, cols = np.mgrid[0:800, 0:1200]
+    height, dist = 799.5 - rows, np.abs(cols - 600)
+    steep, shallow = np.tan(np.radians(50.0)), np.tan(np.radians(20.0))
+    top = np.where(dist < 150, 400 - dist * steep, 400 - 150 * steep - (dist - 150) * shallow)
+    image = np.where(height < top, 50, 200).astype(np.uint8)
+    result = measure_repose_angle(image, options=ReposeImageOptions(fit_method=fit_method))
+    assert result.status == "excluded"
+    expected = "of the fitting band (76%; at least 80% needed)" if fit_method == "ransac" \
+        else "poor fit, R² = 0.937"
+    assert result.reason.startswith("left flank: "), result.reason
+    assert expected in result.reason, result.reason
 
 
 def test_tiny_heap_is_too_low():

@@ -10,7 +10,8 @@ angle, and pixel steps along rows and along columns weigh alike:
   is refitted to them by orthogonal least squares (twice) (the median of pairwise slopes of pixel
   points snaps to lattice slopes such as exactly 45 deg; the refit does not);
 - ``ransac``: ``skimage.measure.ransac`` with ``LineModelND`` (orthogonal distances),
-  seeded, refitted on its inliers.
+  seeded, refitted on its inliers; the fit is valid only if its inliers are at least
+  :data:`RANSAC_MIN_INLIER_FRACTION` of the band's points.
 
 The angle is that of the line against the horizontal, positive for both flanks. R² is
 the coefficient of determination of the heights: ``1 - sum (z - z_fit)^2 / sum (z -
@@ -38,6 +39,17 @@ INLIER_REFITS = 2
 
 RANSAC_MAX_TRIALS = 500
 """Random two-point samples RANSAC tries [-]."""
+
+RANSAC_MIN_INLIER_FRACTION = 0.8
+"""RANSAC: smallest share of the fitting band's points that its line must keep [-].
+
+RANSAC's R² is taken over its inliers only, so without this floor it accepts a line
+through any straight part of a bent outline. On the synthetic heaps a straight flank keeps
+all its band points (320 flanks, 20-63 deg, noisy, blurred, 480 x 360 and 800 x 600 px);
+a flank kinked from 50 to 20 deg keeps 76 % (the 20 deg part, R² 0.9996), and strongly
+curved flanks (curvature +-0.1) keep 72-93 %, most of those under 81 % missing the band's
+best line by 1-3 deg. 0.8 excludes the kink and most of those, and still lets a fifth of the band be
+clutter (a stray object along the flank)."""
 
 
 @dataclass(frozen=True)
@@ -178,7 +190,8 @@ def fit_flank(points: np.ndarray, *, side: str, base_row: float, method: str,
     Returns
     -------
     FlankFit
-        ``valid`` is False, with a ``reason``, when there are too few points, the line
+        ``valid`` is False, with a ``reason``, when there are too few points, RANSAC's
+        inliers are fewer than :data:`RANSAC_MIN_INLIER_FRACTION` of the points, the line
         does not rise towards the apex, or R² is below ``min_r2``.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
@@ -210,6 +223,11 @@ def fit_flank(points: np.ndarray, *, side: str, base_row: float, method: str,
     if n_used < min_points:
         reason = (f"{side} flank: only {n_used} points fit the line (at least {min_points} "
                   "needed)")
+    elif method == "ransac" and n_used < RANSAC_MIN_INLIER_FRACTION * count:
+        reason = (f"{side} flank: the RANSAC line fits only {n_used} of the {count} points "
+                  f"of the fitting band ({n_used / count:.0%}; at least "
+                  f"{RANSAC_MIN_INLIER_FRACTION:.0%} needed): the outline is not one straight "
+                  "flank (a kink or a curve), or clutter covers the band")
     elif angle <= 0.0:
         reason = (f"{side} flank: the outline does not rise towards the apex (angle "
                   f"{math.degrees(angle):.1f} deg)")
