@@ -157,17 +157,31 @@ def test_hertz_normal_force_closed_form():
     assert stiffness == pytest.approx(2 * e_eff * math.sqrt(r_eff * overlap), rel=1e-14)
 
 
+# K1 = 5 R* Y = 5 * 3e-3 m * 2e6 Pa = 3e4 N/m, e = 0.5: K2 = K1 / e^2 = 1.2e5 N/m, and the
+# loading branch leaves delta0 = delta (1 - e^2) = 0.75 delta. Overlaps [m], forces [N].
+HSCM_PATH = (
+    # overlap, force, delta0 after the step
+    (1.0e-4, 3.0, 7.5e-5),     # load on K1: 3e4 * 1e-4
+    (0.9e-4, 1.8, 7.5e-5),     # unload on K2: 1.2e5 * (0.9e-4 - 7.5e-5)
+    (0.95e-4, 2.4, 7.5e-5),    # reload on K2, below the K1 line (2.85 N): 1.2e5 * 2e-5
+    (1.2e-4, 3.6, 9.0e-5),     # past the K1 line (met at 1e-4): on K1 again, 3e4 * 1.2e-4
+    (1.1e-4, 2.4, 9.0e-5),     # unload on K2 from the new delta0: 1.2e5 * 2e-5
+    (0.5e-4, 0.0, 5.0e-5),     # slack: delta0 follows delta
+    (0.6e-4, 1.2, 5.0e-5),     # reload on K2 from there: 1.2e5 * 1e-5 (K1 line 1.8 N)
+    (0.8e-4, 2.4, 6.0e-5),     # K2 met the K1 line at 6.67e-5 m: on K1, 3e4 * 0.8e-4
+)
+
+
 def test_hscm_load_unload_reload_cycle():
-    """Loading follows K1, unloading K2 down to delta0, reloading K2 back to the K1 line."""
+    """Loading follows K1, unloading K2 down to delta0; reloading follows K2 back up to the
+    K1 line and K1 beyond it (from a partial unload and from slack), by hand."""
     r_eff, y, e = 3e-3, 2e6, 0.5
-    k1 = 5 * r_eff * y
-    k2 = k1 / e**2
-    f, d0, _ = hscm_normal(1e-4, 0.0, r_eff, y, 1 / e**2)
-    assert f == pytest.approx(k1 * 1e-4) and d0 == pytest.approx(1e-4 * (1 - e**2))
-    f, d0b, _ = hscm_normal(0.9e-4, d0, r_eff, y, 1 / e**2)
-    assert f == pytest.approx(k2 * (0.9e-4 - d0)) and d0b == d0
-    f, d0c, _ = hscm_normal(0.5e-4, d0, r_eff, y, 1 / e**2)
-    assert f == 0.0 and d0c == 0.5e-4
+    d0 = 0.0
+    for overlap, force, residual in HSCM_PATH:
+        f, d0, k1 = hscm_normal(overlap, d0, r_eff, y, 1 / e**2)
+        assert k1 == pytest.approx(3e4, rel=1e-14)
+        assert (f, d0) == (pytest.approx(force, rel=1e-12, abs=0.0),
+                           pytest.approx(residual, rel=1e-12)), overlap
 
 
 def _rolling(model, n, w, mu_r=0.078, r_roll=3e-3, fn=0.05):
