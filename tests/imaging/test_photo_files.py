@@ -152,3 +152,25 @@ def test_missing_file_and_folder_are_input_errors(tmp_path):
         read_photo(tmp_path / "missing.png")
     with pytest.raises(InputError, match="not a file"):
         read_photo(tmp_path)
+
+
+@pytest.mark.parametrize("mode", ["RGBA", "LA"])
+def test_cut_out_png_is_composited_over_white(tmp_path, mode):
+    # an opaque heap on a transparent background that holds black under it: with alpha
+    # dropped, heap and background are both black and the photo is blank
+    photo = render_heap_photo(SyntheticHeap(left_angle_deg=30.0, right_angle_deg=40.0,
+                                            ruler=False, background_object=False,
+                                            plate_fraction=0.0, colour=False, seed=9))
+    heap = photo.image < 128
+    alpha = np.where(heap, 255, 0).astype(np.uint8)
+    grey = np.where(heap, photo.image, 0).astype(np.uint8)
+    channels = [grey, grey, grey, alpha] if mode == "RGBA" else [grey, alpha]
+    path = tmp_path / "cut_out.png"
+    Image.fromarray(np.dstack(channels)).save(path)  # RGBA or LA, from the shape
+    assert read_photo(path).shape[2] == len(channels)  # the alpha reaches the pipeline
+    result = measure_repose_photo(path)
+    assert result.ok, result.reason
+    assert abs(result.left_deg - 30.0) <= TOL_DEG and abs(result.right_deg - 40.0) <= TOL_DEG
+    # an opaque alpha changes nothing
+    opaque = np.dstack([photo.image] * 3 + [np.full_like(photo.image, 255)])
+    assert measure_repose_angle(opaque).left_deg == measure_repose_angle(photo.image).left_deg

@@ -58,13 +58,43 @@ class WorkingFrame:
                 (y + 0.5) * self.scale - 0.5 + self.roi_px[1])
 
 
+def _over_white(colour: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """Pixels composited over white by their alpha, in their own type and scale.
+
+    A cut-out PNG (an opaque heap on a transparent background) often holds black under the
+    transparent pixels: with alpha dropped, heap and background are alike and the photo
+    is blank. Opaque pixels (alpha at full scale everywhere) are returned unchanged; alpha
+    of a type without a known full scale (signed integers, floats outside [0, 1]) is
+    ignored.
+    """
+    if np.issubdtype(alpha.dtype, np.unsignedinteger):
+        full = float(np.iinfo(alpha.dtype).max)
+    elif (np.issubdtype(alpha.dtype, np.floating) and np.all(np.isfinite(alpha))
+          and float(alpha.min()) >= 0.0 and float(alpha.max()) <= 1.0):
+        full = 1.0
+    else:
+        return colour
+    if np.all(alpha == full):
+        return colour
+    weight = alpha.astype(np.float32) / np.float32(full)
+    if colour.ndim == 3:
+        weight = weight[:, :, None]
+    blended = colour * weight + np.float32(full) * (1.0 - weight)
+    if np.issubdtype(colour.dtype, np.integer):
+        return np.rint(blended).astype(colour.dtype)
+    return blended
+
+
 def _image_array(image: np.ndarray) -> np.ndarray:
-    """The pixel array of an image, alpha dropped: (rows, cols) or (rows, cols, 3)."""
+    """The pixel array of an image, alpha composited over white: (rows, cols) or
+    (rows, cols, 3)."""
     array = np.asarray(image)
-    if array.ndim == 3 and array.shape[2] in (1, 2):
+    if array.ndim == 3 and array.shape[2] == 1:
         array = array[:, :, 0]
+    elif array.ndim == 3 and array.shape[2] == 2:
+        array = _over_white(array[:, :, 0], array[:, :, 1])
     elif array.ndim == 3 and array.shape[2] == 4:
-        array = array[:, :, :3]
+        array = _over_white(array[:, :, :3], array[:, :, 3])
     if array.ndim not in (2, 3) or (array.ndim == 3 and array.shape[2] != 3):
         raise InputError(f"image of shape {array.shape}: expected (rows, cols) grey or "
                          "(rows, cols, 3|4) colour pixels")
@@ -104,7 +134,9 @@ def to_grey(image: np.ndarray) -> np.ndarray:
     ----------
     image : ndarray of shape (rows, cols) or (rows, cols, channels)
         Boolean, unsigned-integer (8, 16 or 32 bit) or floating-point pixels; 1 (grey),
-        2 (grey + alpha), 3 (RGB) or 4 (RGBA) channels. Alpha is ignored.
+        2 (grey + alpha), 3 (RGB) or 4 (RGBA) channels. Pixels that are not opaque are
+        composited over white by their alpha (unsigned integers: alpha of the type's
+        maximum is opaque; floats: alpha in [0, 1]); other alpha is ignored.
 
     Returns
     -------
