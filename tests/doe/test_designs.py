@@ -35,6 +35,30 @@ def test_box_behnken_edge_counts(k, runs):
         assert np.sum(np.all((edges != 0) == np.isin(np.arange(k), pair), axis=1)) == 4
 
 
+@pytest.mark.parametrize("k, runs", [(6, 48), (7, 56)])
+def test_box_behnken_6_and_7_factors_are_box_and_behnkens_blocks(k, runs):
+    """Built from all pairs they had 60 and 84 edge points; Box and Behnken's tables use
+    blocks of three factors: 48 and 56 (54 and 62 runs with 6 centre points)."""
+    d = designs.box_behnken(_factors(k), center_points=6)
+    assert d.run_count == runs + 6
+    edges = d.coded[:runs]
+    assert np.all(np.sum(edges != 0, axis=1) == 3)
+    supports = [tuple(np.flatnonzero(r)) for r in edges]
+    assert len(set(supports)) == runs // 8 and all(supports.count(b) == 8 for b in supports)
+    pair_counts = [sum(set(p) <= set(b) for b in set(supports))
+                   for p in itertools.combinations(range(k), 2)]
+    assert min(pair_counts) >= 1  # every interaction estimable
+    if k == 7:
+        assert set(pair_counts) == {1}  # a balanced incomplete block design
+    # every factor at three levels, balanced; the full quadratic model estimable
+    for column in edges.T:
+        assert sorted(set(column)) == [-1, 0, 1] and np.sum(column == 1) == np.sum(column == -1)
+    terms = [np.ones(d.run_count), *d.coded.T,
+             *(d.coded[:, i] * d.coded[:, j] for i, j in itertools.combinations(range(k), 2)),
+             *(d.coded.T ** 2)]
+    assert np.linalg.matrix_rank(np.column_stack(terms)) == len(terms)
+
+
 @pytest.mark.parametrize("k", [2, 3, 4])
 def test_central_composite_rotatable_alpha(k):
     d = designs.central_composite(_factors(k), face="rotatable", center_points=4)

@@ -214,6 +214,22 @@ def _yates_base(points: np.ndarray) -> np.ndarray:
     return points[np.lexsort(base.T)]
 
 
+# Box & Behnken (1960), Technometrics 2(4), table 1 (as in Myers, Montgomery &
+# Anderson-Cook, Response Surface Methodology): for 6 and 7 factors each block is a 2^3
+# factorial in three factors (1-based), the others at 0. 6 factors: a partially balanced
+# incomplete block design (pairs 1-4, 2-5, 3-6 twice, the others once), 48 edge points;
+# 7 factors: the balanced one (every pair once), 56. Fewer runs than all 2^2 pairs (60, 84).
+_BB_BLOCKS = {
+    6: ((1, 2, 4), (2, 3, 5), (3, 4, 6), (1, 4, 5), (2, 5, 6), (1, 3, 6)),
+    7: ((4, 5, 6), (1, 6, 7), (2, 5, 7), (1, 2, 4), (3, 4, 7), (1, 3, 5), (2, 3, 6)),
+}
+
+
+def _bb_edge_count(k: int) -> int:
+    blocks = _BB_BLOCKS.get(k)
+    return 8 * len(blocks) if blocks else 2 * k * (k - 1)
+
+
 def box_behnken(factors: Sequence[Factor], *, center_points: int = 5) -> Design:
     """Box-Behnken design.
 
@@ -227,22 +243,35 @@ def box_behnken(factors: Sequence[Factor], *, center_points: int = 5) -> Design:
     Returns
     -------
     Design
-        Edge midpoints (each pair of factors at ±1, the others at 0), pair by pair in the
-        order AB, AC, BC, ..., each pair in Yates order, then the centre points.
+        Edge points, then the centre points. For 3, 4, 5 and 8 or more factors: each pair
+        of factors at ±1, the others at 0 (2k(k−1) points), pair by pair in the order AB,
+        AC, BC, ..., each pair in Yates order; for 3 to 5 factors this is Box and
+        Behnken's table, for 8 or more a pairwise construction (their tables for 9 to 16
+        factors use larger blocks; not built here). For 6 and 7 factors: Box and
+        Behnken's blocks of three factors (6: ABD, BCE, CDF, ADE, BEF, ACF, 48 points;
+        7: DEF, AFG, BEG, ABD, CDG, ACE, BCF, 56 points), block by block, each a 2^3
+        factorial in Yates order.
     """
     import pyDOE3
 
     k = _check_factors(factors, minimum=3, kind="Box-Behnken")
     center_points = _check_count(center_points, "center_points")
-    _check_runs(2 * k * (k - 1) + center_points, "Box-Behnken", k,
-                f"2k(k-1) edge points + {_label('center_points')} {center_points}")
-    edges = pyDOE3.bbdesign(k, center=0)
+    _check_runs(_bb_edge_count(k) + center_points, "Box-Behnken", k,
+                f"{_bb_edge_count(k)} edge points + {_label('center_points')} {center_points}")
     blocks = []
-    # pyDOE3 lists the pairs in the order (0,1), (0,2), ..., each as a 2^2 block; regroup
-    # the rows by their non-zero columns so every block is put in Yates order.
-    for pair in itertools.combinations(range(k), 2):
-        mask = np.all((edges != 0) == np.isin(np.arange(k), pair), axis=1)
-        blocks.append(_yates(edges[mask]))
+    if k in _BB_BLOCKS:
+        cube = _yates(np.array(list(itertools.product((-1.0, 1.0), repeat=3))))
+        for block in _BB_BLOCKS[k]:
+            points = np.zeros((8, k))
+            points[:, [c - 1 for c in block]] = cube
+            blocks.append(points)
+    else:
+        edges = pyDOE3.bbdesign(k, center=0)
+        # pyDOE3 lists the pairs in the order (0,1), (0,2), ..., each as a 2^2 block;
+        # regroup the rows by their non-zero columns so every block is in Yates order.
+        for pair in itertools.combinations(range(k), 2):
+            mask = np.all((edges != 0) == np.isin(np.arange(k), pair), axis=1)
+            blocks.append(_yates(edges[mask]))
     edges = np.vstack(blocks)
     coded = np.vstack([edges, np.zeros((center_points, k))])
     return _make("box-behnken", factors, coded,
