@@ -47,14 +47,47 @@ def two_sphere_union_exact(r, d):
     return v, ixx, iyy
 
 
+def collinear_union_exact(r, centres):
+    """Volume and principal moments (unit density, about the centre of mass) of the union
+    of radius-r spheres centred on the x axis at ``centres``, less than 2r apart.
+
+    Between the midpoints of neighbouring centres every point of the union is nearest one
+    centre, so the slice radius there is that sphere's: rho^2 = r^2 - (x - c)^2, and the
+    slice integrals of :func:`two_sphere_union_exact` are exact piece by piece.
+    """
+    c = sorted(centres)
+    edges = [c[0] - r, *((a + b) / 2 for a, b in zip(c, c[1:], strict=False)), c[-1] + r]
+    x = P([0.0, 1.0])
+
+    def integral(f):
+        total = 0.0
+        for k, ck in enumerate(c):
+            q = f(r * r - (x - ck) ** 2).integ()
+            total += q(edges[k + 1]) - q(edges[k])
+        return total
+
+    v = integral(lambda rho2: math.pi * rho2)
+    xc = integral(lambda rho2: math.pi * rho2 * x) / v
+    ixx = integral(lambda rho2: 0.5 * math.pi * rho2 ** 2)
+    iyy = integral(lambda rho2: 0.25 * math.pi * rho2 ** 2 + math.pi * rho2 * (x - xc) ** 2)
+    return v, np.array([ixx, iyy, iyy])
+
+
+# Union integral accuracy, measured (relative, 400 x 400 midpoint rule, all over-estimates):
+# volume 8e-6 .. 1.5e-5, principal moments 9e-6 .. 3.6e-5 (the largest on the axial moment
+# of the closest pair, d = 1 mm; templates (b) and (c): 2.7e-5). The tests allow 1e-4:
+# over twice the largest error, and 100x below the lens a union counted as a sum of spheres
+# would miss (>= 1 %).
+UNION_RTOL = 1e-4
+
+
 def test_single_sphere_gives_two_fifths_m_r_squared():
     r, rho = 0.006, 2600.0
     props = clump_mass_properties(reference_templates()[0], density=rho)
     m = rho * 4 / 3 * math.pi * r ** 3
-    # midpoint rule on a 400 x 400 grid: measured error ~1e-5 (n^-1.5 convergence); 1e-4
-    # leaves margin and is 50x tighter than the 0.5 % of the issue
-    assert props.mass == pytest.approx(m, rel=1e-4)
-    np.testing.assert_allclose(props.principal_moments, 0.4 * m * r * r, rtol=1e-4)
+    # measured: 8e-6 on the mass, 1e-5 .. 2.1e-5 on the moments (UNION_RTOL)
+    assert props.mass == pytest.approx(m, rel=UNION_RTOL)
+    np.testing.assert_allclose(props.principal_moments, 0.4 * m * r * r, rtol=UNION_RTOL)
     np.testing.assert_allclose(props.centre_of_mass, 0.0, atol=1e-12)
 
 
@@ -64,10 +97,10 @@ def test_two_sphere_union_matches_sphere_cap_closed_form(d_mm):
     template = ClumpTemplate("pair", [[-d / 2, 0, 0], [d / 2, 0, 0]], [r, r])
     props = clump_mass_properties(template)
     v, ixx, iyy = two_sphere_union_exact(r, d)
-    # the issue asks for 0.5 %; the integral is accurate to ~1e-5, so 1e-4 also catches
-    # a union counted as a sum of spheres (that would be off by the lens, >= 1 %)
-    assert props.volume == pytest.approx(v, rel=1e-4)
-    np.testing.assert_allclose(props.principal_moments, [ixx, iyy, iyy], rtol=1e-4)
+    # the issue asks for 0.5 %; measured up to 1.5e-5 (volume), 3.6e-5 (moments)
+    assert props.volume == pytest.approx(v, rel=UNION_RTOL)
+    np.testing.assert_allclose(props.principal_moments, [ixx, iyy, iyy], rtol=UNION_RTOL)
+    assert collinear_union_exact(r, [-d / 2, d / 2])[0] == pytest.approx(v, rel=1e-12)
     # the oracle itself: sum of spheres minus the lens pi (4r + d)(2r - d)^2 / 12
     lens = math.pi * (4 * r + d) * (2 * r - d) ** 2 / 12
     assert v == pytest.approx(2 * 4 / 3 * math.pi * r ** 3 - lens, rel=1e-12)
@@ -85,6 +118,10 @@ def test_reference_two_and_three_sphere_envelopes():
         props = clump_mass_properties(t)
         np.testing.assert_allclose(props.centre_of_mass, 0.0, atol=1e-12)
         assert props.principal_moments[0] < props.principal_moments[1]
+        # against the exact slice integrals: measured 1.2e-5 (volume), 2.7e-5 (axial moment)
+        v, moments = collinear_union_exact(float(t.sphere_radii[0]), t.sphere_centres[:, 0])
+        assert props.volume == pytest.approx(v, rel=UNION_RTOL)
+        np.testing.assert_allclose(props.principal_moments, moments, rtol=UNION_RTOL)
 
 
 def test_principal_frame_moves_com_and_aligns_axes():
