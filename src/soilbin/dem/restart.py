@@ -4,7 +4,8 @@ Everything the next step reads is stored: positions, velocities, forces, clump p
 the Verlet list with its contact history, and each mesh's candidates and contact
 history. A run restarted from a checkpoint therefore continues exactly as the
 uninterrupted run would (tested). Files are written atomically and verified on load
-(:mod:`soilbin.dem.checkpoint`).
+(:mod:`soilbin.dem.checkpoint`), and a load refuses a checkpoint of another scene
+(:func:`model_fingerprint`, compared to 9 significant digits).
 """
 
 from __future__ import annotations
@@ -29,9 +30,9 @@ _NEIGHBOR_ARRAYS = ("index", "count", "owned", "history_start", "partner", "hist
 _ROW_NEIGHBOR_ARRAYS = ("index", "count", "owned", "history", "position_at_build")
 
 
-# What a checkpoint's scene must share with the scene it is loaded into, beyond the
-# counts: (what the error names, the model's arrays). Walls and meshes are not in it:
-# only their counts must match (their history is stored per wall and mesh).
+# Beyond the counts, what a checkpoint's scene must share with the one it is loaded into:
+# (the name an error gives it, the model's arrays). Walls and meshes are left out: only
+# their counts must match (the stored history is kept per wall and per mesh).
 _DIGESTS = (
     ("sphere radii", ("radius",)),
     ("sphere masses or inertias", ("mass", "inertia", "inv_mass", "inv_inertia",
@@ -111,7 +112,10 @@ def state_load(path: str | Path, model) -> tuple[DemState, dict]:
     Raises
     ------
     InputError
-        If the file is damaged or belongs to a different scene.
+        If the file is damaged, is not a state checkpoint, or belongs to a different
+        scene: other counts or material names, or (files written from 2026-12-25 on) other
+        sphere radii, masses, materials, clump membership or contact-pair parameters.
+        Older files, without those digests, are checked on the counts and names only.
     """
     arrays, meta = checkpoint_load(path)
     missing = [k for k in ("model", "time", "step", "forces_current") if k not in meta]
