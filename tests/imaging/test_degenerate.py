@@ -36,6 +36,19 @@ def test_pure_sensor_noise_is_blank():
     assert "noise level" in result.reason
 
 
+def test_faint_vignette_on_a_smooth_8_bit_card_is_blank():
+    # neighbouring pixels are equal (noise estimate 0): the noise level is floored at half an
+    # 8-bit step, 0.5 / 255, so 4 grey levels of vignetting are below 4 x the noise
+    rows, cols = np.mgrid[0:800, 0:1200]
+    card = np.round(180 - 2 * (((cols - 600) / 600) ** 2 + ((rows - 400) / 400) ** 2))
+    result = measure_repose_angle(card.astype(np.uint8))
+    assert result.status == "excluded"
+    assert result.reason.startswith("blank image: contrast"), result.reason
+    assert result.reason.endswith(f"noise level {0.5 / 255:.3g}")
+    # the same card as floats has no quantisation step: its contrast is real
+    assert not measure_repose_angle(card / 255).reason.startswith("blank image")
+
+
 def test_scene_without_heap_over_plate_has_no_heap():
     photo = render_heap_photo(SyntheticHeap(heap=False))
     result = measure_repose_angle(photo.image)

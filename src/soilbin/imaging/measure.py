@@ -30,7 +30,7 @@ import numpy as np
 
 from soilbin.imaging.linefit import FlankFit, fit_flank
 from soilbin.imaging.options import ReposeImageOptions
-from soilbin.imaging.preprocess import WorkingFrame, prepare_working_image
+from soilbin.imaging.preprocess import WorkingFrame, prepare_working_image, quantisation_step
 from soilbin.imaging.profile import HeapProfile, cut_flank_warning, extract_profile
 from soilbin.imaging.segmentation import segment_heap
 
@@ -238,7 +238,9 @@ def measure_repose_angle(image: np.ndarray, *, options: ReposeImageOptions | Non
     """
     options = options if options is not None else ReposeImageOptions()
     grey, frame = prepare_working_image(image, options=options)
-    segmentation = segment_heap(grey, options=options)
+    # rounding to integer counts hides noise below half a step (estimate_noise gives 0)
+    segmentation = segment_heap(grey, options=options,
+                                noise_floor=0.5 * quantisation_step(image))
     nan2 = (math.nan, math.nan)
 
     def excluded(reason: str, profile: HeapProfile | None = None,

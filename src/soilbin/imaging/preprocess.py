@@ -105,6 +105,23 @@ def _image_array(image: np.ndarray) -> np.ndarray:
     return array
 
 
+def quantisation_step(image: np.ndarray) -> float:
+    """Grey-level step of one count of an unsigned-integer image [grey level in 0..1].
+
+    ``1 / 255`` for 8 bit, ``1 / 65535`` for 16 bit; 0 for floats, booleans and signed
+    integers (no fixed step).
+
+    Examples
+    --------
+    >>> quantisation_step(np.zeros((2, 2), np.uint8)) == 1 / 255
+    True
+    """
+    dtype = np.asarray(image).dtype
+    if np.issubdtype(dtype, np.unsignedinteger):
+        return 1.0 / float(np.iinfo(dtype).max)
+    return 0.0
+
+
 def _value_range(array: np.ndarray) -> tuple[float, float]:
     """(offset, span) that map the pixel values of ``array`` onto [0, 1]."""
     if array.dtype == bool:

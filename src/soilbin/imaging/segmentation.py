@@ -15,7 +15,10 @@ inversion) with scikit-image and SciPy doing the image work:
    only to the base is filled as well).
 
 A heap must stand out of the noise: the contrast between the two Otsu classes must be at
-least ``min_contrast_to_noise`` times the noise level, else the image counts as blank.
+least ``min_contrast_to_noise`` times the noise level, else the image counts as blank. The
+noise level is at least ``noise_floor`` (half a quantisation step of an integer photo):
+a smooth 8-bit image, such as a vignetted blank card, has neighbouring pixels of equal
+value and a measured noise of 0, which no contrast could fall below.
 """
 
 from __future__ import annotations
@@ -43,7 +46,8 @@ class HeapSegmentation:
     contrast : float
         Difference of the mean grey levels of the two Otsu classes [grey level].
     noise : float
-        Estimated standard deviation of the pixel noise [grey level].
+        Estimated standard deviation of the pixel noise, at least the ``noise_floor`` of
+        :func:`segment_heap` [grey level].
     reason : str
         Empty when a heap was found; otherwise why not (the photo is then excluded).
     """
@@ -124,7 +128,8 @@ def clean_mask(candidate: np.ndarray, *, opening_radius_px: int) -> np.ndarray:
     return ndi.binary_opening(padded, structure=footprint)[pad:-pad, pad:-pad]
 
 
-def segment_heap(grey: np.ndarray, *, options: ReposeImageOptions) -> HeapSegmentation:
+def segment_heap(grey: np.ndarray, *, options: ReposeImageOptions,
+                 noise_floor: float = 0.0) -> HeapSegmentation:
     """Find the heap in a greyscale working image.
 
     Parameters
@@ -134,6 +139,9 @@ def segment_heap(grey: np.ndarray, *, options: ReposeImageOptions) -> HeapSegmen
     options : ReposeImageOptions
         Uses ``denoise_sigma_px``, ``threshold``, ``adaptive_block_fraction``, ``polarity``,
         ``opening_radius_px`` and ``min_contrast_to_noise``.
+    noise_floor : float
+        Smallest noise level [grey level]: half a quantisation step of the photo (see
+        :func:`~soilbin.imaging.preprocess.quantisation_step`), 0 for float images.
 
     Returns
     -------
@@ -143,7 +151,7 @@ def segment_heap(grey: np.ndarray, *, options: ReposeImageOptions) -> HeapSegmen
     """
     from skimage.filters import gaussian, threshold_local, threshold_otsu
 
-    noise = estimate_noise(grey)
+    noise = max(estimate_noise(grey), noise_floor)
     smooth = gaussian(grey, sigma=options.denoise_sigma_px) if options.denoise_sigma_px > 0 \
         else grey
     empty = np.zeros(grey.shape, dtype=bool)
