@@ -11,6 +11,7 @@ from soilbin.doe.analysis import analyze_arrays
 from soilbin.doe.target_sets import target_set
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "doe"
+DATA = Path(__file__).parent / "data"
 
 
 def test_plots_write_png_files(tmp_path):
@@ -70,3 +71,30 @@ def test_all_pairs_draw_the_target_contour(tmp_path):
         labels = [t.get_text() for t in contour.texts]
         assert "target 34.98" in labels, labels
         assert fig.axes[0].get_zlabel() == "angle [deg]"
+
+
+def test_plot_file_names_stay_in_the_plots_folder(tmp_path):
+    """A response '../../evil' wrote its pictures two folders up; 'torque/power' made a
+    subfolder."""
+    from soilbin.cli import main
+
+    lines = [line for line in (DATA / "reference_study_table3.csv").read_text().splitlines()
+             if not line.startswith("#")]
+    names = {}
+    for folder, response in (("evil", "../../evil"), ("slash", "torque/power")):
+        work = tmp_path / folder
+        work.mkdir()
+        results = work / "results.csv"
+        results.write_text("\n".join([lines[0].rsplit(",", 1)[0] + "," + response,
+                                      *lines[1:]]) + "\n")
+        out = work / "a" / "b" / "plots"
+        assert main(["doe", "analyze", str(results), "--response", response,
+                     "--factors", "X1,X2,X3", "--plots", str(out), "--json"]) == 0
+        written = list(work.rglob("*.png"))
+        assert written and all(p.parent == out for p in written), written
+        names[folder] = {p.name for p in written}
+    assert names["evil"] == {"_.._evil_diagnostics.png", "_.._evil_X1_X2.png",
+                             "_.._evil_X1_X3.png", "_.._evil_X2_X3.png"}
+    assert "torque_power_diagnostics.png" in names["slash"]
+    assert plots.plot_file_name("torque/power", "target_set") == "torque_power_target_set.png"
+    assert plots.plot_file_name("..", "A B") == "__A_B.png"

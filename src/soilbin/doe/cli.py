@@ -100,7 +100,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-hierarchy", action="store_true",
                    help="with --reduce: allow a non-hierarchical model")
     p.add_argument("--plots", default=None, metavar="DIR",
-                   help="write diagnostics and a surface/contour plot per factor pair to DIR")
+                   help="write diagnostics and a surface/contour plot per factor pair to DIR "
+                   "(RESPONSE_diagnostics.png, RESPONSE_A_B.png; characters other than "
+                   "letters, digits, _ . - in the names become _)")
     p.add_argument("--hold", default=None, metavar="NAME=CODED,...",
                    help="coded level, in [-1, 1], of the factors not on a plot's axes "
                    "(default 0)")
@@ -132,7 +134,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    f"settings that hit it (0: none; default {TARGET_SET_LISTED})")
     p.add_argument("--plots", default=None, metavar="DIR",
                    help="single --target goal, two or more factors: write the target-set "
-                   "picture (iso-line / iso-surface) to DIR")
+                   "picture (iso-line / iso-surface) to DIR as RESPONSE_target_set.png "
+                   "(characters other than letters, digits, _ . - become _)")
     p.set_defaults(func=_with_warnings(_optimize))
 
 
@@ -466,13 +469,13 @@ def _analyze(args: argparse.Namespace) -> int:
     if args.plots:
         from soilbin.doe import plots
 
-        directory = Path(args.plots)
-        name = result.surface.response_name
-        plots.plot_diagnostics(result.surface, path=directory / f"{name}_diagnostics.png")
-        written = [str(directory / f"{name}_diagnostics.png")]
+        path = Path(args.plots) / plots.plot_file_name(result.surface.response_name,
+                                                       "diagnostics")
+        plots.plot_diagnostics(result.surface, path=path)
+        written = [str(path)]
         if result.surface.factor_count >= 2:
             written += [str(p) for p in plots.plot_all_pairs(
-                result.surface, directory=directory, hold=hold)]
+                result.surface, directory=args.plots, hold=hold)]
     if args.json:
         data = result.as_dict()
         data["plots"] = written
@@ -653,7 +656,8 @@ def _optimize(args: argparse.Namespace) -> int:
         if args.plots:
             from soilbin.doe import plots
 
-            path = Path(args.plots) / f"{main.surface.response_name}_target_set.png"
+            path = Path(args.plots) / plots.plot_file_name(main.surface.response_name,
+                                                           "target_set")
             plots.plot_target_set(main.surface, tset, path=path)
             written.append(str(path))
     if args.json:

@@ -11,6 +11,7 @@ Axes are in actual units when the surface knows its factors, else in coded units
 from __future__ import annotations
 
 import itertools
+import re
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -21,7 +22,19 @@ from soilbin.doe.rsm import ResponseSurface
 from soilbin.doe.target_sets import TargetSet
 from soilbin.errors import InputError
 
-__all__ = ["plot_diagnostics", "plot_pair", "plot_all_pairs", "plot_target_set", "save_figure"]
+__all__ = ["plot_diagnostics", "plot_pair", "plot_all_pairs", "plot_target_set",
+           "plot_file_name", "save_figure"]
+
+
+def plot_file_name(*names: str, suffix: str = ".png") -> str:
+    """A file name from response and factor names, e.g. ``Y_A_B.png``, safe to put in a
+    folder: in each name every run of characters other than letters, digits, ``_``, ``.``
+    and ``-`` (path separators, spaces) becomes one ``_`` and leading dots are dropped, so
+    ``"torque/power"`` gives ``torque_power`` and ``"../../evil"`` ``_.._evil``, never a
+    path out of the folder (the rule of :func:`soilbin.dem.vtk_output.file_safe_name`, with
+    non-ASCII letters kept); an empty result is ``_``."""
+    safe = [re.sub(r"[^\w.-]+", "_", name).lstrip(".") or "_" for name in names]
+    return "_".join(safe) + suffix
 
 
 def save_figure(figure, path: str | Path) -> Path:
@@ -215,7 +228,8 @@ def plot_all_pairs(surface: ResponseSurface, *, directory: str | Path,
                    hold: Mapping[str, float] | None = None, resolution: int = 41,
                    levels: Mapping[str, float] | None = None) -> list[Path]:
     """Write :func:`plot_pair` for every pair of factors as ``<response>_<A>_<B>.png``
-    (``levels``: bold contours, as :func:`plot_pair`).
+    in ``directory``, the names made file-safe by :func:`plot_file_name` (``levels``:
+    bold contours, as :func:`plot_pair`).
 
     Returns
     -------
@@ -224,7 +238,7 @@ def plot_all_pairs(surface: ResponseSurface, *, directory: str | Path,
     """
     written = []
     for a, b in itertools.combinations(surface.factor_names, 2):
-        path = Path(directory) / f"{surface.response_name}_{a}_{b}.png"
+        path = Path(directory) / plot_file_name(surface.response_name, a, b)
         plot_pair(surface, pair=(a, b), hold=hold, resolution=resolution, levels=levels,
                   path=path)
         written.append(path)
