@@ -20,6 +20,7 @@ from soilbin.calibration.spec import (
     fingerprint,
     fingerprint_data,
     resolve_target,
+    resolved_factor_specs,
     response_key,
     run_config_base,
 )
@@ -27,9 +28,24 @@ from soilbin.calibration.store import CampaignStore, derive_seed, run_key
 
 
 def campaign_toml_text(campaign: CampaignSpec) -> str:
-    """The campaign as normalised TOML (as run; kept in the campaign folder)."""
+    """The campaign as normalised TOML (as run; kept in the campaign folder).
+
+    A test without ``[[test.factor]]`` tables gets the suggested starting ranges written
+    in, so that the folder records the region its runs used (``soilbin report`` reads
+    them back instead of asking a possibly newer :mod:`starting_ranges`). The fingerprint
+    is the same either way: it holds the resolved factors.
+
+    Raises
+    ------
+    InputError
+        A test without factors whose target is photos (no value to suggest from).
+    """
     import tomli_w
     data = json.loads(campaign.model_dump_json(exclude_none=True))
+    for table, test in zip(data["test"], campaign.test, strict=True):
+        if test.factor is None:
+            table["factor"] = [json.loads(f.model_dump_json(exclude_none=True))
+                               for f in resolved_factor_specs(campaign, test)]
     return tomli_w.dumps(data)
 
 

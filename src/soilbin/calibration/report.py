@@ -12,10 +12,13 @@ style sheet is referenced), and ``report/figures/`` holds the same PNGs. Content
    optimisation solutions with boundary flags, the non-uniqueness picture and ranges of
    the target set;
 3. the verification statistics (mean, SD, error vs target) and their picture;
-4. heap pictures: the PNGs found in the runs' artifact folders (verification runs first).
+4. heap pictures: the PNGs found in the runs' artifact folders (the verification runs at
+   the calibrated parameters first, then the design runs; verification runs of earlier
+   parameters are left out).
 
 :func:`report_from_folder` rebuilds everything from a campaign folder (the store and the
-kept ``campaign.toml``); the analysis is deterministic, so it equals the campaign's.
+kept ``campaign.toml``, refused when it no longer matches the store's fingerprint); the
+analysis is deterministic, so it equals the campaign's.
 """
 
 from __future__ import annotations
@@ -88,11 +91,13 @@ def _verification_figure(verification: dict, targets: dict, path: Path) -> Path:
     return save_figure(fig, path)
 
 
-def _heap_pictures(store, directory: Path) -> list[tuple[Path, str]]:
+def _heap_pictures(store, directory: Path, verification: dict) -> list[tuple[Path, str]]:
+    # verification runs of earlier calibrated parameters show heaps of other parameters
+    current = {key for v in verification.values() for key in v["runs"]}
     found = []
     for phase in ("verification", "design"):
         for r in store.runs(phase=phase, status="done"):
-            if not r["artifacts"]:
+            if not r["artifacts"] or (phase == "verification" and r["run_key"] not in current):
                 continue
             for png in sorted((directory / r["artifacts"]).glob("*.png")):
                 found.append((png, f"{r['run_key']}: {png.name}"))
@@ -250,7 +255,7 @@ def write_report(campaign_dir: str | Path, *, campaign, store, analyses: dict,
 
     # 4. heap pictures
     parts.append("<h2>Heap pictures from the runs</h2>")
-    pictures = _heap_pictures(store, directory)
+    pictures = _heap_pictures(store, directory, verification)
     if not pictures:
         parts.append("<p class='note'>No pictures in the runs' artifact folders.</p>")
     for src, caption in pictures:
@@ -269,12 +274,15 @@ def report_from_folder(campaign_dir: str | Path) -> Path:
     Raises
     ------
     InputError
-        Not a campaign folder, or its design runs are not finished.
+        Not a campaign folder, a ``campaign.toml`` edited since the runs (its fingerprint
+        differs from the store's; the changed sections are named), or its design runs are
+        not finished.
     """
     from soilbin.calibration.analysis import analyze_test
-    from soilbin.calibration.spec import load_campaign
-    from soilbin.calibration.store import CampaignStore
+    from soilbin.calibration.spec import fingerprint, fingerprint_data, load_campaign
+    from soilbin.calibration.store import CampaignStore, _changed_sections
     from soilbin.calibration.verification_runs import verification_stats
+    from soilbin.errors import InputError
     from soilbin.outdir import prepare_output_dir
 
     directory = Path(campaign_dir)
@@ -282,6 +290,15 @@ def report_from_folder(campaign_dir: str | Path) -> Path:
     try:
         prepare_output_dir(directory / "report", what="report folder")
         campaign = load_campaign(directory / "campaign.toml")
+        stored = store.meta("fingerprint")
+        if stored is not None and stored != fingerprint(campaign):
+            # the report would show the edited levels beside runs made at the old ones
+            changed = _changed_sections(store.meta("fingerprint_data"),
+                                        fingerprint_data(campaign))
+            raise InputError(
+                f"{directory / 'campaign.toml'}: does not match the campaign whose runs "
+                f"the store holds (changed: {changed}); put back the campaign.toml as "
+                "run, or run soilbin calibrate with the edited file")
         targets = json.loads(store.meta("targets") or "{}")
         analyses = {t.key: analyze_test(store, campaign, t, target=targets[t.key])
                     for t in campaign.test}

@@ -45,6 +45,14 @@ def verification_rows(campaign: CampaignSpec, test: VirtualTestSpec, *,
     return rows
 
 
+def _repeats_all_failed(rows: list[dict]) -> int:
+    """The repeats among ``rows`` (attempts of one test's runs) that only failed."""
+    statuses: dict[int, set[str]] = {}
+    for r in rows:
+        statuses.setdefault(int(r["repeat"]), set()).add(r["status"])
+    return sum(1 for s in statuses.values() if s == {"failed"})
+
+
 def _fresh_seed() -> int:
     import secrets
     return secrets.randbelow(2**31)
@@ -61,7 +69,9 @@ def verification_stats(store: CampaignStore, test_id: str, *, parameters: dict[s
     -------
     dict
         ``mean_deg``, ``sd_deg`` (None below 2 runs), ``target_deg``, ``error_percent``,
-        ``count``, ``failed``, ``angles_deg``, ``parameters``, ``runs`` (keys).
+        ``count`` (repeats with a finished run), ``failed`` (repeats whose every attempt
+        failed: none finished and none still to run; a failed attempt whose retry
+        finished is not counted), ``angles_deg``, ``parameters``, ``runs`` (keys).
     """
     label = parameters_label(parameters)
     rows = [r for r in store.runs(phase="verification", test_id=test_id)
@@ -74,6 +84,6 @@ def verification_stats(store: CampaignStore, test_id: str, *, parameters: dict[s
     error = 100.0 * abs(mean - target_deg) / abs(target_deg) if n else None
     return {"mean_deg": mean, "sd_deg": sd, "target_deg": float(target_deg),
             "error_percent": error, "count": n,
-            "failed": sum(1 for r in rows if r["status"] == "failed"),
+            "failed": _repeats_all_failed(rows),
             "angles_deg": angles, "parameters": dict(parameters),
             "runs": [r["run_key"] for r in done]}
