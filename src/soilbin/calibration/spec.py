@@ -10,7 +10,7 @@ field named). Layout::
     verification_repeats = 10
 
     [[test]]
-    id = "repose"                  # unique in the campaign (default: the test name)
+    id = "repose"                  # unique; letters, digits, _ . - (default: the test name)
     test = "repose"                # registered virtual test (repose, slip, analytic_standin)
     design = "box_behnken"
     center_points = 5
@@ -29,7 +29,11 @@ field named). Layout::
 
 Without ``[[test.factor]]`` tables the design region is suggested by
 :mod:`soilbin.calibration.starting_ranges` (Zhou et al. 2002 for the angle of repose,
-the Coulomb slope for the slip test) and the suggestion is recorded in the campaign.
+the Coulomb slope for the slip test) and the suggestion is written into the campaign
+folder's ``campaign.toml`` (:func:`soilbin.calibration.campaign.campaign_toml_text`).
+
+Each test calibrates its own contact pair: two tests on one pair are refused (they would
+give two parameter sets for the one table of ``calibrated.toml``).
 """
 
 from __future__ import annotations
@@ -137,17 +141,20 @@ class FactorSpec(ConfigModel):
 class VirtualTestSpec(ConfigModel):
     """One virtual test of the campaign: its design, target and settings."""
 
-    id: str | None = field(None, description="unique name in the campaign (default: test)")
+    id: str | None = field(None, description="unique name in the campaign (default: test); "
+                           "letters, digits, '_', '.', '-', not '.' or '..'")
     test: str = field(..., description="registered virtual test: repose, slip, "
                       "analytic_standin")
     pair: PairName | None = field(None, description="contact pair varied (default: the "
                                   "test's own)")
     response: str | None = field(None, description="key of the result that is the "
-                                 "response (default angle_deg)")
+                                 "response (default angle_deg); one of the keys the test "
+                                 "declares (VirtualTest.responses)")
     design: DesignName = field("box_behnken", description="design family")
     center_points: int = field(5, unit="-", ge=0, le=50, description="centre points")
     samples: int | None = field(None, unit="-", ge=4, le=10000,
-                                description="latin_hypercube: number of runs")
+                                description="latin_hypercube: number of runs, at least "
+                                "(k + 1)(k + 2)/2 + 1 for k factors (11 for 3)")
     repeats: int = field(1, unit="-", ge=1, le=50,
                          description="runs per design point (new seed each)")
     particle_count: int | None = field(None, unit="-", gt=0, le=10_000_000,
