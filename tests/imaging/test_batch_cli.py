@@ -3,6 +3,7 @@
 import csv
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -349,8 +350,12 @@ def test_an_overlay_folder_inside_the_photo_folder_is_not_measured_again(photo_d
         captured = capsys.readouterr()
         assert [Path(r["file"]).name for r in json.loads(captured.out)["images"]] == ["g2.png"]
     assert sorted(p.name for p in folder.iterdir()) == ["g2-overlay.png", "g2.png"]
-    assert (f"skipped 1 overlay file: {folder / 'g2-overlay.png'} (written by --overlay-dir; "
-            "not a photo)") in captured.err
+    note = (f"skipped 1 overlay file: {folder / 'g2-overlay.png'} (written by --overlay-dir; "
+            "not a photo)")
+    assert note in captured.err
+    (folder / "g2.png").unlink()  # a folder of overlays only: the error says why
+    with pytest.raises(InputError, match=f"no photos .*; {re.escape(note)}"):
+        collect_photo_paths([folder])
 
 
 def test_a_photo_by_relative_and_absolute_path_is_one_photo(photo_dir, tmp_path, capsys,

@@ -8,7 +8,8 @@ standard deviation and the 95 % confidence interval of the mean (Student t) of t
 that were measured; excluded photos and unreadable files are left out of it and counted.
 
 Each record (a dict, the ``images`` entries of ``soilbin repose-image --json``) holds
-``file``, ``status`` (``"ok"``, ``"excluded"`` or ``"error"`` for an unreadable file),
+``file``, ``status`` (``"ok"``, ``"excluded"`` or ``"error"`` for an unreadable file or an
+unexpected failure of the measuring),
 ``reason``, ``overlay`` and the keys of :meth:`ReposeImageResult.summary
 <soilbin.imaging.measure.ReposeImageResult.summary>`.
 """
@@ -286,44 +287,54 @@ def collect_photo_paths(paths: Sequence[str | Path]) -> list[Path]:
     ------
     InputError
         If a path does not exist, or no photo is found at all (the message names the image
-        files skipped for their format).
+        files skipped for their format, and the overlays skipped).
     """
     found = _given_photo_paths(paths)
     unique = list(_first_given(found).values())
     if not unique:
-        skipped = skipped_image_files(paths)
+        skipped, overlays = skipped_image_files(paths), skipped_overlay_files(paths)
         raise InputError(f"no photos ({', '.join(PHOTO_SUFFIXES)}) in "
                          f"{', '.join(str(p) for p in paths)}"
-                         + (f"; {skipped_files_note(skipped)}" if skipped else ""))
+                         + (f"; {skipped_files_note(skipped)}" if skipped else "")
+                         + (f"; {skipped_overlays_note(overlays)}" if overlays else ""))
     return unique
 
 
-def refuse_photo_as_output(output: str | Path, photos: Sequence[Path], *, what: str,
-                           hint: str) -> None:
-    """Refuse an output file that is one of the photos being measured (it would be lost).
+def _file_id(path: Path) -> tuple[int, int] | None:
+    """(device, inode) of an existing file, as ``os.path.samefile`` compares them."""
+    try:
+        stat = path.stat()
+    except OSError:
+        return None
+    return stat.st_dev, stat.st_ino
+
+
+def refuse_photos_as_outputs(outputs: Sequence[tuple[str | Path, str]],
+                             photos: Sequence[Path], *, hint: str) -> None:
+    """Refuse output files that are photos being measured (writing them would lose them).
 
     Parameters
     ----------
-    output : path-like
-        The file to be written.
+    outputs : sequence of (path-like, str)
+        The files to be written, each with how the user knows it, for the message (e.g.
+        ``"--csv angles.csv"``).
     photos : sequence of Path
         The photos of the batch.
-    what : str
-        The output as the user knows it, for the message (e.g. ``"--csv angles.csv"``).
     hint : str
         What to do instead, for the message.
 
     Raises
     ------
     InputError
-        ``output`` resolves to a photo's path, or is the same file (a hard link, another
-        spelling on a case-insensitive disk).
+        An output resolves to a photo's path, or is the same file on disk (a hard link,
+        another spelling on a case-insensitive disk).
     """
-    output = Path(output)
-    target = output.resolve()
-    for photo in photos:
-        if target == photo.resolve() or (output.exists() and photo.exists()
-                                         and os.path.samefile(output, photo)):
+    by_path = {photo.resolve(): photo for photo in photos}
+    by_id = {file_id: photo for photo in photos if (file_id := _file_id(photo))}
+    for output, what in outputs:
+        output = Path(output)
+        photo = by_path.get(output.resolve()) or by_id.get(_file_id(output))
+        if photo is not None:
             raise InputError(f"{what} is the photo {photo}, which is being measured: "
                              f"writing it would overwrite the photo; {hint}")
 
@@ -457,10 +468,10 @@ def measure_photo_batch(paths: Sequence[str | Path], *,
     if out_dir is not None:  # a file or an unwritable place fails now, not after the work
         prepare_output_dir(out_dir, what="overlay folder")
     overlays = _overlay_paths(files, out_dir)
-    for photo, overlay in zip(files, overlays, strict=True):
-        if overlay is not None:  # a photo named like an overlay, in the overlay folder
-            refuse_photo_as_output(overlay, files, what=f"the overlay {overlay} of {photo}",
-                                   hint="give another overlay folder")
+    # a photo named like an overlay, in the overlay folder
+    refuse_photos_as_outputs([(o, f"the overlay {o} of {f}")
+                              for f, o in zip(files, overlays, strict=True) if o is not None],
+                             files, hint="give another overlay folder")
     tasks = [(str(f), options.model_dump_json(), str(o) if o else None)
              for f, o in zip(files, overlays, strict=True)]
     jobs = min(jobs, len(tasks))

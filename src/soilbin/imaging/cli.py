@@ -220,7 +220,7 @@ def _run(args: argparse.Namespace) -> int:
     from soilbin.imaging.batch import (
         collect_photo_paths,
         measure_photo_batch,
-        refuse_photo_as_output,
+        refuse_photos_as_outputs,
         repeated_photo_paths,
         skipped_files_note,
         skipped_image_files,
@@ -240,8 +240,8 @@ def _run(args: argparse.Namespace) -> int:
     # checked against the photos by measure_photo_batch, before it measures)
     if args.csv:
         check_csv_target(args.csv)
-        refuse_photo_as_output(args.csv, photos, what=f"--csv {args.csv}",
-                               hint="give another CSV path")
+        refuse_photos_as_outputs([(args.csv, f"--csv {args.csv}")], photos,
+                                 hint="give another CSV path")
     if args.overlay_dir:
         prepare_output_dir(args.overlay_dir, what="--overlay-dir")
     records, summary = measure_photo_batch(args.photos, options=options,
