@@ -546,3 +546,13 @@ def test_a_second_response_is_not_taken_as_a_factor_silently(two_responses, caps
     assert main(["doe", "analyze", two_responses, "--response", "Y1", "--factors",
                  "X1,X2,X3", "--coded"]) == 0
     assert "Y2" not in capsys.readouterr().err
+
+
+def test_reduced_model_note_does_not_advise_reducing_it():
+    from types import SimpleNamespace
+
+    from soilbin.doe.cli import _fit_notes
+
+    fit = SimpleNamespace(pred_r2=0.5, adj_r2=0.9, adeq_precision=10.0)
+    assert "consider reducing it" in _fit_notes(fit)[0]
+    assert "consider reducing" not in _fit_notes(fit, reduced=True)[0]

@@ -149,3 +149,47 @@ def test_golden_file_agrees_with_the_package_constants():
 def test_verification_check(check):
     result = check()
     assert result.passed, result.describe()
+
+
+def _bbd_exact(misfit: float):
+    """An exact quadratic on a 17-run Box-Behnken (identical centre replicates), with
+    ``misfit`` added to the first run."""
+    from soilbin.doe.analysis import analyze_arrays
+    from soilbin.doe.designs import box_behnken
+    from soilbin.doe.factors import Factor
+
+    x = box_behnken([Factor(name=n, low=0, high=1) for n in "ABC"]).coded
+    y = 10 + 2 * x[:, 0] - x[:, 1] + 0.7 * x[:, 2] ** 2
+    y[0] += misfit
+    return analyze_arrays(coded=x, response=y, factor_names="ABC")
+
+
+def test_zero_denominators_give_undefined_f_not_significant(capsys):
+    """An exact quadratic with identical centre replicates printed 'Lack of Fit 1.96e-28 3
+    ... inf <0.0001 significant'."""
+    rows = {r.source: r for r in _bbd_exact(0.0).anova.rows}
+    assert rows["Residual"].ss == 0 and rows["Lack of Fit"].ss == 0
+    for source in ("Model", "A", "Lack of Fit"):
+        assert rows[source].f is None and rows[source].p is None, source
+    assert rows["A"].ss == pytest.approx(32.0)
+    # A real misfit over identical replicates: lack of fit has SS but no F.
+    result = _bbd_exact(0.5)
+    rows = {r.source: r for r in result.anova.rows}
+    assert rows["Lack of Fit"].ss == pytest.approx(0.0625) and rows["Pure Error"].ss == 0
+    assert rows["Lack of Fit"].f is None and rows["Lack of Fit"].p is None
+    assert rows["Model"].f > 10 and rows["Model"].p < 1e-3
+    lof = [r for r in result.as_dict()["anova"] if r["source"] == "Lack of Fit"][0]
+    assert lof["f"] is None and lof["p"] is None
+
+
+def test_text_table_leaves_undefined_f_blank(tmp_path, capsys):
+    from soilbin.cli import main
+
+    x = _bbd_exact(0.0).surface
+    frame = pd.DataFrame(x.coded, columns=list("ABC")).assign(Y=x.response)
+    frame.to_csv(tmp_path / "r.csv", index=False)
+    assert main(["doe", "analyze", str(tmp_path / "r.csv"), "--response", "Y"]) == 0
+    out = capsys.readouterr().out
+    lof = [line for line in out.splitlines() if line.startswith("Lack of Fit")][0]
+    assert "inf" not in lof and "significant" not in lof and "0.0001" not in lof
+    assert "fits every run exactly" in out

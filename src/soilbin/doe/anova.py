@@ -20,6 +20,11 @@ Replicated runs (identical coded settings) split the residual::
 with ``G`` the number of distinct settings; ``F_LOF = MS_LOF / MS_PE``. The two rows are
 shown only when both have at least one degree of freedom.
 
+A sum of squares below 1e-12 SST is round-off and reported as 0. An F whose denominator
+mean square is then 0 (an exact fit: residual 0; identical replicates: pure error 0) is
+undefined: F and p are None (blank in the text table, null in JSON), not infinite and
+significant.
+
 Fit statistics::
 
     Std. Dev.      s = sqrt(MS_residual)
@@ -68,7 +73,8 @@ class AnovaRow:
     ms : float or None
         Mean square ``ss / df`` (None for Cor Total).
     f : float or None
-        F value (None for Residual, Pure Error, Cor Total).
+        F value (None for Residual, Pure Error, Cor Total, and where the denominator mean
+        square is 0: an exact fit, identical replicates).
     p : float or None
         p-value of F (None where F is None).
     """
@@ -186,16 +192,25 @@ def pure_error(coded: np.ndarray, response: np.ndarray) -> tuple[float, int, int
     return ss, len(response) - groups, groups
 
 
+# A sum of squares below this fraction of SST is round-off, reported as 0. Sums of squares
+# go as squared residuals: a fit's round-off residuals are ~1e-16 |y| times the design's
+# condition number, giving ~1e-28 SST (an exact quadratic: Lack of Fit 1.96e-28), while
+# 1e-12 SST means residuals a millionth of the response's spread, far below any real
+# run-to-run noise.
+_ZERO_SS = 1e-12
+
+
 def _f_row(source: str, ss: float, df: int, ms_den: float, df_den: int) -> AnovaRow:
+    """A row with F = MS / ms_den and its p; both None (undefined) when ms_den is 0, as
+    for an exact fit or identical replicates: there is no error to test against."""
     from scipy import stats
 
     ms = ss / df
+    f = p = None
     if ms_den > 0:
-        f = ms / ms_den
+        f = float(ms / ms_den)
         p = float(stats.f.sf(f, df, df_den))
-    else:
-        f, p = math.inf, 0.0
-    return AnovaRow(source=source, ss=float(ss), df=int(df), ms=float(ms), f=float(f), p=p)
+    return AnovaRow(source=source, ss=float(ss), df=int(df), ms=float(ms), f=f, p=p)
 
 
 def anova_table(surface: ResponseSurface) -> Anova:
@@ -216,7 +231,10 @@ def anova_table(surface: ResponseSurface) -> Anova:
     if sst <= 1e-24 * max(1.0, float(np.sum(y**2))):
         raise InputError(f"{surface.source}: response {surface.response_name!r} has the same "
                          f"value ({y[0]:g}) in every run; R², F and p are undefined")
-    sse = surface.sse
+    def clean(ss: float) -> float:
+        return 0.0 if ss < _ZERO_SS * sst else float(ss)
+
+    sse = clean(surface.sse)
     dfr = surface.df_residual
     mse = sse / dfr
     rows = [_f_row("Model", sst - sse, p - 1, mse, dfr)] if p > 1 else []
@@ -224,13 +242,14 @@ def anova_table(surface: ResponseSurface) -> Anova:
     for j, name in enumerate(surface.term_names):
         if sum(surface.terms[j]) == 0:
             continue
-        rows.append(_f_row(name, surface.beta[j] ** 2 / diag[j], 1, mse, dfr))
+        rows.append(_f_row(name, clean(surface.beta[j] ** 2 / diag[j]), 1, mse, dfr))
     rows.append(AnovaRow(source="Residual", ss=sse, df=dfr, ms=mse, f=None, p=None))
     ss_pe, df_pe, _ = pure_error(surface.coded, y)
+    ss_pe = clean(ss_pe)
     df_lof = dfr - df_pe
     if df_pe > 0 and df_lof > 0:
         ms_pe = ss_pe / df_pe
-        rows.append(_f_row("Lack of Fit", sse - ss_pe, df_lof, ms_pe, df_pe))
+        rows.append(_f_row("Lack of Fit", clean(sse - ss_pe), df_lof, ms_pe, df_pe))
         rows.append(AnovaRow(source="Pure Error", ss=ss_pe, df=df_pe, ms=ms_pe, f=None,
                              p=None))
     rows.append(AnovaRow(source="Cor Total", ss=sst, df=n - 1, ms=None, f=None, p=None))

@@ -510,7 +510,7 @@ def _print_analysis(result) -> None:
     print(f"Mean       {_fmt(f.mean, 4):>10}    Adjusted R²     {_fmt(f.adj_r2, 4)}")
     print(f"C.V. %     {_fmt(f.cv_percent, 4):>10}    Predicted R²    {_fmt(f.pred_r2, 4)}")
     print(f"PRESS      {_fmt(f.press, 6):>10}    Adeq Precision  {_fmt(f.adeq_precision, 4)}")
-    for note in _fit_notes(f):
+    for note in _anova_notes(a) + _fit_notes(f, reduced=s.model.startswith("reduced")):
         print(f"Note: {note}")
     print("\nCoefficients in coded units")
     rows = [[c.term, _fmt(c.estimate), _fmt(c.std_error, 4), _fmt(c.t, 4), _fmt_p(c.p),
@@ -527,13 +527,25 @@ def _print_analysis(result) -> None:
         print(f"Equation in actual units: not available ({exc})")
 
 
-def _fit_notes(fit) -> list[str]:
+def _anova_notes(anova) -> list[str]:
+    """Why F-values are blank: a zero denominator (see :mod:`soilbin.doe.anova`)."""
+    rows = {r.source: r for r in anova.rows}
+    if rows["Residual"].df > 0 and rows["Residual"].ss == 0:
+        return ["the model fits every run exactly (residual sum of squares 0): the F-values "
+                "and p-values are undefined (blank)"]
+    if "Lack of Fit" in rows and rows["Lack of Fit"].f is None:
+        return ["the replicated runs agree exactly (pure error 0): the lack-of-fit F and p "
+                "are undefined (blank)"]
+    return []
+
+
+def _fit_notes(fit, *, reduced: bool = False) -> list[str]:
     """Design-Expert's rules of thumb on the fit statistics, as plain sentences."""
     notes = []
     if fit.pred_r2 is not None and fit.adj_r2 - fit.pred_r2 > 0.2:
+        advice = "check for outliers" if reduced else "consider reducing it, or check for outliers"
         notes.append(f"predicted R² {fit.pred_r2:.4f} is more than 0.2 below adjusted R² "
-                     f"{fit.adj_r2:.4f}: the model may predict new runs poorly (consider "
-                     "reducing it, or check for outliers)")
+                     f"{fit.adj_r2:.4f}: the model may predict new runs poorly ({advice})")
     if fit.pred_r2 is not None and fit.pred_r2 < 0:
         notes.append("negative predicted R²: the overall mean predicts new runs better than "
                      "this model")
