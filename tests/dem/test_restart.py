@@ -1,5 +1,7 @@
 """A run restarted from a checkpoint continues exactly like the uninterrupted run."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -30,7 +32,8 @@ def _scene(radius=0.005, restitution=0.4):
                           ((0.08, 0, 0), (-1, 0, 0)), ((0, 0, 0), (0, 1, 0)),
                           ((0, 0.08, 0), (0, -1, 0))):
         b.add_wall_plane(point=point, normal=normal, material="soil")
-    b.add_wall_mesh(mesh_box(lower=(0.02, 0.038, 0.002), upper=(0.06, 0.042, 0.03)),
+    # the paddle in the gap between two rows of spheres (y 0.040 .. 0.0425 m): no overlap
+    b.add_wall_mesh(mesh_box(lower=(0.02, 0.0405, 0.002), upper=(0.06, 0.042, 0.03)),
                     material="soil", motion=KinematicsRotation(axis=(0, 0, 1),
                                                                point=(0.04, 0.04, 0.0),
                                                                angular_speed=3.0))
@@ -104,6 +107,17 @@ def test_checkpoint_of_the_same_counts_but_other_particles_or_pairs_is_refused(
     again, _ = _scene()   # the same scene built again loads
     restored, _ = state_load(path, again)
     assert np.array_equal(restored.position, state.position)
+
+
+def test_last_bit_differences_of_a_rebuilt_scene_still_load(tmp_path):
+    """The digests compare 9 significant digits: another machine's last bits still load."""
+    model, state = _scene()
+    path = state_save(tmp_path / "run.ckpt.npz", model, state)
+    nudged = dataclasses.replace(model, clump_inertia=model.clump_inertia * (1 + 1e-15))
+    state_load(path, nudged)
+    changed = dataclasses.replace(model, clump_inertia=model.clump_inertia * (1 + 1e-6))
+    with pytest.raises(InputError, match="clump masses or inertias differ"):
+        state_load(path, changed)
 
 
 def test_checkpoint_without_digest_is_checked_on_counts_only(tmp_path):
