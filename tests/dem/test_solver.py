@@ -111,7 +111,7 @@ def test_mirror_slots_point_back():
 
 def test_momentum_is_conserved_between_particles():
     """Without gravity and walls, contact forces cancel in pairs: total momentum is constant."""
-    b = DemModelBuilder(gravity=(0.0, 0.0, 0.0))
+    b = DemModelBuilder(gravity=(0.0, 0.0, 0.0), rolling_model="constant_torque")
     b.add_material(Material(name="m", density=2500.0, youngs_modulus=1e7, poisson_ratio=0.3))
     b.set_contact_pair("m", "m", ContactPair(restitution=0.5, static_friction=0.5,
                                              rolling_friction=0.05))

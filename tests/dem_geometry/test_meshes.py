@@ -253,3 +253,44 @@ def test_cutoff_rejects_only_triangles_beyond_it():
         else:
             assert cut == exact
     assert skipped > 300
+
+
+def test_unmerged_coincident_vertices_are_merged_to_one_contact():
+    """Two triangles of a plate given with their own copies of the diagonal's vertices (a
+    triangle soup): merged, a sphere over the diagonal feels one contact, not two."""
+    soup = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 0, 0], [1, 1, 1e-12], [0, 1, 0]],
+                    float) * 0.1
+    mesh = mesh_from_arrays(vertices=soup, triangles=np.array([[0, 1, 2], [3, 4, 5]]))
+    assert mesh.vertex_count == 4
+    np.testing.assert_array_equal(mesh.triangles, [[0, 1, 2], [0, 2, 3]])
+    contacts = sphere_mesh_contacts(centre=np.array([0.05, 0.05, 0.004]), radius=0.005,
+                                    mesh=mesh)
+    assert len(contacts.overlaps) == 1 and contacts.kinds.tolist() == [FEATURE_EDGE]
+    # a mesh without coincident vertices keeps them as given
+    plate = mesh_plate(size_x=0.1, size_y=0.1, cell_count_x=3, cell_count_y=2)
+    again = mesh_from_arrays(vertices=plate.vertices, triangles=plate.triangles)
+    np.testing.assert_array_equal(again.vertices, plate.vertices)
+    np.testing.assert_array_equal(again.triangles, plate.triangles)
+
+
+def test_sphere_created_overlapping_a_mesh_is_refused():
+    """As for plane walls: a sphere created 80 % of its radius into a mesh plate is refused
+    at finalize (before: accepted, and the run blew up at step 1054); one resting within the
+    tolerance, or any with a looser ``overlap_tolerance``, is accepted."""
+    from soilbin.dem.model import DemModelBuilder
+    from soilbin.materials import ContactPair, Material
+
+    def scene(z):
+        b = DemModelBuilder()
+        b.add_material(Material(name="s", density=2600.0, shear_modulus=5e7,
+                                poisson_ratio=0.3))
+        b.set_contact_pair("s", "s", ContactPair(restitution=0.5, static_friction=0.3))
+        b.add_spheres(positions=[[0.05, 0, 0.02], [0, 0, z]], radii=0.005, material="s")
+        b.add_wall_mesh(mesh_plate(size_x=0.2, size_y=0.2, name="floor"), material="s")
+        return b
+
+    with pytest.raises(InputError, match=r"sphere 1 overlaps mesh 0 \('floor'\) by 80 % of "
+                                         r"its radius at the start \(allowed: 1 %\)"):
+        scene(0.001).finalize()
+    scene(0.00496).finalize()  # 0.8 %
+    scene(0.001).finalize(overlap_tolerance=0.9)

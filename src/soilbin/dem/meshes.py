@@ -134,6 +134,23 @@ def _csr(keys: np.ndarray, values: np.ndarray, count: int) -> tuple[np.ndarray, 
     return np.cumsum(start), values[order].astype(np.int64)
 
 
+MERGE_TOLERANCE = 1e-9
+"""Vertices closer than this fraction of a mesh's largest extent are one vertex [-]."""
+
+
+def _merge_coincident(v: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Merge coincident vertices (:data:`MERGE_TOLERANCE`), keeping first-seen order."""
+    quantum = MERGE_TOLERANCE * max(float(np.ptp(v, axis=0).max()), 1e-300)
+    key = np.round((v - v.min(axis=0)) / quantum).astype(np.int64)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    if len(first) == len(v):
+        return v, t
+    order = np.argsort(first)  # the merged vertices in the order they first appear
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return v[first[order]], rank[inverse.reshape(-1)][t]
+
+
 def mesh_from_arrays(*, vertices: np.ndarray, triangles: np.ndarray,
                      name: str = "mesh") -> TriangleMesh:
     """Build a :class:`TriangleMesh` (topology and per-triangle data) from arrays.
@@ -141,8 +158,11 @@ def mesh_from_arrays(*, vertices: np.ndarray, triangles: np.ndarray,
     Parameters
     ----------
     vertices : ndarray of shape (nv, 3)
-        Vertex positions [m]. Shared vertices must be shared (merged) for the
-        one-contact rule to see shared edges.
+        Vertex positions [m]. Vertices closer than 1e-9 of the mesh's largest extent are
+        merged into the first of them (a triangle soup, parts built apart), so that the
+        one-contact rule sees the shared edges: unmerged, a sphere on the seam of two
+        triangles would feel two contacts, twice the force. A mesh without such
+        vertices keeps its vertices as given.
     triangles : ndarray of shape (nt, 3), int
         Vertex indices.
     name : str
@@ -165,6 +185,7 @@ def mesh_from_arrays(*, vertices: np.ndarray, triangles: np.ndarray,
     if t.min() < 0 or t.max() >= len(v) or not np.all(np.isfinite(v)):
         raise InputError(f"mesh '{name}': triangle indices must lie in 0..{len(v) - 1} and "
                          "vertices must be finite")
+    v, t = _merge_coincident(v, t)
     cross = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
     area2 = np.linalg.norm(cross, axis=1)
     scale = max(float(np.ptp(v, axis=0).max()), 1e-300)

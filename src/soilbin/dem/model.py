@@ -475,13 +475,20 @@ class DemModelBuilder:
         Parameters
         ----------
         overlap_tolerance : float
-            Largest initial overlap allowed between two spheres, or a sphere and a wall, as
-            a fraction of the smaller radius [-].
+            Largest initial overlap allowed between two spheres, or a sphere and a plane
+            or mesh wall (a mesh at its pose at t = 0), as a fraction of the smaller
+            radius [-], >= 0.
 
         Returns
         -------
         model : DemModel
         state : DemState
+
+        Raises
+        ------
+        InputError
+            An empty scene, a missing contact pair, or spheres created overlapping each
+            other, a plane wall or a mesh beyond ``overlap_tolerance``.
         """
         from soilbin.dem.state import DemState
 
@@ -539,6 +546,7 @@ class DemModelBuilder:
                        for mesh, mat, motion, point in self._meshes)
         _check_initial_overlaps(position, radius, body, wall_point, wall_normal,
                                 overlap_tolerance)
+        _check_initial_mesh_overlaps(position, radius, meshes, overlap_tolerance)
         if self._domain is None:
             lo, hi = position.min(axis=0), position.max(axis=0)
             # generous: the domain only exists to catch particles that escape
@@ -693,3 +701,30 @@ def _check_initial_overlaps(position, radius, body, wall_point, wall_normal, tol
             raise InputError(
                 f"sphere {worst} overlaps wall {k} by {ratio[worst] * 100:.3g} % of its radius "
                 f"at the start (allowed: {tolerance * 100:.3g} %)")
+
+
+def _check_initial_mesh_overlaps(position, radius, meshes, tolerance) -> None:
+    """Refuse spheres created overlapping a mesh (at its pose at t = 0) beyond ``tolerance``,
+    a fraction of the sphere's radius; the overlap is that of the contact law's geometry."""
+    from soilbin.dem.meshes import mesh_grid_candidates, sphere_mesh_contacts
+
+    for k, mesh_body in enumerate(meshes):
+        rot, trans = mesh_body.pose(0.0)
+        start, ids = mesh_grid_candidates(mesh_body.grid, centres=position, radii=radius,
+                                          rotation=rot, translation=trans)
+        vertices = mesh_body.mesh.vertices @ np.asarray(rot).T + trans
+        worst, worst_ratio = -1, tolerance
+        for i in np.flatnonzero(np.diff(start)):
+            contacts = sphere_mesh_contacts(centre=position[i], radius=radius[i],
+                                            mesh=mesh_body.mesh,
+                                            candidates=ids[start[i]:start[i + 1]],
+                                            vertices=vertices)
+            if contacts.overlaps.size:
+                ratio = float(contacts.overlaps.max()) / radius[i]
+                if ratio > worst_ratio:
+                    worst, worst_ratio = int(i), ratio
+        if worst >= 0:
+            raise InputError(
+                f"sphere {worst} overlaps mesh {k} ('{mesh_body.mesh.name}') by "
+                f"{worst_ratio * 100:.3g} % of its radius at the start (allowed: "
+                f"{tolerance * 100:.3g} %)")
