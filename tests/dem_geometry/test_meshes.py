@@ -274,19 +274,20 @@ def test_unmerged_coincident_vertices_are_merged_to_one_contact():
 
 
 def test_sphere_created_overlapping_a_mesh_is_refused():
-    """As for plane walls: a sphere created 80 % of its radius into a mesh plate is refused
-    at finalize (before: accepted, and the run blew up at step 1054); one resting within the
-    tolerance, or any with a looser ``overlap_tolerance``, is accepted."""
+    """As for plane walls: a sphere created 80 % of its radius into a fixed mesh plate is
+    refused at finalize (before: accepted, and the run blew up at step 1054); one resting
+    within the tolerance, or any with a looser ``overlap_tolerance``, is accepted."""
     from soilbin.dem.model import DemModelBuilder
     from soilbin.materials import ContactPair, Material
 
-    def scene(z):
+    def scene(z, motion=None):
         b = DemModelBuilder()
         b.add_material(Material(name="s", density=2600.0, shear_modulus=5e7,
                                 poisson_ratio=0.3))
         b.set_contact_pair("s", "s", ContactPair(restitution=0.5, static_friction=0.3))
         b.add_spheres(positions=[[0.05, 0, 0.02], [0, 0, z]], radii=0.005, material="s")
-        b.add_wall_mesh(mesh_plate(size_x=0.2, size_y=0.2, name="floor"), material="s")
+        b.add_wall_mesh(mesh_plate(size_x=0.2, size_y=0.2, name="floor"), material="s",
+                        motion=motion)
         return b
 
     with pytest.raises(InputError, match=r"sphere 1 overlaps mesh 0 \('floor'\) by 80 % of "
@@ -294,3 +295,9 @@ def test_sphere_created_overlapping_a_mesh_is_refused():
         scene(0.001).finalize()
     scene(0.00496).finalize()  # 0.8 %
     scene(0.001).finalize(overlap_tolerance=0.9)
+    # a moving mesh (a tool started cut into a bed on purpose) only warns
+    from soilbin.dem.kinematics import KinematicsTranslation
+
+    with pytest.warns(UserWarning, match=r"sphere 1 overlaps mesh 0 \('floor'\) by 80 %.*"
+                                         r"moving mesh starts cut into spheres"):
+        scene(0.001, KinematicsTranslation(velocity=(0.0, 0.0, -0.1))).finalize()

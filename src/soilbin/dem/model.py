@@ -488,7 +488,8 @@ class DemModelBuilder:
         ------
         InputError
             An empty scene, a missing contact pair, or spheres created overlapping each
-            other, a plane wall or a mesh beyond ``overlap_tolerance``.
+            other, a plane wall or a fixed mesh beyond ``overlap_tolerance`` (for a moving
+            mesh, a UserWarning: a tool may start cut into a bed on purpose).
         """
         from soilbin.dem.state import DemState
 
@@ -704,8 +705,14 @@ def _check_initial_overlaps(position, radius, body, wall_point, wall_normal, tol
 
 
 def _check_initial_mesh_overlaps(position, radius, meshes, tolerance) -> None:
-    """Refuse spheres created overlapping a mesh (at its pose at t = 0) beyond ``tolerance``,
-    a fraction of the sphere's radius; the overlap is that of the contact law's geometry."""
+    """Refuse spheres created overlapping a fixed mesh beyond ``tolerance``, a fraction of
+    the sphere's radius, and warn for a moving mesh (at its pose at t = 0); the overlap is
+    that of the contact law's geometry.
+
+    A moving mesh only warns: a tool may be started cut into a bed on purpose (the GPU
+    benchmark's rotary blade, ``benchmarks/gpu_bench.py``); a fixed one never moves out.
+    """
+    from soilbin.dem.kinematics import KinematicsFixed
     from soilbin.dem.meshes import mesh_grid_candidates, sphere_mesh_contacts
 
     for k, mesh_body in enumerate(meshes):
@@ -723,8 +730,12 @@ def _check_initial_mesh_overlaps(position, radius, meshes, tolerance) -> None:
                 ratio = float(contacts.overlaps.max()) / radius[i]
                 if ratio > worst_ratio:
                     worst, worst_ratio = int(i), ratio
-        if worst >= 0:
-            raise InputError(
-                f"sphere {worst} overlaps mesh {k} ('{mesh_body.mesh.name}') by "
-                f"{worst_ratio * 100:.3g} % of its radius at the start (allowed: "
-                f"{tolerance * 100:.3g} %)")
+        if worst < 0:
+            continue
+        message = (f"sphere {worst} overlaps mesh {k} ('{mesh_body.mesh.name}') by "
+                   f"{worst_ratio * 100:.3g} % of its radius at the start (allowed: "
+                   f"{tolerance * 100:.3g} %)")
+        if isinstance(mesh_body.kinematics, KinematicsFixed):
+            raise InputError(message)
+        warnings.warn(f"{message}: the moving mesh starts cut into spheres, which it will "
+                      "fling out", stacklevel=3)
