@@ -174,3 +174,26 @@ def test_new_starts_afresh_even_when_the_campaign_is_unchanged(write_campaign, c
     previous = list(out.glob("previous-*"))
     assert len(previous) == 1 and (previous[0] / "campaign.sqlite").exists()
     assert summary["runs"] == {"done": 16, "failed": 1}  # every run done again
+
+
+def test_too_few_finished_runs_name_the_way_out_and_retry_failed_takes_it(
+        write_campaign, campaign_text, tmp_path):
+    from soilbin.errors import InputError
+
+    # 8 of 17 points fail once, no retries: 9 finished runs, the quadratic model needs 10
+    campaign = load_campaign(write_campaign(campaign_text(
+        fail_first_attempt="[1, 2, 3, 4, 5, 6, 7, 8]", extra="retries = 0")))
+    out = tmp_path / "c"
+    with pytest.raises(InputError, match=r"only 9 of 17 design runs finished") as info:
+        run_campaign(campaign, out_dir=out, workers=1, progress=False, report=False)
+    assert str(info.value).endswith(
+        "; once the cause is fixed (e.g. a larger timeout_s, or a runner now importable), "
+        "run again with --retry-failed to redo the failed runs, or with --new to start "
+        "afresh")
+    with pytest.raises(InputError, match="retry_failed with new"):
+        run_campaign(campaign, out_dir=out, workers=1, progress=False, report=False,
+                     retry_failed=True, new=True)
+    summary = run_campaign(campaign, out_dir=out, workers=1, progress=False, report=False,
+                           retry_failed=True)
+    assert summary["requeued"] == 8
+    assert summary["runs"] == {"done": 17 + 2, "failed": 8}  # + 2 verification repeats

@@ -195,7 +195,10 @@ def analyze_test(store: CampaignStore, campaign: CampaignSpec, test: VirtualTest
         first = failed[0]["error"].splitlines()[0] if failed else "none"
         raise InputError(f"test '{test.key}': only {len(used)} of {len(table)} design runs "
                          f"finished ({len(failed)} failed; first diagnostic: {first}); a "
-                         f"quadratic model in {k} factors needs at least {needed}")
+                         f"quadratic model in {k} factors needs at least {needed}; once "
+                         "the cause is fixed (e.g. a larger timeout_s, or a runner now "
+                         "importable), run again with --retry-failed to redo the failed "
+                         "runs, or with --new to start afresh")
     coded = np.array([[r["coded"][n] for n in names] for r in used], dtype=float)
     response = np.array([r["response"] for r in used], dtype=float)
     name = response_key(test)

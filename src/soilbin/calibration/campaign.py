@@ -25,6 +25,7 @@ from soilbin.calibration.spec import (
     run_config_base,
 )
 from soilbin.calibration.store import CampaignStore, derive_seed, run_key
+from soilbin.errors import InputError
 
 
 def campaign_toml_text(campaign: CampaignSpec) -> str:
@@ -79,8 +80,8 @@ def design_rows(campaign: CampaignSpec, test: VirtualTestSpec) -> list[dict]:
 def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str | Path = ".",
                  executor: Literal["local", "dask"] = "local", workers: int | None = None,
                  scheduler: str | None = None, dask_processes: bool = True,
-                 new: bool = False, progress: bool = True, report: bool = True,
-                 stop_after_design: bool = False) -> dict:
+                 new: bool = False, retry_failed: bool = False, progress: bool = True,
+                 report: bool = True, stop_after_design: bool = False) -> dict:
     """Run (or resume) a campaign and return its summary.
 
     Parameters
@@ -94,7 +95,12 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
     executor, workers, scheduler, dask_processes
         See :func:`soilbin.calibration.executor.execute_runs`.
     new : bool
-        Start a new campaign if ``out_dir`` holds one with another fingerprint.
+        Start a new campaign: one the folder holds (changed or not) is moved to
+        ``previous-<time>/`` and every run is done again.
+    retry_failed : bool
+        Give every run whose attempts all failed a new round before running
+        (:func:`soilbin.calibration.executor.requeue_failed`: one new attempt with a new
+        seed, and ``retries`` retries of it); finished runs are kept. Not with ``new``.
     progress : bool
         Progress bars on stderr.
     report : bool
@@ -111,19 +117,22 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
         ``on_boundary`` (per test), ``reachability`` (per test: ``pair``,
         ``target_reachable``, ``target_deg``, ``best_predicted_deg`` [deg], ``note``),
         ``warnings`` (per test: model warnings), ``report`` (path or None), ``campaign_dir``,
-        ``exported`` (paths), ``runs`` (counts per status).
+        ``exported`` (paths), ``runs`` (counts per status), ``requeued`` (runs that
+        ``retry_failed`` queued again; None without it).
 
     Raises
     ------
     InputError
-        A campaign folder holding another campaign (without ``new``), unreadable target
-        photos, or too few finished runs to fit a model.
+        A campaign folder holding another campaign (without ``new``), ``retry_failed``
+        with ``new``, unreadable target photos, or too few finished runs to fit a model.
     """
     from soilbin.calibration.analysis import analyze_test
-    from soilbin.calibration.executor import execute_runs
+    from soilbin.calibration.executor import execute_runs, requeue_failed
     from soilbin.calibration.export import write_calibrated
     from soilbin.calibration.verification_runs import verification_rows, verification_stats
 
+    if retry_failed and new:
+        raise InputError("retry_failed with new: new does every run again; give one of them")
     out_dir = Path(out_dir)
     # every design first: one the DoE refuses (a Box-Behnken of 2 factors) must leave no
     # campaign folder behind, whose fingerprint would then refuse the corrected campaign
@@ -132,6 +141,9 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
                                campaign_text=campaign_toml_text(campaign),
                                fingerprint_data=fingerprint_data(campaign), new=new)
     try:
+        requeued = None
+        if retry_failed:
+            requeued = requeue_failed(store, retries=campaign.retries, base_seed=campaign.seed)
         # the campaign as run now: a resumed campaign may carry a new name or target (they
         # leave the runs valid), and the report and `soilbin report` read this file
         text = campaign_toml_text(campaign)
@@ -149,7 +161,8 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
                        "progress": progress}
         execute_runs(store, label="design runs", **run_options)
         if stop_after_design:
-            return {"campaign_dir": str(out_dir), "runs": store.counts()}
+            return {"campaign_dir": str(out_dir), "runs": store.counts(),
+                    "requeued": requeued}
         analyses = {t.key: analyze_test(store, campaign, t, target=targets[t.key])
                     for t in campaign.test}
         for t in campaign.test:
@@ -202,6 +215,7 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
                 "warnings": {k: a.warnings for k, a in analyses.items()},
                 "report": None if report_path is None else str(report_path),
                 "exported": {k: str(v) for k, v in exported.items()},
-                "campaign_dir": str(out_dir), "runs": store.counts()}
+                "campaign_dir": str(out_dir), "runs": store.counts(),
+                "requeued": requeued}
     finally:
         store.close()

@@ -91,11 +91,9 @@ def _calibrate(args: argparse.Namespace) -> int:
                          "which a campaign rewrites; keep the campaign file outside --out "
                          "(or name it differently)")
     executor = "dask" if args.scheduler else args.executor
-    if args.retry_failed:
-        if args.new:
-            raise InputError("--retry-failed with --new: --new does every run again; give "
-                             "one of them")
-        _requeue_failed(campaign, out)
+    if args.retry_failed and args.new:  # run_campaign refuses it too; this names the flags
+        raise InputError("--retry-failed with --new: --new does every run again; give one "
+                         "of them")
     if executor == "dask":
         from soilbin.calibration.executor import dask_timeout_note
         print(f"soilbin calibrate: warning: {dask_timeout_note(campaign.timeout_s)}",
@@ -104,7 +102,11 @@ def _calibrate(args: argparse.Namespace) -> int:
         warnings.simplefilter("ignore")
         summary = run_campaign(campaign, out_dir=out, base_dir=base_dir, executor=executor,
                                workers=args.workers, scheduler=args.scheduler, new=args.new,
+                               retry_failed=args.retry_failed,
                                progress=not args.no_progress, report=not args.no_report)
+    if summary["requeued"] is not None:
+        print(f"soilbin calibrate: {summary['requeued']} failed run(s) queued again",
+              file=sys.stderr)
     if args.json:
         from soilbin.strict_json import json_text
 
@@ -144,23 +146,6 @@ def _calibrate(args: argparse.Namespace) -> int:
     print(f"calibrated parameters: {summary['exported']['toml']}")
     print(f"report: {summary['report']}")
     return 0
-
-
-def _requeue_failed(campaign, out) -> None:
-    """``--retry-failed``: queue the failed runs of the campaign folder ``out`` again."""
-    from soilbin.calibration.executor import requeue_failed
-    from soilbin.calibration.spec import fingerprint, fingerprint_data
-    from soilbin.calibration.store import DATABASE_NAME, CampaignStore
-
-    if not (out / DATABASE_NAME).exists():
-        return  # a new campaign: nothing has failed yet
-    store = CampaignStore.open(out, fingerprint=fingerprint(campaign),
-                               fingerprint_data=fingerprint_data(campaign))
-    try:
-        count = requeue_failed(store, retries=campaign.retries, base_seed=campaign.seed)
-    finally:
-        store.close()
-    print(f"soilbin calibrate: {count} failed run(s) queued again", file=sys.stderr)
 
 
 def _report(args: argparse.Namespace) -> int:

@@ -11,7 +11,11 @@ A virtual test is a name bound to a *runner*: a picklable top-level function
 ``parameters``
     ``{"restitution": e, "rolling_friction": mu_r, "static_friction": mu_s}`` of that pair.
 ``seed``, ``attempt``
-    Random seed of this run [-] and the attempt number (0 first, 1 the retry).
+    Random seed of this run [-] and the attempt number (0 first, then its retries).
+``last_attempt`` (optional)
+    The last attempt number of the round that ``--retry-failed`` gave a failed run
+    (:func:`~soilbin.calibration.executor.requeue_failed`); absent, it is the campaign's
+    ``retries``.
 ``scale``, ``particle_count``
     Size preset and optional explicit particle count.
 ``materials``, ``mix``
@@ -93,8 +97,11 @@ REGISTRY: dict[str, VirtualTest] = {}
 def register_virtual_test(test: VirtualTest) -> None:
     """Add (or replace) a virtual test in :data:`REGISTRY`.
 
-    The runner must be importable by name in every worker (a module of an installed
-    package), since worker processes and Dask workers resolve it themselves.
+    Registering in the campaign's process is enough: each run carries its registration to
+    the workers (local processes and Dask), which register it there. The runner must be a
+    module-level function, named ``"module:function"``, in a module that the workers can
+    import (an installed package, or a folder on their ``sys.path``), since each worker
+    resolves it itself.
     """
     from soilbin.calibration.spec import TEST_ID_RULE, is_test_id
 
