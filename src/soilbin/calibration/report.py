@@ -280,7 +280,7 @@ def report_from_folder(campaign_dir: str | Path) -> Path:
     """
     from soilbin.calibration.analysis import analyze_test
     from soilbin.calibration.spec import fingerprint, fingerprint_data, load_campaign
-    from soilbin.calibration.store import CampaignStore, _changed_sections
+    from soilbin.calibration.store import CampaignStore, changed_sections
     from soilbin.calibration.verification_runs import verification_stats
     from soilbin.errors import InputError
     from soilbin.outdir import prepare_output_dir
@@ -293,7 +293,7 @@ def report_from_folder(campaign_dir: str | Path) -> Path:
         stored = store.meta("fingerprint")
         if stored is not None and stored != fingerprint(campaign):
             # the report would show the edited levels beside runs made at the old ones
-            changed = _changed_sections(store.meta("fingerprint_data"),
+            changed = changed_sections(store.meta("fingerprint_data"),
                                         fingerprint_data(campaign))
             raise InputError(
                 f"{directory / 'campaign.toml'}: does not match the campaign whose runs "

@@ -173,7 +173,7 @@ class CampaignStore:
             stored = _meta(db, "fingerprint")
             if new or (stored is not None and stored != fingerprint):
                 if not new:
-                    changed = _changed_sections(_meta(db, "fingerprint_data"),
+                    changed = changed_sections(_meta(db, "fingerprint_data"),
                                                 fingerprint_data)
                     db.close()
                     raise InputError(
@@ -420,8 +420,9 @@ def _meta(db: sqlite3.Connection, key: str) -> str | None:
     return None if row is None else row[0]
 
 
-def _changed_sections(stored: str | None, current: dict | None) -> str:
-    """Names of the fingerprint sections that differ, for the refusal message."""
+def changed_sections(stored: str | None, current: dict | None) -> str:
+    """Names of the fingerprint sections that differ (stored JSON vs current data), for
+    the refusal messages of a resume and of ``soilbin report``."""
     if not stored or current is None:
         return "unknown"
     old = json.loads(stored)
