@@ -325,10 +325,13 @@ def test_a_state_of_other_laws_is_refused_with_its_history_width():
         SolverDEM(other, dt=1.25e-4, skin=0.0025, threads=1).step(state)
 
 
-def test_solver_with_a_wider_skin_rebuilds_the_list_it_is_given():
+@pytest.mark.parametrize("restart", [False, True])
+def test_solver_with_a_wider_skin_rebuilds_the_list_it_is_given(restart, tmp_path):
     """A state whose list was built with a narrow skin (a first solver, a loaded restart)
     run by a solver with a wider skin: the list is rebuilt with the wider skin, so two
     approaching spheres still find each other and rebound (before: passed through)."""
+    from soilbin.dem.restart import state_load, state_save
+
     b = _one_sphere_builder(gravity=(0.0, 0.0, 0.0))
     b.add_spheres(positions=[[0, 0, 0], [0.013, 0, 0]], radii=0.005, material="soil",
                   velocities=[[1, 0, 0], [-1, 0, 0]])
@@ -336,6 +339,10 @@ def test_solver_with_a_wider_skin_rebuilds_the_list_it_is_given():
     first = SolverDEM(model)  # default skin: 2.5 mm, the 3 mm gap is not in the list
     first.step(state)
     assert state.neighbors.count[0] == 0
+    if restart:
+        state_save(tmp_path / "narrow.npz", model, state)
+        state, _ = state_load(tmp_path / "narrow.npz", model)
+        assert state.neighbors.skin == first.skin
     wide = SolverDEM(model, skin=0.02, dt=first.dt)
     wide.run(state, steps=int(0.006 / first.dt))
     assert state.neighbors.skin == 0.02
