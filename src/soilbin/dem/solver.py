@@ -86,10 +86,12 @@ class SolverDEM:
     integrator : {"verlet", "euler"}
         Velocity Verlet (default) or semi-implicit Euler.
     skin : float, optional
-        Verlet skin [m]. Default: half the smallest radius.
+        Verlet skin [m], finite and > 0. Default: half the smallest radius. A state whose
+        list was built with another skin (a loaded restart) gets a list of this skin at
+        its first step, contact history kept.
     speed_limit : float, optional
-        A particle faster than this stops the run as a blow-up [m/s]. Default: ten times
-        the free-fall speed across the domain, and at least 50 m/s.
+        A particle faster than this stops the run as a blow-up [m/s], > 0. Default: ten
+        times the free-fall speed across the domain, and at least 50 m/s.
     threads : int, optional
         Numba threads (default: all cores).
     """
@@ -314,14 +316,14 @@ class SolverDEM:
         state : DemState
             The state to advance.
         steps : int
-            Number of steps.
+            Number of steps, a whole number >= 0.
         callback : callable, optional
             Called as ``callback(state)`` every ``callback_every`` steps, with v(t). One
             with a true ``reads_only_mesh_loads`` attribute (as on the GPU) promises to
             read only ``state.time``, ``state.step`` and ``state.meshes.loads()``, and
             may see the velocities half a kick early.
         callback_every : int
-            Steps between callbacks (0: never).
+            Steps between callbacks, >= 0 (0: never).
         progress : bool
             Show a progress bar with an ETA.
         description : str
