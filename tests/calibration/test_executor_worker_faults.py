@@ -143,12 +143,19 @@ def test_retry_failed_redoes_runs_whose_attempts_all_failed(write_campaign, camp
     started = {r["run_key"]: r["started_at"] for r in store.runs(status="done")}
     assert [r["run_key"] for r in store.runs(status="failed")] == ["design/repose/p003/r00/a0"]
     store.close()
-    capsys.readouterr()
+    # 16 design + 2 verification runs finished; the failed run is one run, one attempt
+    assert "runs: 18 done, 1 failed\n" in capsys.readouterr().out
 
     assert main(cmd + ["--retry-failed"]) == 0
-    assert "1 failed run(s) queued again" in capsys.readouterr().err
+    captured = capsys.readouterr()
+    assert "1 failed run(s) queued again" in captured.err
+    # the retried run finished: no failed run is left, but its failed attempt is counted
+    # (17 design runs, 2 + 2 verification runs at the old and the new parameters)
+    assert "runs: 21 done; 1 failed attempt in all\n" in captured.out
     store = CampaignStore.open(out)
     try:
+        assert store.run_counts() == {"done": 21}
+        assert store.counts() == {"done": 21, "failed": 1}
         retry = [r for r in store.runs() if r["run_key"] == "design/repose/p003/r00/a1"]
         assert len(retry) == 1 and retry[0]["status"] == "done"
         assert retry[0]["config"]["last_attempt"] == 1  # a fresh round: 1 + retries (0)

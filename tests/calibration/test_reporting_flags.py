@@ -131,12 +131,17 @@ def test_json_text_writes_null_for_non_finite_numbers():
 
 
 def test_run_counts_are_words(flagged):
-    from soilbin.calibration.store import counts_text
+    from soilbin.calibration.store import counts_text, runs_text
 
     folder, stdout = flagged
     assert counts_text({"done": 34, "failed": 2}) == "34 done, 2 failed"
     assert counts_text({"pending": 1, "done": 3, "failed": 0}) == "3 done, 1 pending"
     assert counts_text({}) == "no runs"
+    # runs by their last attempt, then the failed attempts when some were retried
+    assert runs_text({"done": 34, "failed": 1}, {"done": 34, "failed": 4}) == (
+        "34 done, 1 failed; 4 failed attempts in all")
+    assert runs_text({"done": 34, "failed": 2}, {"done": 34, "failed": 2}) == (
+        "34 done, 2 failed")
     # 2 tests x (17 design + 2 verification runs)
     assert stdout.splitlines()[0].endswith("runs: 38 done")
     page = (folder / "report" / "report.html").read_text(encoding="utf-8")

@@ -117,8 +117,10 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
         ``on_boundary`` (per test), ``reachability`` (per test: ``pair``,
         ``target_reachable``, ``target_deg``, ``best_predicted_deg`` [deg], ``note``),
         ``warnings`` (per test: model warnings), ``report`` (path or None), ``campaign_dir``,
-        ``exported`` (paths), ``runs`` (counts per status), ``requeued`` (runs that
-        ``retry_failed`` queued again; None without it).
+        ``exported`` (paths), ``runs`` (counts per status, one per attempt),
+        ``run_counts`` (counts per run by its last attempt,
+        :meth:`~soilbin.calibration.store.CampaignStore.run_counts`), ``requeued`` (runs
+        that ``retry_failed`` queued again; None without it).
 
     Raises
     ------
@@ -162,7 +164,7 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
         execute_runs(store, label="design runs", **run_options)
         if stop_after_design:
             return {"campaign_dir": str(out_dir), "runs": store.counts(),
-                    "requeued": requeued}
+                    "run_counts": store.run_counts(), "requeued": requeued}
         analyses = {t.key: analyze_test(store, campaign, t, target=targets[t.key])
                     for t in campaign.test}
         for t in campaign.test:
@@ -216,6 +218,6 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
                 "report": None if report_path is None else str(report_path),
                 "exported": {k: str(v) for k, v in exported.items()},
                 "campaign_dir": str(out_dir), "runs": store.counts(),
-                "requeued": requeued}
+                "run_counts": store.run_counts(), "requeued": requeued}
     finally:
         store.close()

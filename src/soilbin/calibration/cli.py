@@ -121,8 +121,9 @@ def _calibrate(args: argparse.Namespace) -> int:
             "report": summary["report"], "calibrated_toml": summary["exported"]["toml"],
             "campaign_dir": summary["campaign_dir"], "runs": summary["runs"]}, indent=2))
         return 0
-    from soilbin.calibration.store import counts_text
-    print(f"campaign folder: {summary['campaign_dir']}  runs: {counts_text(summary['runs'])}")
+    from soilbin.calibration.store import runs_text
+    print(f"campaign folder: {summary['campaign_dir']}  runs: "
+          f"{runs_text(summary['run_counts'], summary['runs'])}")
     for pair, values in summary["calibrated"].items():
         print(f"{pair}: " + ", ".join(f"{k} = {v:.4g}" for k, v in values.items()))
     for key, v in summary["verification"].items():

@@ -128,17 +128,18 @@ def write_report(campaign_dir: str | Path, *, campaign, store, analyses: dict,
     from soilbin import __version__
     from soilbin.calibration.analysis import design_table
     from soilbin.calibration.spec import fingerprint
-    from soilbin.calibration.store import counts_text
+    from soilbin.calibration.store import runs_text
     from soilbin.doe import plots
 
     directory = Path(campaign_dir)
     figures = directory / "report" / "figures"
     figures.mkdir(parents=True, exist_ok=True)
+    runs = runs_text(store.run_counts(), store.counts())
     parts = [f"<h1>Calibration report: {html.escape(campaign.name)}</h1>",
              f"<p class='note'>soilbin {__version__}, written "
              f"{time.strftime('%Y-%m-%d %H:%M:%S')}, campaign fingerprint "
              f"{fingerprint(campaign)[:16]}, scale {campaign.scale}, base seed "
-             f"{campaign.seed}. Runs: {html.escape(counts_text(store.counts()))}.</p>"]
+             f"{campaign.seed}. Runs: {html.escape(runs)}.</p>"]
     doubles = sorted({t.test for t in campaign.test if t.test == "analytic_standin"})
     if doubles:
         parts.append("<p class='warn'>This campaign used the analytic stand-in, a TEST "

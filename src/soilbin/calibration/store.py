@@ -280,9 +280,22 @@ class CampaignStore:
                  outcome.get("artifacts"), key))
 
     def counts(self) -> dict[str, int]:
-        """Number of runs per status."""
+        """Number of rows (run attempts) per status."""
         cur = self._db.execute("SELECT status, COUNT(*) FROM runs GROUP BY status")
         return {s: n for s, n in cur.fetchall()}
+
+    def run_counts(self) -> dict[str, int]:
+        """Number of runs (a design point's repeat or a verification repeat, over all its
+        attempts) per the status of its last attempt: ``failed`` when every attempt failed
+        (a finished attempt is always a run's last)."""
+        last: dict[str, str] = {}
+        # insertion order: a later attempt is stored after its failure
+        for key, status in self._db.execute("SELECT run_key, status FROM runs ORDER BY id"):
+            last[key.rsplit("/", 1)[0]] = status
+        counts: dict[str, int] = {}
+        for status in last.values():
+            counts[status] = counts.get(status, 0) + 1
+        return counts
 
 
 STATUS_ORDER = ("done", "failed", "running", "pending")
@@ -298,6 +311,17 @@ def counts_text(counts: dict[str, int]) -> str:
     order = [s for s in STATUS_ORDER if s in counts] + sorted(set(counts) - set(STATUS_ORDER))
     parts = [f"{int(counts[s])} {s}" for s in order if counts[s]]
     return ", ".join(parts) if parts else "no runs"
+
+
+def runs_text(runs: dict[str, int], attempts: dict[str, int]) -> str:
+    """Runs by their last attempt (:meth:`CampaignStore.run_counts`) as words, then, when
+    some failed attempts were retried, the failed attempts in all (``attempts``:
+    :meth:`CampaignStore.counts`): ``"34 done, 1 failed; 4 failed attempts in all"``."""
+    text = counts_text(runs)
+    failed = int(attempts.get("failed", 0))
+    if failed > int(runs.get("failed", 0)):
+        text += f"; {failed} failed attempt{'' if failed == 1 else 's'} in all"
+    return text
 
 
 LOCK_WAIT_S = 60.0
