@@ -206,3 +206,50 @@ def test_cuda_mesh_load_recorder_gets_the_loads_without_the_state(tmp_path):
     assert np.any(got["cpu_loads"] != 0.0)
     # recording does not change the run (no state copied back and forth for it)
     np.testing.assert_array_equal(got["cuda_position"], got["cuda_plain_position"])
+
+
+@needs_simulator
+def test_cuda_solver_with_a_wider_skin_rebuilds_a_loaded_list_and_checks_run_arguments(
+        tmp_path):
+    """A restart whose list was built with a narrow skin, run on the GPU with a wider
+    skin: the host list is rebuilt with the wider skin before it is uploaded, so two
+    approaching spheres still find each other and rebound (before: the narrow list went
+    to the device, whose rebuild test uses the wider skin, and they passed through).
+    ``run`` refuses the arguments SolverDEM.run refuses, with its messages."""
+    code = ("from soilbin.dem.model import DemModelBuilder\n"
+            "from soilbin.materials import ContactPair, Material\n"
+            "from soilbin.dem.restart import state_load, state_save\n"
+            "from soilbin.dem.solver_cuda import SolverDEMCuda\n"
+            "from soilbin.errors import InputError\n"
+            "b = DemModelBuilder(gravity=(0.0, 0.0, 0.0))\n"
+            "b.add_material(Material(name='soil', density=1250.0, youngs_modulus=1e7,\n"
+            "                        poisson_ratio=0.3))\n"
+            "b.set_contact_pair('soil', 'soil', ContactPair(restitution=0.5,\n"
+            "                                               static_friction=0.5))\n"
+            "b.add_spheres(positions=[[0, 0, 0], [0.013, 0, 0]], radii=0.005,\n"
+            "              material='soil', velocities=[[1, 0, 0], [-1, 0, 0]])\n"
+            "model, state = b.finalize()\n"
+            "first = SolverDEMCuda(model)  # skin 2.5 mm: the 3 mm gap is not in the list\n"
+            "first.step(state)\n"
+            "print('NARROW', int(state.neighbors.count[0]), state.neighbors.skin)\n"
+            f"path = state_save({str(tmp_path / 'narrow.npz')!r}, model, state)\n"
+            "state, _ = state_load(path, model)\n"
+            "SolverDEMCuda(model, skin=0.02, dt=first.dt).run(\n"
+            "    state, steps=int(0.006 / first.dt), callback_every=0)\n"
+            "v, x = state.velocity[:, 0], state.position[:, 0]\n"
+            "print('SKIN', state.neighbors.skin)\n"
+            "print('REBOUND' if v[0] < 0 < v[1] and x[0] < x[1] else 'PASSED', v, x)\n"
+            "for kwargs in ({'steps': 2.5}, {'steps': -1}, {'steps': 1, 'callback_every': -1}):\n"
+            "    try:\n"
+            "        first.run(state, **kwargs)\n"
+            "    except InputError as err:\n"
+            "        print('REFUSED', err)\n")
+    proc = subprocess.run([sys.executable, "-c", code], env=_simulator_env(),
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "NARROW 0 0.0025" in proc.stdout, proc.stdout
+    assert "SKIN 0.02" in proc.stdout, proc.stdout
+    assert "REBOUND" in proc.stdout, proc.stdout
+    assert "REFUSED steps = 2.5: must be a whole number >= 0" in proc.stdout, proc.stdout
+    assert "REFUSED steps = -1: must be a whole number >= 0" in proc.stdout, proc.stdout
+    assert "REFUSED callback_every = -1: must be >= 0 steps (0: never)" in proc.stdout

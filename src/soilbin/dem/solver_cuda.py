@@ -44,6 +44,16 @@ SIMULATOR_BLOCKS = 2
 SIMULATOR_THREADS = 32
 
 
+def check_run_arguments(steps, callback_every) -> None:
+    """Refuse a ``run`` of ``steps`` that is no whole number >= 0, or a negative
+    ``callback_every``, with the messages of :meth:`SolverDEM.run`."""
+    if not isinstance(steps, (int, np.integer)) or steps < 0:
+        raise InputError(f"steps = {steps!r}: must be a whole number >= 0")
+    if callback_every < 0:
+        raise InputError(f"callback_every = {callback_every}: must be >= 0 steps "
+                         "(0: never)")
+
+
 def cuda_available() -> bool:
     """Whether numba-cuda can run kernels here: a CUDA GPU with a working driver, or
     Numba's CUDA simulator (only when ``NUMBA_ENABLE_CUDASIM=1`` was set before Numba
@@ -210,9 +220,11 @@ class SolverDEMCuda:
     integrator : {"verlet", "euler"}
         Velocity Verlet (default) or semi-implicit Euler.
     skin : float, optional
-        Verlet skin [m]. Default: half the smallest radius.
+        Verlet skin [m], finite and > 0. Default: half the smallest radius. A state whose
+        list was built with another skin (a loaded restart, another solver) gets a list
+        of this skin at the start of its run, contact history kept.
     speed_limit : float, optional
-        A particle faster than this stops the run as a blow-up [m/s]. Default as
+        A particle faster than this stops the run as a blow-up [m/s], > 0. Default as
         :class:`~soilbin.dem.solver.SolverDEM`.
     check_every : int
         Steps between reads of the device health flags (blow-up, list overflow).
@@ -297,6 +309,12 @@ class SolverDEMCuda:
             empty = NeighborList.empty(m.particle_count, initial_slots(m.radius, self.skin),
                                        self.skin, width=history_width(m))
             state.neighbors = rebuild(state.position, m.radius, empty, body=m.body)
+        elif state.neighbors.skin != self.skin:
+            # a list built with another skin (a loaded state, another solver): the device
+            # rebuild test uses this solver's skin, so the list must reach as far
+            # (history kept; as SolverDEM does)
+            state.neighbors = rebuild(state.position, m.radius, state.neighbors, body=m.body,
+                                      skin=self.skin)
         if m.mesh_count and state.meshes is None:
             from soilbin.dem.geometry import MeshContactSet
 
@@ -613,7 +631,7 @@ class SolverDEMCuda:
         state : DemState
             The state to advance; copied to the device at the start and back at the end.
         steps : int
-            Number of steps.
+            Number of steps, a whole number >= 0.
         callback : callable, optional
             Called as ``callback(state)`` every ``callback_every`` steps, with the state
             copied back from the device. Changes it makes to positions, velocities,
@@ -624,14 +642,13 @@ class SolverDEMCuda:
             ``state.meshes.loads()``: then only the mesh loads are copied back for it
             (6 numbers per mesh instead of the whole state).
         callback_every : int
-            Steps between callbacks (0: never).
+            Steps between callbacks, >= 0 (0: never).
         progress : bool
             Show a progress bar with an ETA.
         description : str
             Label of the progress bar.
         """
-        if steps < 0:
-            raise InputError(f"steps = {steps}: must be >= 0")
+        check_run_arguments(steps, callback_every)
         scene = self._upload(state)
         bar = None
         if progress:
