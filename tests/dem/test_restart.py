@@ -148,3 +148,16 @@ def test_checkpoint_that_is_not_a_state_is_refused(tmp_path):
     partial = checkpoint_save(tmp_path / "partial.npz", arrays=arrays, metadata=meta)
     with pytest.raises(InputError, match=r"not a soilbin DEM state checkpoint \(no state_torque"):
         state_load(partial, model)
+
+
+def test_caller_metadata_is_kept_and_cannot_overwrite_the_state_keys(tmp_path):
+    """A caller's ``metadata`` named like the checkpoint's own keys is refused, naming them
+    (before: merged over them, so metadata={'step': 0} restarted the clock at step 0)."""
+    model, state = _scene()
+    SolverDEM(model).run(state, steps=3)
+    path = state_save(tmp_path / "run.ckpt.npz", model, state, metadata={"label": "a"})
+    assert state_load(path, model)[1]["label"] == "a"
+    with pytest.raises(InputError, match=r"key\(s\) 'step', 'model' are the checkpoint's own"):
+        state_save(tmp_path / "bad.ckpt.npz", model, state,
+                   metadata={"label": "a", "step": 0, "model": {}})
+    assert not (tmp_path / "bad.ckpt.npz").exists()

@@ -86,8 +86,23 @@ def _scene_differences(saved, model) -> list[str]:
                      if digest.get(what) != this["digest"][what]]
 
 
+# metadata keys state_save writes itself (a caller's own of these names is refused)
+_OWN_METADATA = ("time", "step", "forces_current", "model", "neighbor_skin",
+                 "neighbor_builds")
+
+
 def state_save(path: str | Path, model, state: DemState, *, metadata: dict | None = None) -> Path:
-    """Write ``state`` to the checkpoint file ``path`` (atomically); return the path."""
+    """Write ``state`` to the checkpoint file ``path`` (atomically); return the path.
+
+    ``metadata`` (JSON-serialisable) is stored beside the state's own keys and comes
+    back from :func:`state_load`; keys named as those (time, step, forces_current,
+    model, neighbor_skin, neighbor_builds) are refused with an InputError.
+    """
+    clash = [k for k in (metadata or {}) if k in _OWN_METADATA]
+    if clash:
+        raise InputError(f"state_save metadata: key(s) {', '.join(map(repr, clash))} are "
+                         f"the checkpoint's own ({', '.join(_OWN_METADATA)}); use other "
+                         "names")
     arrays = {f"state_{k}": getattr(state, k) for k in _STATE_ARRAYS}
     if state.neighbors is not None:
         arrays.update({f"nbr_{k}": getattr(state.neighbors, k) for k in _NEIGHBOR_ARRAYS})
