@@ -98,3 +98,19 @@ def test_plot_file_names_stay_in_the_plots_folder(tmp_path):
     assert "torque_power_diagnostics.png" in names["slash"]
     assert plots.plot_file_name("torque/power", "target_set") == "torque_power_target_set.png"
     assert plots.plot_file_name("..", "A B") == "__A_B.png"
+
+
+def test_plot_file_names_follow_the_one_ascii_rule_without_numba():
+    """One file-safe rule (soilbin.paths.file_safe_name) for the DOE pictures and the VTK
+    series, ASCII only (before: the pictures kept non-ASCII letters, the VTK files did not),
+    importable without numba."""
+    import subprocess
+
+    from soilbin.paths import file_safe_name
+
+    assert plots.plot_file_name("Zähne/Drehmoment", "A") == "Z_hne_Drehmoment_A.png"
+    assert file_safe_name("Zähne/Drehmoment") == "Z_hne_Drehmoment"
+    assert file_safe_name("") == "" and plots.plot_file_name("", "B") == "__B.png"
+    code = "import sys, soilbin.doe.plots; print('numba' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.stdout.strip() == "False", out.stdout + out.stderr

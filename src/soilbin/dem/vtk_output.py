@@ -16,7 +16,6 @@ Use :class:`VtkSeries` during a run::
 
 from __future__ import annotations
 
-import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -26,6 +25,7 @@ import numpy as np
 from soilbin.atomic import write_atomic, write_text_atomic
 from soilbin.dem.meshes import TriangleMesh
 from soilbin.errors import InputError
+from soilbin.paths import file_safe_name
 
 
 def _check_field(name: str, values: np.ndarray, count: int) -> np.ndarray:
@@ -260,13 +260,6 @@ class VtkSeries:
                               translation=translation, cell_fields=cell_fields)
         self.collection.add(time=time, file=path.name)
         return path
-
-
-def file_safe_name(name: str) -> str:
-    """``name`` as a file name: each run of characters other than letters, digits, ``.``,
-    ``_`` and ``-`` becomes one ``_``, and leading dots are dropped (no hidden files, no
-    ``..``); empty stays empty."""
-    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).lstrip(".")
 
 
 def _mesh_series_names(names: list[str]) -> list[str]:

@@ -11,7 +11,6 @@ Axes are in actual units when the surface knows its factors, else in coded units
 from __future__ import annotations
 
 import itertools
-import re
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -21,6 +20,7 @@ from soilbin.atomic import write_atomic
 from soilbin.doe.rsm import ResponseSurface
 from soilbin.doe.target_sets import TargetSet
 from soilbin.errors import InputError
+from soilbin.paths import file_safe_name
 
 __all__ = ["plot_diagnostics", "plot_pair", "plot_all_pairs", "plot_target_set",
            "plot_file_name", "save_figure"]
@@ -28,13 +28,12 @@ __all__ = ["plot_diagnostics", "plot_pair", "plot_all_pairs", "plot_target_set",
 
 def plot_file_name(*names: str, suffix: str = ".png") -> str:
     """A file name from response and factor names, e.g. ``Y_A_B.png``, safe to put in a
-    folder: in each name every run of characters other than letters, digits, ``_``, ``.``
-    and ``-`` (path separators, spaces) becomes one ``_`` and leading dots are dropped, so
-    ``"torque/power"`` gives ``torque_power`` and ``"../../evil"`` ``_.._evil``, never a
-    path out of the folder (the rule of :func:`soilbin.dem.vtk_output.file_safe_name`, with
-    non-ASCII letters kept); an empty result is ``_``."""
-    safe = [re.sub(r"[^\w.-]+", "_", name).lstrip(".") or "_" for name in names]
-    return "_".join(safe) + suffix
+    folder: each name made file-safe by :func:`soilbin.paths.file_safe_name` (every run of
+    characters other than ASCII letters, digits, ``_``, ``.`` and ``-`` becomes one ``_``,
+    leading dots dropped), so ``"torque/power"`` gives ``torque_power`` and
+    ``"../../evil"`` ``_.._evil``, never a path out of the folder; an empty result is
+    ``_``."""
+    return "_".join(file_safe_name(name) or "_" for name in names) + suffix
 
 
 def save_figure(figure, path: str | Path) -> Path:
