@@ -4,14 +4,16 @@ Layout of a campaign folder::
 
     campaign.sqlite        the store (WAL mode), one row per run attempt
     campaign.lock          while a campaign runs: held (flock) by its process
-    campaign.toml          the campaign as run (normalised)
+    campaign.toml          the campaign as last run (normalised, suggested starting
+                           ranges written in; checked against the fingerprint)
     runs/<run key>/        artifacts of each finished run (moved in atomically)
     runs/.staging/         artifacts being written (never read)
     analysis/, report/     written by the analysis and the report
 
 Table ``runs``: ``run_key`` (unique: phase/test/point/repeat/attempt), ``phase``
 (``design`` or ``verification``), ``test_id``, ``point`` (standard order, -1 for
-verification), ``repeat``, ``attempt`` (0, then 1 for the retry), ``point_type``,
+verification), ``repeat``, ``attempt`` (0, then 1, 2, ... for the
+``retries`` and any ``--retry-failed`` rounds), ``point_type``,
 ``coded`` and ``parameters`` (JSON), ``seed``, ``status`` (``pending``, ``running``,
 ``done``, ``failed``), ``result`` (JSON), ``response`` [deg], ``error`` (diagnostic),
 ``queued_at``, ``started_at``, ``finished_at`` (Unix time [s]), ``wall_s`` [s],
