@@ -209,3 +209,22 @@ def test_hscm_without_a_yield_strength_is_refused_at_load(tmp_path, loader):
     # the Hertz-Mindlin model needs no yield strength
     assert loader(_write(tmp_path, 'normal_model = "hertz_mindlin"\n' + PLATE_WITHOUT_YIELD)
                   ).plate_material.yield_strength is None
+
+
+def test_the_slip_check_builds_without_an_ignored_rolling_friction_warning():
+    """rolling_model 'none' with the soil-soil default's rolling_friction 0.078 warned at
+    every build of the verification's scene; its pairs now say 0 (the run is unchanged:
+    the value was ignored)."""
+    import warnings
+
+    from soilbin.labtests.scene import SOIL_MATERIAL_NAME, scene_builder
+    from soilbin.labtests.verification import slip_single_sphere_config
+
+    config = slip_single_sphere_config()
+    assert config.soil_soil.rolling_friction == config.soil_plate.rolling_friction == 0.0
+    builder = scene_builder(config)
+    builder.add_spheres(positions=[[0.0, 0.0, 0.01], [0.0, 0.0, 0.03]], radii=0.003,
+                        material=SOIL_MATERIAL_NAME)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        builder.finalize()

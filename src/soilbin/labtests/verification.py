@@ -34,10 +34,11 @@ SPHERE_RADIUS = 0.006
 
 
 def slip_single_sphere_config(*, mu: float = SLIP_MU, particle_count: int = 12):
-    """The slip configuration of the single-sphere check (Hertz-Mindlin, spheres of 6 mm)."""
+    """The slip configuration of the single-sphere check (Hertz-Mindlin, spheres of 6 mm,
+    no rolling resistance: every pair's rolling_friction is 0)."""
     from soilbin.labtests.config import SlipTestConfig
 
-    return SlipTestConfig.model_validate({
+    config = SlipTestConfig.model_validate({
         "particle_count": particle_count, "normal_model": "hertz_mindlin",
         "rolling_model": "none", "mix": {"templates": ["single"], "fractions": [1.0]},
         "plate_length_mm": 200.0, "plate_width_mm": 150.0, "layer_height_mm": 14.0,
@@ -45,6 +46,10 @@ def slip_single_sphere_config(*, mu: float = SLIP_MU, particle_count: int = 12):
         "slide_threshold_radii": SLIP_THRESHOLD_RADII,
         "soil_plate": {"restitution": 0.5, "static_friction": mu, "rolling_friction": 0.0},
         "settle": {"hold_time": 0.2, "check_interval": 0.05, "max_time": 3.0}})
+    # the soil-soil default's rolling_friction would be ignored (rolling_model "none")
+    # and warned about; 0 says so without changing the run
+    return config.model_copy(update={
+        "soil_soil": config.soil_soil.model_copy(update={"rolling_friction": 0.0})})
 
 
 def slip_expected_delay(*, mu: float, tilt_speed: float, threshold: float,
