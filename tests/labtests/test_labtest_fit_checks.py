@@ -189,3 +189,23 @@ def test_the_funnel_warning_reaches_the_cli_before_the_run_and_the_result(
     result = repose_module.run_repose_test(load_repose_config(FUNNEL_EXAMPLE).model_copy(
         update={"particle_count": 12000}))
     assert "may reach the funnel outlet" in result.message
+
+
+@pytest.mark.parametrize("diameter_mm", [180.0, 350.0, 600.0, 2000.0])
+def test_the_repose_fill_keeps_clear_of_the_cylinder_facets_at_any_size(monkeypatch,
+                                                                        diameter_mm):
+    """The 48 flat facets lie R (1 - cos(pi/48)) inside the circle through the vertices
+    (0.64 mm at 600 mm): a fill FILL_GAP = 0.5 mm inside that circle started cut by them
+    once the diameter passed ~467 mm (refused as a sphere-mesh overlap). The fill region
+    stays FACET_GAP inside the facets, and FILL_GAP inside the circle below 350 mm, as
+    before (the default, tiny and full scenes fill as they did)."""
+    regions = []
+    monkeypatch.setattr(repose_module, "scene_fill",
+                        lambda config, *, region, count: regions.append(region) or "fill")
+    radius = 0.5e-3 * diameter_mm
+    repose_module._fill_column(ReposeTestConfig(scale="tiny"), count=300, radius=radius,
+                               base_z=0.0)
+    facets = radius * np.cos(np.pi / repose_module.WALL_FACETS)
+    assert regions[0].radius <= facets - repose_module.FACET_GAP + 1e-15
+    if diameter_mm <= 350.0:
+        assert regions[0].radius == pytest.approx(radius - repose_module.FILL_GAP, abs=1e-15)

@@ -97,7 +97,17 @@ PLATE_EDGE_FRACTION = 0.95
 plate's edge [-]: the measurement keeps only the particles on the plate."""
 
 FILL_GAP = 5e-4
-"""Gap between the containers' walls and the fill region [m]."""
+"""Gap between the circle through the containers' vertices and the fill region [m]."""
+
+WALL_FACETS = 48
+"""Flat facets around the lifting cylinder, the hopper and the funnel [-]."""
+
+FACET_GAP = 1.25e-4
+"""Least gap between the containers' flat facets and the fill region [m]. A facet's
+middle lies ``R (1 - cos(pi / WALL_FACETS))`` inside the circle of radius R through the
+vertices (0.21 mm at 200 mm diameter, 0.5 mm at 467 mm), so FILL_GAP alone let a large
+cylinder's fill start cut by the facets (refused as a sphere-mesh overlap). Below 350 mm
+diameter FILL_GAP from the circle is the larger gap, and those fills are unchanged."""
 
 STALL_TIME = 1.0
 """A funnel still holding particles while the bed is quiet this long is blocked [s]."""
@@ -143,17 +153,20 @@ def _check_cylinder_fits(config: ReposeTestConfig, *, count: int, radius: float,
 
 
 def _fill_column(config, *, count: int, radius: float, base_z: float):
-    """Fill a column of ``radius`` [m] from ``base_z`` [m]; grow it until all fit."""
+    """Fill a column inside a container of ``radius`` [m] (that of its vertices, with
+    :data:`WALL_FACETS` facets) from ``base_z`` [m]; grow it until all fit."""
     from soilbin.dem.factory import FillRegionCylinder
 
     # at least two particle sizes: a column lower than one particle holds none at all
     size = 2.0 * max(t.bounding_radius for t in scene_templates(config))
     height = max(_column_height(config, count=count, radius=radius), 2.0 * size)
     first = height
+    facets = radius * math.cos(math.pi / WALL_FACETS)  # their distance from the axis
+    outer = min(radius - FILL_GAP, facets - FACET_GAP)
     for _ in range(4):
         try:
             region = FillRegionCylinder(base_centre=(0.0, 0.0, base_z + FILL_GAP),
-                                        radius=radius - FILL_GAP, height=height)
+                                        radius=outer, height=height)
             return scene_fill(config, region=region, count=count), height
         except InputError as exc:
             last = exc
@@ -259,6 +272,7 @@ def _lifting_cylinder(config: ReposeTestConfig, *, progress: bool,
         builder.add_wall_plane(point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0),
                                material=PLATE_MATERIAL_NAME)
         builder.add_wall_mesh(mesh_cylinder(radius=radius, height=cylinder_height,
+                                            segment_count=WALL_FACETS,
                                             name="lifting-cylinder"),
                               material=PLATE_MATERIAL_NAME, motion=motion)
         return builder.finalize()
@@ -338,10 +352,12 @@ def _funnel(config: ReposeTestConfig, *, progress: bool, time_step: float | None
                            material=PLATE_MATERIAL_NAME)
     builder.add_wall_mesh(mesh_frustum(radius_bottom=0.5 * funnel.outlet_diameter,
                                        radius_top=radius, height=funnel.cone_height,
-                                       base_z=funnel.outlet_height, name="funnel"),
+                                       base_z=funnel.outlet_height,
+                                       segment_count=WALL_FACETS, name="funnel"),
                           material=PLATE_MATERIAL_NAME)
     builder.add_wall_mesh(mesh_cylinder(radius=radius, height=column + 0.02, base_z=top_z,
-                                        name="hopper"), material=PLATE_MATERIAL_NAME)
+                                        segment_count=WALL_FACETS, name="hopper"),
+                          material=PLATE_MATERIAL_NAME)
     model, state = builder.finalize()
     solver = scene_solver(model, dt=time_step, device=config.device)
     outlet = funnel.outlet_height
