@@ -192,3 +192,23 @@ def test_bite_length_measured_between_successive_blades(blades_per_side):
     # one full revolution later the same blade crosses z bites further on
     x_rev = crossing_x(2.0 * math.pi)
     assert x_rev - x1 == pytest.approx(blades_per_side * expected, abs=1e-9)
+
+
+@pytest.mark.parametrize("direction", ["forward", "reverse"])
+def test_forward_rotation_is_counter_clockwise_seen_from_the_plus_y_side(direction):
+    # the module docstring: forward looks counter-clockwise from +y (travel to the
+    # viewer's left), clockwise from -y; screen right = view direction x up
+    kin = TillerKinematics(direction=direction)
+    t = np.linspace(0.0, kin.period, 401)
+    p = tip_path(kin, rotary_radius=0.245, axis_start=(0.0, 0.0, 0.0), tip_start_angle=0.0,
+                 times=t)
+    p[:, 0] -= kin.forward_speed_m_per_s * t  # the turning alone, without the travel
+    sign = 1.0 if direction == "forward" else -1.0
+    up = np.array([0.0, 0.0, 1.0])
+    for looking, travel, ccw in (((0.0, -1.0, 0.0), -1.0, sign), ((0.0, 1.0, 0.0), 1.0, -sign)):
+        right = np.cross(looking, up)
+        assert right[0] == travel  # +y side: travel (+x) to the left; -y side: to the right
+        u, w = p @ right, p @ up
+        area = 0.5 * np.sum(u[:-1] * w[1:] - u[1:] * w[:-1])  # > 0: counter-clockwise
+        assert np.sign(area) == ccw and abs(area) == pytest.approx(math.pi * 0.245**2,
+                                                                    rel=1e-3)

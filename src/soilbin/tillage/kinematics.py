@@ -21,9 +21,10 @@ axis) towards ``+z`` (up), is
 
     alpha(t) = alpha_0 - omega t.
 
-Seen from the ``-y`` side (travel to the left of the viewer, ``z`` up) forward rotation
-is counter-clockwise; seen from the ``+y`` side (travel to the right) it is clockwise.
-The study's "counter-clockwise" therefore corresponds to a view with travel to the left.
+Seen from the ``+y`` side (looking towards ``-y``, ``z`` up: travel to the left of the
+viewer) forward rotation is counter-clockwise; seen from the ``-y`` side (travel to the
+right) it is clockwise, like a wheel rolling to the right. The study's
+"counter-clockwise" therefore corresponds to a view with travel to the left.
 
 The path of a point at radius ``R`` is the trochoid (closed form, :func:`tip_path`)::
 
