@@ -121,7 +121,7 @@ def test_estimate_still_refuses_a_bin_too_short(tmp_path, capsys):
     from soilbin.cli import main
 
     scene = _scene(tmp_path, "length_mm = 950.0", "length_mm = 500.0")
-    assert main(["till", str(scene), "--estimate", "--json"]) == 2
+    assert main(["till", str(scene), "--estimate", "--json", "--no-cache"]) == 2
     assert "bin.length_mm = 500.0 mm is too short" in capsys.readouterr().err
 
 

@@ -45,7 +45,8 @@ def test_till_tiny_json(tiny_bin, bin_cache, tmp_path):
 
 
 def test_till_estimate_full_scale():
-    proc = _till(FIELD_SCENE, "--scale", "full", "--estimate", "--json")
+    # --no-cache: a full bin in the user's cache would make settle_steps 0
+    proc = _till(FIELD_SCENE, "--scale", "full", "--estimate", "--json", "--no-cache")
     assert proc.returncode == 0, proc.stderr
     record = json.loads(proc.stdout)
     assert record["blades"] == 40
@@ -60,7 +61,7 @@ def test_till_estimate_full_scale():
 
 def test_till_estimate_refuses_a_rate_that_is_not_positive():
     for rate in ("0", "-1", "nan"):
-        proc = _till(FIELD_SCENE, "--estimate", "--rate", rate)
+        proc = _till(FIELD_SCENE, "--estimate", "--rate", rate, "--no-cache")
         assert proc.returncode == 2, proc.stderr
         assert "--rate" in proc.stderr and "sphere-steps/s" in proc.stderr
         assert "Traceback" not in proc.stderr
@@ -69,9 +70,9 @@ def test_till_estimate_refuses_a_rate_that_is_not_positive():
 def test_till_estimate_text_is_rounded_and_json_exact(capsys):
     from soilbin.cli import main
 
-    assert main(["till", str(FIELD_SCENE), "--estimate"]) == 0
+    assert main(["till", str(FIELD_SCENE), "--estimate", "--no-cache"]) == 0
     rows = dict(line.split(None, 1) for line in capsys.readouterr().out.splitlines())
-    assert main(["till", str(FIELD_SCENE), "--estimate", "--json"]) == 0
+    assert main(["till", str(FIELD_SCENE), "--estimate", "--json", "--no-cache"]) == 0
     exact = json.loads(capsys.readouterr().out)
     assert set(rows) == set(exact)
     for key in ("estimated_wall_h", "estimated_wall_s", "time_step_s", "sphere_steps"):
@@ -87,7 +88,8 @@ def test_till_estimate_device_cuda_without_a_gpu_says_so(capsys):
 
     if cuda_available():
         pytest.skip("a CUDA GPU is present")
-    assert main(["till", str(FIELD_SCENE), "--estimate", "--device", "cuda"]) == 2
+    assert main(["till", str(FIELD_SCENE), "--estimate", "--device", "cuda",
+                 "--no-cache"]) == 2
     out, err = capsys.readouterr()
     assert "no CUDA GPU found" in err and "--device cpu" in err
     assert out == "" and "Traceback" not in err
@@ -157,10 +159,10 @@ def _stl_scene(tmp_path, unit):
 def test_till_estimate_with_an_stl_blade(tmp_path):
     # run from another folder: the STL path is relative to the scene file
     proc = _till(_stl_scene(tmp_path, "mm"), "--scale", "tiny", "--estimate", "--json",
-                 cwd=tmp_path.parent)
+                 "--no-cache", cwd=tmp_path.parent)
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["blades"] == 1
-    proc = _till(_stl_scene(tmp_path, "m"), "--estimate", cwd=tmp_path.parent)
+    proc = _till(_stl_scene(tmp_path, "m"), "--estimate", "--no-cache", cwd=tmp_path.parent)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "blade.stl" in proc.stderr and "set roller.blade_stl_unit = 'mm'" in proc.stderr
 
