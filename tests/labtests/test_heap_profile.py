@@ -143,6 +143,9 @@ def test_wrong_base_height_refused(cone_heap):
     ({"toe_fraction": 1.2}, "toe_fraction"),
     ({"toe_fraction": 0.5, "apex_fraction": 0.5}, "toe_fraction \\+ apex_fraction"),
     ({"bin_width": -1.0}, "bin_width"),
+    # not numbers: an InputError naming the field, not math.isfinite's TypeError
+    ({"toe_fraction": None}, "toe_fraction = None"),
+    ({"apex_fraction": "0.2"}, "apex_fraction = '0.2'"),
 ])
 def test_bad_settings(cone_heap, settings, word):
     centres, radii = cone_heap(angle_deg=35.0, seed=0, interior_count=100)
@@ -159,3 +162,32 @@ def test_bad_arrays():
     with pytest.raises(InputError, match="radii"):
         measure_heap_profile(centres=np.zeros((100, 3)), radii=-np.ones(100), axis=(0, 0),
                              z0=0)
+
+
+def test_spread_is_nan_with_one_fitted_sector(cone_heap):
+    centres, radii = cone_heap(angle_deg=30.0, seed=1)
+    one = measure_heap_profile(centres=centres, radii=radii, axis=(0.0, 0.0), z0=0.0,
+                               sector_count=1)
+    assert one.fitted_sector_count == 1
+    assert math.isfinite(one.angle_deg)
+    assert math.isnan(one.spread_deg)  # no spread over one sector, not 0
+
+
+def test_stray_sphere_named_when_it_sets_the_band(cone_heap):
+    # one sphere far above the heap, out on the plate: H (the highest top) and so the
+    # band are set by it, no sector fits; the refusal says so instead of "too small"
+    centres, radii = cone_heap(angle_deg=30.0, seed=1)
+    centres = np.vstack([centres, [0.15, 0.0, 0.30]])
+    radii = np.append(radii, 0.006)
+    with pytest.raises(InputError, match="no sector") as info:
+        measure_heap_profile(centres=centres, radii=radii, axis=(0.0, 0.0), z0=0.0)
+    assert "stray sphere" in str(info.value)
+    assert "x = 0.15" in str(info.value) and "0.306 m" in str(info.value)
+
+
+
+@pytest.mark.parametrize("z0", [None, "0"])
+def test_base_height_not_a_number_refused(cone_heap, z0):
+    centres, radii = cone_heap(angle_deg=35.0, seed=0, interior_count=100)
+    with pytest.raises(InputError, match=f"z0 = {z0!r}"):
+        measure_heap_profile(centres=centres, radii=radii, axis=(0.0, 0.0), z0=z0)

@@ -105,8 +105,10 @@ def _run(args: argparse.Namespace) -> int:
     if args.labtest == "repose":
         image = (f"{record['angle_image_deg']:.2f} deg" if record["angle_image_deg"] is not None
                  else record["image_status"])
+        spread = (f"{record['spread_deg']:.2f} deg" if record["spread_deg"] is not None
+                  else "n/a")  # null: fewer than two sectors fitted
         print(f"angle of repose ({record['setup']}): {record['angle_deg']:.2f} deg from the "
-              f"particles (spread {record['spread_deg']:.2f} deg over sectors), image: {image}")
+              f"particles (spread {spread} over sectors), image: {image}")
         print(f"heap height {record['heap_height_mm']:.1f} mm, base radius "
               f"{record['base_radius_mm']:.1f} mm, {record['particle_count']} particles; "
               f"simulated {record['simulated_time_s']:.2f} s, wall {record['wall_time_s']:.0f} s")

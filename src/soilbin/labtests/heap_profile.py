@@ -27,9 +27,10 @@ The heap stands on a horizontal base at height ``z0`` around a vertical axis thr
    ``scipy.stats.theilslopes``; robust to ~29 % outliers such as a particle perched on
    the flank) fits height against radius. The sector angle is ``atan(-slope)``.
 5. **Result.** The mean of the sector angles, their standard deviation (the spread,
-   ``ddof=1``), the heap height, the base radius (mean over sectors of the radius where
-   the profile, walking outwards from the apex, first falls to ``z0 + d``, ``d`` one
-   particle diameter), the particle count and the profile points.
+   ``ddof=1``; NaN with fewer than two fitted sectors), the heap height, the base radius
+   (mean over sectors of the radius where the profile, walking outwards from the apex,
+   first falls to ``z0 + d``, ``d`` one particle diameter), the particle count and the
+   profile points.
 
 The particle diameter ``d`` is twice the median sphere radius (for clumps: the radius of
 their spheres). Input that cannot hold a heap (too few spheres, a flat layer) raises
@@ -39,6 +40,7 @@ their spheres). Input that cannot hold a heap (too few spheres, a flat layer) ra
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -83,8 +85,8 @@ class HeapProfileResult:
     angle : float
         Angle of repose, the mean of the fitted sector angles [rad].
     spread : float
-        Standard deviation of the fitted sector angles (``ddof=1``; 0 with one sector)
-        [rad].
+        Standard deviation of the fitted sector angles (``ddof=1``; NaN when fewer
+        than two sectors are fitted) [rad].
     sector_angles : ndarray of shape (sector_count,)
         Angle of each sector [rad]; NaN where the sector had too few points to fit.
     sector_azimuths : ndarray of shape (sector_count,)
@@ -140,6 +142,12 @@ class HeapProfileResult:
         return int(np.count_nonzero(np.isfinite(self.sector_angles)))
 
 
+def _is_finite_number(value) -> bool:
+    """A real number (not a string, None or bool) that is finite."""
+    return (isinstance(value, numbers.Real) and not isinstance(value, bool)
+            and math.isfinite(value))
+
+
 def _check_inputs(centres, radii, axis, z0):
     centres = np.asarray(centres, dtype=float)
     radii = np.asarray(radii, dtype=float)
@@ -155,8 +163,8 @@ def _check_inputs(centres, radii, axis, z0):
     axis = tuple(float(a) for a in axis)
     if len(axis) != 2 or not all(math.isfinite(a) for a in axis):
         raise InputError(f"axis = {axis}: expected the heap axis (x, y) [m], two finite numbers")
-    if not math.isfinite(z0):
-        raise InputError(f"z0 = {z0!r} m: the base height must be finite")
+    if not _is_finite_number(z0):
+        raise InputError(f"z0 = {z0!r} m: the base height must be a finite number")
     return centres, radii, axis, float(z0)
 
 
@@ -165,18 +173,38 @@ def _check_settings(sector_count, toe_fraction, apex_fraction, bin_width,
     if not (isinstance(sector_count, int | np.integer) and 1 <= sector_count <= 360):
         raise InputError(f"sector_count = {sector_count!r}: must be an integer in [1, 360]")
     for name, value in (("toe_fraction", toe_fraction), ("apex_fraction", apex_fraction)):
-        if not (math.isfinite(value) and 0.0 <= value < 1.0):
-            raise InputError(f"{name} = {value!r} (fraction of the heap height): must lie in "
-                             "[0, 1)")
+        if not (_is_finite_number(value) and 0.0 <= value < 1.0):
+            raise InputError(f"{name} = {value!r} (fraction of the heap height): must be a "
+                             "number in [0, 1)")
     if toe_fraction + apex_fraction > 0.9:
         raise InputError(f"toe_fraction + apex_fraction = {toe_fraction + apex_fraction:g}: "
                          "leaves less than 10 % of the heap height to fit; at most 0.9")
-    if bin_width is not None and not (math.isfinite(bin_width) and bin_width > 0):
+    if bin_width is not None and not (_is_finite_number(bin_width) and bin_width > 0):
         raise InputError(f"bin_width = {bin_width!r} m: must be a positive length")
-    if not (math.isfinite(min_height_diameters)
+    if not (_is_finite_number(min_height_diameters)
             and min_height_diameters >= MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED):
         raise InputError(f"min_height_diameters = {min_height_diameters!r} (particle "
                          f"diameters): must be at least {MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED:g}")
+
+
+STRAY_TOP_DIAMETERS = 3.0
+"""A highest sphere whose top stands this many particle diameters above the next-highest
+top is named in the no-sector refusal as a likely stray (it sets H, so the band) [-]."""
+
+
+def _stray_top_note(centres, top, diameter) -> str:
+    """The refusal's note on a lone highest sphere far above the rest, else ``""``."""
+    if len(top) < 2:
+        return ""
+    order = np.argsort(top)
+    first, second = top[order[-1]], top[order[-2]]
+    if first - second < STRAY_TOP_DIAMETERS * diameter:
+        return ""
+    x, y, z = centres[order[-1]]
+    return (f"; the heap height H = {first:.4g} m is set by one sphere (centre at x = "
+            f"{x:.4g}, y = {y:.4g}, z = {z:.4g} m), {first - second:.4g} m above the "
+            f"next-highest top ({second:.4g} m): a stray sphere may set the band "
+            "(H is the highest sphere top); remove it or measure the heap without it")
 
 
 def _ring_index(radial, r_ref, bin_width):
@@ -347,9 +375,11 @@ def measure_heap_profile(*, centres: np.ndarray, radii: np.ndarray,
         raise InputError(
             f"no sector has {MIN_SECTOR_POINTS} profile points between {band[0]:.4g} m and "
             f"{band[1]:.4g} m above the base; the heap is too small for bin_width = "
-            f"{width:.4g} m, or toe_fraction/apex_fraction leave too narrow a band")
+            f"{width:.4g} m, or toe_fraction/apex_fraction leave too narrow a band"
+            f"{_stray_top_note(centres, top, diameter)}")
     mean = float(np.mean(angles[fitted]))
-    spread = float(np.std(angles[fitted], ddof=1)) if np.count_nonzero(fitted) > 1 else 0.0
+    # one sector has no spread to speak of: NaN (null in result.json), not 0
+    spread = float(np.std(angles[fitted], ddof=1)) if np.count_nonzero(fitted) > 1 else math.nan
     azimuths = -math.pi + (np.arange(sector_count) + 0.5) * sector_width
     points = np.column_stack([p_sector.astype(float), p_radial, p_top])
     for array in (angles, azimuths, points, in_band):
