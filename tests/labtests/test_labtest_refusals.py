@@ -45,6 +45,18 @@ def test_the_slip_check_and_cli_tests_counts_stay_allowed():
     assert slip_single_sphere_config().resolved_particle_count >= MIN_SLIP_PARTICLES
 
 
+@pytest.mark.parametrize("mu", [0.7, 0.5464, float("nan")])
+def test_slip_check_refuses_mu_its_creep_counts_as_slid(mu):
+    """From tan(0.5) on, a fixed-rotation sphere's creep r atan(mu) while it sticks
+    reaches the 0.5 r slid threshold before the onset (mu = 0.7 measured tan 0.508)."""
+    from soilbin.labtests.verification import slip_max_mu, slip_single_sphere_config
+
+    assert slip_max_mu() == pytest.approx(0.54630, abs=1e-5)
+    with pytest.raises(InputError, match="mu = .*valid for mu < tan\\(0.5\\) = 0.5463"):
+        slip_single_sphere_config(mu=mu)
+    assert slip_single_sphere_config(mu=0.546).soil_plate.static_friction == 0.546
+
+
 @pytest.mark.parametrize("count", [5, 20, 30, 49])
 def test_repose_refuses_too_few_particles_at_load(tmp_path, count):
     """5-20 used to fail in the fill with a message that read as too many, ~25-30 ran the

@@ -18,13 +18,18 @@ The closed-form answer includes two known, small effects of the measurement:
   has slid ``s = g omega t^3 / (6 cos theta_c)`` after ``t``; it counts as slid when
   ``s = threshold + r theta_c``, i.e. at ``t* = (6 cos(theta_c) s / (g omega))^(1/3)``.
 
-The check reports ``tan(theta_measured - omega t*)`` against ``mu``.
+The check reports ``tan(theta_measured - omega t*)`` against ``mu``. It is valid for
+``mu < tan(SLIP_THRESHOLD_RADII) ~ 0.546`` only (:func:`slip_max_mu`): the slid rule
+counts any displacement along the plate, so from there on the creep ``r atan(mu)`` alone
+reaches the threshold ``SLIP_THRESHOLD_RADII r`` before the onset, and
+:func:`slip_single_sphere_config` refuses such a ``mu``.
 """
 
 from __future__ import annotations
 
 import math
 
+from soilbin.errors import InputError
 from soilbin.verification import CheckResult, compare
 
 SLIP_MU = 0.4
@@ -33,10 +38,32 @@ SLIP_THRESHOLD_RADII = 0.5
 SPHERE_RADIUS = 0.006
 
 
+def slip_max_mu() -> float:
+    """Largest plate friction the single-sphere check can measure, ``tan(0.5)`` [-]: the
+    creep ``r theta`` before the onset stays below the slid threshold
+    (``SLIP_THRESHOLD_RADII r``) only while ``theta_c = atan(mu) < SLIP_THRESHOLD_RADII``."""
+    return math.tan(SLIP_THRESHOLD_RADII)
+
+
 def slip_single_sphere_config(*, mu: float = SLIP_MU, particle_count: int = 12):
     """The slip configuration of the single-sphere check (Hertz-Mindlin, spheres of 6 mm,
-    no rolling resistance: every pair's rolling_friction is 0)."""
+    no rolling resistance: every pair's rolling_friction is 0).
+
+    Raises
+    ------
+    InputError
+        ``mu`` not below :func:`slip_max_mu`: the creep while sticking would count as slid
+        before the onset (module docstring).
+    """
     from soilbin.labtests.config import SlipTestConfig
+
+    bound = slip_max_mu()
+    if not mu < bound:  # also refuses NaN; the config refuses mu <= 0 itself
+        raise InputError(
+            f"mu = {mu!r}: the single-sphere slip check is valid for mu < tan("
+            f"{SLIP_THRESHOLD_RADII:g}) = {bound:.4f} only: a sphere of fixed rotation creeps "
+            f"up the plate by r atan(mu) while it sticks, {math.atan(mu):.3g} r here, which "
+            f"reaches the slid threshold of {SLIP_THRESHOLD_RADII:g} r before the onset")
 
     config = SlipTestConfig.model_validate({
         "particle_count": particle_count, "normal_model": "hertz_mindlin",
