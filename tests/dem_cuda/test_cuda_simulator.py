@@ -147,7 +147,23 @@ def test_cuda_reports_a_blow_up_and_a_mesh_too_fine_for_its_slots_and_keeps_mesh
             "try:\n"
             "    SolverDEMCuda(model, dt=1e-4, check_every=2).run(state, steps=6)\n"
             "except SimulationError as err:\n"
-            "    print('BLOWUP', err)\n")
+            "    print('BLOWUP', err)\n"
+            # a peak between two checks: the device saw 3 x the limit, the state at the
+            # check step is slow again (here: the peak is written into the health array)
+            "from soilbin.dem.kernels_cuda import HEALTH_SPEED2\n"
+            "model, state = scenes.build_scene('settling')\n"
+            "solver = SolverDEMCuda(model, dt=1e-4, check_every=50)\n"
+            "scene = solver._upload(state)\n"
+            "for _ in range(3):\n"
+            "    solver._advance(state, scene, closing_pending=False)\n"
+            "health = scene.state['health'].copy_to_host()\n"
+            "health[HEALTH_SPEED2] = (3.0 * solver.speed_limit) ** 2\n"
+            "scene.state['health'].copy_to_device(health)\n"
+            "print('LIMIT', f'{3.0 * solver.speed_limit:.4g}', f'{solver.speed_limit:.4g}')\n"
+            "try:\n"
+            "    solver._check(state, scene)\n"
+            "except SimulationError as err:\n"
+            "    print('PEAK', err)\n")
     proc = subprocess.run([sys.executable, "-c", code], env=_simulator_env(),
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
@@ -158,6 +174,16 @@ def test_cuda_reports_a_blow_up_and_a_mesh_too_fine_for_its_slots_and_keeps_mesh
     # the CPU solver's diagnosis, reported at the first health check (step 2)
     assert "BLOWUP blow-up at step 2" in proc.stdout, proc.stdout
     assert "particle 5 moves at 400" in proc.stdout, proc.stdout
+    # a peak the state no longer shows: reported as the peak of the window, the particle
+    # named as the fastest at the check step (before: "moves at X m/s, above the speed
+    # limit Y m/s" with X < Y)
+    peak, limit = proc.stdout.split("LIMIT ")[1].split("\n")[0].split()
+    line = proc.stdout.split("PEAK ")[1].split("\n")[0]
+    assert line.startswith("blow-up at step 3 "), line
+    assert "is the fastest at this step, at " in line, line
+    assert (f"A particle reached {peak} m/s within the last 3 steps, above the speed limit "
+            f"{limit} m/s. Likely cause:") in line, line
+    assert "moves at" not in line, line
 
 
 def test_no_gpu_is_refused_with_a_clear_message():
@@ -243,6 +269,11 @@ def test_cuda_solver_with_a_wider_skin_rebuilds_a_loaded_list_and_checks_run_arg
             "    try:\n"
             "        first.run(state, **kwargs)\n"
             "    except InputError as err:\n"
+            "        print('REFUSED', err)\n"
+            "for every in (2.7, '5', None, 0):\n"
+            "    try:\n"
+            "        SolverDEMCuda(model, check_every=every)\n"
+            "    except InputError as err:\n"
             "        print('REFUSED', err)\n")
     proc = subprocess.run([sys.executable, "-c", code], env=_simulator_env(),
                           capture_output=True, text=True, timeout=300)
@@ -253,3 +284,40 @@ def test_cuda_solver_with_a_wider_skin_rebuilds_a_loaded_list_and_checks_run_arg
     assert "REFUSED steps = 2.5: must be a whole number >= 0" in proc.stdout, proc.stdout
     assert "REFUSED steps = -1: must be a whole number >= 0" in proc.stdout, proc.stdout
     assert "REFUSED callback_every = -1: must be >= 0 steps (0: never)" in proc.stdout
+    # check_every as steps (before: 2.7 ran as 2, '5' and None gave a TypeError)
+    for every in ("2.7", "'5'", "None", "0"):
+        assert f"REFUSED check_every = {every}: must be a whole number >= 1" in proc.stdout, (
+            proc.stdout)
+
+
+@needs_simulator
+def test_cuda_gather_skips_a_slot_without_a_mirror():
+    """After a row overflow the clipped owner row lacks the pair, and the partner's slot
+    has mirror -1: pass 2 adds nothing for it (before: partner[j, -1], the owner's last
+    slot, another pair's share). Three touching spheres, one slot per row: 0 owns the
+    pair (0, 2) and lost (0, 1) to the clip."""
+    code = ("import numpy as np\n"
+            "from numba import cuda\n"
+            "from soilbin.dem.kernels_cuda import gather_partner_forces\n"
+            "position = np.array([[0.0, 0, 0], [0.009, 0, 0], [-0.009, 0, 0]])\n"
+            "radius = np.full(3, 0.005)\n"
+            "index = np.array([[2], [0], [0]], np.int32)\n"
+            "count = np.array([1, 1, 1], np.int32)\n"
+            "owned = np.array([1, 0, 0], np.int32)\n"
+            "mirror = np.array([[-1], [-1], [0]], np.int32)\n"
+            "partner = np.zeros((3, 1, 6))\n"
+            "partner[0, 0] = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)  # the share of sphere 2\n"
+            "force, torque = np.zeros((3, 3)), np.zeros((3, 3))\n"
+            "f, t = cuda.to_device(force), cuda.to_device(torque)\n"
+            "gather_partner_forces[1, 32](cuda.to_device(position), cuda.to_device(radius),\n"
+            "    cuda.to_device(index), cuda.to_device(count), cuda.to_device(owned),\n"
+            "    cuda.to_device(mirror), cuda.to_device(partner), 3, f, t)\n"
+            "print('FORCE', f.copy_to_host().tolist())\n"
+            "print('TORQUE', t.copy_to_host().tolist())\n")
+    proc = subprocess.run([sys.executable, "-c", code], env=_simulator_env(),
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "FORCE [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 2.0, 3.0]]" in proc.stdout, (
+        proc.stdout)
+    assert "TORQUE [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [4.0, 5.0, 6.0]]" in proc.stdout, (
+        proc.stdout)

@@ -487,7 +487,9 @@ def gather_partner_forces(position, radius, nbr_index, nbr_count, nbr_owned, mir
     """Pass 2: add to particle i the shares of the touching contacts its neighbours own.
 
     The touching test repeats pass 1's with the operands swapped (the same bits); the
-    sum runs in slot order, as on the CPU.
+    sum runs in slot order, as on the CPU. A slot without a mirror (-1: the owner's row
+    overflowed and was clipped, so no one evaluated the pair) adds nothing; the
+    overflow stops the run at the next check.
     """
     for i in range(cuda.grid(1), n, cuda.gridsize(1)):
         fx = force[i, 0]
@@ -505,6 +507,8 @@ def gather_partner_forces(position, radius, nbr_index, nbr_count, nbr_owned, mir
             if dx * dx + dy * dy + dz * dz >= reach * reach:
                 continue
             t = mirror[i, s]
+            if t < 0:  # not partner[j, -1]: that is j's last slot, another pair's share
+                continue
             fx += partner[j, t, 0]
             fy += partner[j, t, 1]
             fz += partner[j, t, 2]

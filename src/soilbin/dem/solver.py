@@ -74,6 +74,16 @@ def skin_and_speed_limit(model, skin: float | None,
     return skin, float(speed_limit)
 
 
+def check_run_arguments(steps, callback_every) -> None:
+    """Refuse a ``run`` of ``steps`` that is no whole number >= 0, or a negative
+    ``callback_every`` (shared by the CPU and CUDA solvers)."""
+    if not isinstance(steps, (int, np.integer)) or steps < 0:
+        raise InputError(f"steps = {steps!r}: must be a whole number >= 0")
+    if callback_every < 0:
+        raise InputError(f"callback_every = {callback_every}: must be >= 0 steps "
+                         "(0: never)")
+
+
 class SolverDEM:
     """Advance a DEM state in time on the CPU.
 
@@ -238,13 +248,20 @@ class SolverDEM:
             self._raise_blow_up(state)
         return moved2
 
-    def _raise_blow_up(self, state: DemState) -> None:
+    def _raise_blow_up(self, state: DemState, peak_speed: float | None = None,
+                       window: int = 1) -> None:
+        """Raise the blow-up diagnosis of ``state``.
+
+        ``peak_speed`` [m/s]: the largest speed seen in the last ``window`` steps (the GPU
+        checks only every few steps, so the fastest particle may have slowed since).
+        """
         m = self.model
         x, v = state.position, state.velocity
         finite = np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(v), axis=1)
         finite &= np.all(np.isfinite(state.angular_velocity), axis=1)
         outside = np.any((x < m.domain_lo) | (x > m.domain_hi), axis=1)
         speed = np.linalg.norm(np.where(np.isfinite(v), v, 0.0), axis=1)
+        seen = ""
         if not finite.all():
             i = int(np.flatnonzero(~finite)[0])
             what = "has a non-finite position, velocity or angular velocity"
@@ -253,6 +270,16 @@ class SolverDEM:
         else:
             i = int(np.argmax(speed))
             what = f"moves at {speed[i]:.4g} m/s, above the speed limit {self.speed_limit:.4g} m/s"
+            if peak_speed is not None and not speed[i] > self.speed_limit:
+                # what tripped the check came and went between two checks: name the
+                # fastest particle now, and say what was seen (perhaps by another one)
+                what = f"is the fastest at this step, at {speed[i]:.4g} m/s"
+                if peak_speed > self.speed_limit:
+                    seen = (f" A particle reached {peak_speed:.4g} m/s within the last "
+                            f"{window} steps, above the speed limit {self.speed_limit:.4g} m/s.")
+                else:
+                    seen = (" A particle left the domain or had a non-finite value within the "
+                            f"last {window} steps.")
         ratio = self.dt / self.critical_dt.seconds
         if ratio > 0.5:
             cause = (f"the time step {self.dt:.4g} s is {ratio * 100:.0f} % of the critical step "
@@ -265,8 +292,8 @@ class SolverDEM:
         raise SimulationError(
             f"blow-up at step {state.step} (t = {state.time:.6g} s): particle {i} {what} "
             f"(position {np.round(x[i], 6).tolist()} m, velocity {np.round(v[i], 4).tolist()} "
-            f"m/s, angular velocity {np.round(state.angular_velocity[i], 4).tolist()} rad/s). "
-            f"Likely cause: {cause}.")
+            f"m/s, angular velocity {np.round(state.angular_velocity[i], 4).tolist()} "
+            f"rad/s).{seen} Likely cause: {cause}.")
 
     # -- public ----------------------------------------------------------------------
     def step(self, state: DemState) -> None:
@@ -329,11 +356,7 @@ class SolverDEM:
         description : str
             Label of the progress bar.
         """
-        if not isinstance(steps, (int, np.integer)) or steps < 0:
-            raise InputError(f"steps = {steps!r}: must be a whole number >= 0")
-        if callback_every < 0:
-            raise InputError(f"callback_every = {callback_every}: must be >= 0 steps "
-                             "(0: never)")
+        check_run_arguments(steps, callback_every)
         bar = None
         if progress:
             from tqdm import tqdm

@@ -26,7 +26,7 @@ import numpy as np
 
 from soilbin.dem.kernels_cpu import mirror_slots
 from soilbin.dem.neighbors import MAX_CELLS_PER_PARTICLE, initial_slots, rebuild
-from soilbin.dem.solver import skin_and_speed_limit
+from soilbin.dem.solver import check_run_arguments, skin_and_speed_limit
 from soilbin.dem.state import DemState, NeighborList, history_width
 from soilbin.dem.timestep import choose_time_step, critical_time_step
 from soilbin.errors import DeviceError, InputError, SimulationError
@@ -42,16 +42,6 @@ MAX_DEVICE_SLOTS = 256
 # still exercises the cross-block reductions.
 SIMULATOR_BLOCKS = 2
 SIMULATOR_THREADS = 32
-
-
-def check_run_arguments(steps, callback_every) -> None:
-    """Refuse a ``run`` of ``steps`` that is no whole number >= 0, or a negative
-    ``callback_every``, with the messages of :meth:`SolverDEM.run`."""
-    if not isinstance(steps, (int, np.integer)) or steps < 0:
-        raise InputError(f"steps = {steps!r}: must be a whole number >= 0")
-    if callback_every < 0:
-        raise InputError(f"callback_every = {callback_every}: must be >= 0 steps "
-                         "(0: never)")
 
 
 def cuda_available() -> bool:
@@ -206,6 +196,7 @@ class _DeviceScene:
     slots: int
     wall_rows: int
     base_builds: int
+    checked_step: int  # state.step at the upload or the last health read
 
 
 class SolverDEMCuda:
@@ -227,7 +218,8 @@ class SolverDEMCuda:
         A particle faster than this stops the run as a blow-up [m/s], > 0. Default as
         :class:`~soilbin.dem.solver.SolverDEM`.
     check_every : int
-        Steps between reads of the device health flags (blow-up, list overflow).
+        Steps between reads of the device health flags (blow-up, list overflow), a whole
+        number >= 1.
 
     Raises
     ------
@@ -243,8 +235,8 @@ class SolverDEMCuda:
         require_cuda()
         if integrator not in ("verlet", "euler"):
             raise InputError(f"integrator = {integrator!r}: must be 'verlet' or 'euler'")
-        if check_every < 1:
-            raise InputError(f"check_every = {check_every}: must be >= 1 step")
+        if not isinstance(check_every, (int, np.integer)) or check_every < 1:
+            raise InputError(f"check_every = {check_every!r}: must be a whole number >= 1")
         self.model = model
         self.dt = choose_time_step(model, dt)
         self.critical_dt = critical_time_step(model)
@@ -374,7 +366,7 @@ class SolverDEMCuda:
         d["meshes"] = [self._mesh_state(st) for st in
                        (state.meshes.states() if state.meshes is not None else [])]
         scene = _DeviceScene(model=self._upload_model(), state=d, slots=slots, wall_rows=rows,
-                             base_builds=nb.builds)
+                             base_builds=nb.builds, checked_step=state.step)
         self._upload_motion(state, scene)
         return scene
 
@@ -611,9 +603,13 @@ class SolverDEMCuda:
             from soilbin.dem.solver import SolverDEM
 
             # the same diagnosis and message as the CPU solver (it reads only the model,
-            # dt, the critical step and the speed limit, which this solver shares)
-            SolverDEM._raise_blow_up(self, state)  # noqa: SLF001
+            # dt, the critical step and the speed limit, which this solver shares), with
+            # the peak speed of the window: the fastest may have slowed by this step
+            SolverDEM._raise_blow_up(  # noqa: SLF001
+                self, state, peak_speed=math.sqrt(health[k.HEALTH_SPEED2]),
+                window=state.step - scene.checked_step)
         health[k.HEALTH_SPEED2] = 0.0
+        scene.checked_step = state.step
         scene.state["health"].copy_to_device(health)
 
     # -- public --------------------------------------------------------------------------
