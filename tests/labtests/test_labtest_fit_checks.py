@@ -209,3 +209,33 @@ def test_the_repose_fill_keeps_clear_of_the_cylinder_facets_at_any_size(monkeypa
     assert regions[0].radius <= facets - repose_module.FACET_GAP + 1e-15
     if diameter_mm <= 350.0:
         assert regions[0].radius == pytest.approx(radius - repose_module.FILL_GAP, abs=1e-15)
+
+
+def test_a_fill_and_lift_past_max_time_are_refused_after_the_fill(tmp_path, monkeypatch):
+    """Fill and lift share one clock ending at settle.max_time: a lift that passed the
+    pre-fill check (the lift alone) but clears the bed only after max_time could never
+    settle, and the run ended 'not settled ... never cleared the bed' (exit 1) with the
+    earlier run's files gone. Now refused once the fill has settled, files kept."""
+    config = ReposeTestConfig(particle_count=60, mix={"templates": ["single"],
+                                                      "fractions": [1.0]},
+                              settle={"max_time": 3.0})
+    repose_module.check_repose_inputs(config)  # the lift alone fits within 3 s
+    monkeypatch.setattr(repose_module, "_fill_column",
+                        lambda config, **kw: _real_small_fill(config))
+    monkeypatch.setattr(repose_module, "scene_solver", lambda model, **kw: _Solver())
+
+    def late_fill(solver, state, **kwargs):  # a bed that settled late, 2.99 s of 3 s
+        assert kwargs.get("ready") is None, "the lift ran: it should have been refused"
+        state.position[:, 2] *= 0.05 / float(np.max(state.position[:, 2]))
+        return SettleOutcome(True, 2.99, 2.99, "")
+
+    monkeypatch.setattr(repose_module, "run_until_settled", late_fill)
+    out = tmp_path / "out"
+    _earlier_run(out)
+    with pytest.raises(InputError) as info:
+        repose_module.run_repose_test(config, out_dir=out)
+    assert _untouched(out)
+    message = str(info.value)
+    for words in ("cylinder.lift_speed_mm_per_s = 50 mm/s", "the fill settled at 2.99 s",
+                  "settle.max_time = 3 s", "raise settle.max_time"):
+        assert words in message, (words, message)

@@ -14,7 +14,10 @@ Lifting cylinder (``setup = "lifting_cylinder"``), in two stages with the same p
    ``lift_speed`` from the settle time on (``KinematicsTranslation`` with
    ``start_time``). The heap's settle criteria count only once the cylinder has risen
    ``lift_height`` or its rim has cleared the bed's top by one particle diameter,
-   whichever comes first; it keeps rising out of reach after that.
+   whichever comes first; it keeps rising out of reach after that. Fill and lift share
+   one clock ending at ``settle.max_time``: a lift that would clear the bed only at or
+   after it is refused once the fill has settled (``InputError``; the earlier run's files
+   are kept).
 
 Funnel (``setup = "funnel"``), one stage: the particles are placed loosely in a hopper
 column on top of the funnel (a frustum mesh from the outlet, ``outlet_height`` above the
@@ -133,7 +136,9 @@ def _column_height(config: ReposeTestConfig, *, count: int, radius: float,
 def _check_cylinder_fits(config: ReposeTestConfig, *, count: int, radius: float,
                          height: float, lift_height: float) -> None:
     """Refuse, before the fill, a count the cylinder cannot hold or a lift too slow to
-    clear the bed within ``settle.max_time`` (lengths [m], as scaled)."""
+    clear the bed within ``settle.max_time`` (lengths [m], as scaled). The fill's own
+    time has no sound lower bound, so the lift alone is counted here; the fill's settle
+    time plus the lift is checked once the fill has settled (:func:`_lifting_cylinder`)."""
     bed = _column_height(config, count=count, radius=radius,
                          solid_fraction=DENSEST_SOLID_FRACTION)  # a lower bound
     if bed > height:
@@ -292,6 +297,17 @@ def _lifting_cylinder(config: ReposeTestConfig, *, progress: bool,
                          f"(inner diameter {2e3 * radius:.4g} mm; at the solid fraction it "
                          f"settled to, {packed:.2f}, about {math.floor(count * height / top)} "
                          "particles fit); lower particle_count or enlarge the cylinder")
+    # fill and lift share one clock ending at settle.max_time: a lift that would clear
+    # the bed only at or after it can never let the heap settle (known only now)
+    clear = min(lift_height, top + 2.0 * float(np.median(model.radius)))
+    cyl = config.cylinder
+    if filled.settled and filled.settle_time + clear / cyl.lift_speed >= config.settle.max_time:
+        raise InputError(
+            f"cylinder.lift_speed_mm_per_s = {cyl.lift_speed_mm_per_s:g} mm/s: the fill "
+            f"settled at {filled.settle_time:.4g} s and the lift takes {clear / cyl.lift_speed:.4g}"
+            f" s more to clear the bed ({clear * 1e3:.3g} mm), together not less than "
+            f"settle.max_time = {config.settle.max_time:g} s (fill and lift share one clock), "
+            "so the heap could never settle; raise settle.max_time or the lift speed")
     if on_filled is not None:  # after the last refusal, before the lift
         on_filled()
     if not filled.settled:
@@ -303,7 +319,6 @@ def _lifting_cylinder(config: ReposeTestConfig, *, progress: bool,
     model2, state2 = stage(height, lift)
     state_carry_over(source=state, target=state2)
     solver2 = scene_solver(model2, dt=solver.dt, device=config.device)
-    clear = min(lift_height, top + 2.0 * float(np.median(model2.radius)))
 
     def cleared(s) -> bool:
         return config.cylinder.lift_speed * (s.time - filled.settle_time) >= clear
@@ -414,7 +429,8 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
     ------
     InputError
         The particles do not fit the cylinder, the lift cannot clear the bed within
-        ``settle.max_time``, or ``out_dir`` cannot be written.
+        ``settle.max_time`` (the lift alone before the fill, the fill's settle time plus
+        the lift after it), or ``out_dir`` cannot be written.
     SimulationError
         A blow-up, or a heap that cannot be measured (too flat, too few particles).
     """
