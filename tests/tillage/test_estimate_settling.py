@@ -86,3 +86,26 @@ def test_estimate_reads_mass_fractions_as_the_fill_draws_them(tmp_path, capsys):
     assert records["mass"]["spheres"] == records["count"]["spheres"]
     # the shares differ from an even mix: the check has something to tell apart
     assert records["count"]["spheres"] != round(records["count"]["particles"] * 2.0)
+
+
+def test_estimate_matches_the_field_bin_as_prepared(capsys):
+    # docs/validation.md, "Rotary tiller (DEM): field comparison": the default-scale bin
+    # kept 14,979 particles and ran at 5.62e-5 s; at the fill's 0.52 the estimate said
+    # 14,099 particles (6 % low) and 5.92e-5 s (5 % high)
+    import math
+
+    from soilbin.tillage.scene import load_scene
+    from soilbin.tillage.soil_bin import (
+        SETTLED_SOLID_FRACTION_GUESS,
+        estimated_particle_count,
+        fill_particle_count,
+    )
+
+    record = _estimate(capsys, FIELD_SCENE)
+    assert record["particles"] == pytest.approx(14979, rel=0.01)
+    assert record["time_step_s"] == pytest.approx(5.62e-5, rel=0.01)
+    # the fill itself is unchanged: it still places (1 + overfill) x the count at 0.52
+    config = load_scene(FIELD_SCENE)[0].bin
+    assert SETTLED_SOLID_FRACTION_GUESS == 0.52
+    assert fill_particle_count(config) == math.ceil(
+        estimated_particle_count(config, solid_fraction=0.52) * (1.0 + config.overfill))

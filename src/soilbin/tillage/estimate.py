@@ -1,8 +1,9 @@
 """Size and cost of a tillage run before running it (``soilbin till --estimate``).
 
-Particle count from the bin volume at :data:`~soilbin.tillage.soil_bin.
-SETTLED_SOLID_FRACTION_GUESS`; time step from the critical step of the mix (the grain
-density scaled to the target bulk density at that fraction when one is set); steps =
+Particle count from the bin volume at :data:`KEPT_SOLID_FRACTION`; time step from the
+critical step of the mix (the grain density scaled to the target bulk density at
+:data:`SETTLED_SOLID_FRACTION` when one is set, as the preparation scales it at the
+fraction it measures); steps =
 settling (none when the bin is saved in the cache and will be reused) + the run; cost =
 sphere-steps / rate.
 
@@ -22,6 +23,20 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+# Measured on the field scene's default-scale bin (950 x 200 x 160 mm, the study's
+# particles; docs/validation.md, "Rotary tiller (DEM): field comparison"). The fill
+# still places its particles at soil_bin.SETTLED_SOLID_FRACTION_GUESS (0.52): these
+# only make the estimate match what the preparation gives.
+SETTLED_SOLID_FRACTION = 0.577
+"""Solid fraction inside the settled bed [-] (bulk density 1250.4 kg/m^3 over the scaled
+grain density 2168.7 kg/m^3): the preparation scales the grain density to the target
+bulk density at this fraction, so it sets the run's time step."""
+
+KEPT_SOLID_FRACTION = 0.552
+"""Solid volume of the particles kept by the strike-off over the nominal bin volume
+(length x width x soil height) [-]: 14,979 particles, against 14,099 counted at 0.52.
+Below :data:`SETTLED_SOLID_FRACTION`: the bed is looser at the walls."""
 
 
 def _critical_step(config, *, density: float) -> float:
@@ -89,7 +104,6 @@ def estimate_run(scene, *, rate: float, plan: dict | None = None,
                          "positive, finite number (default 8e6)")
     from soilbin.tillage.scene import check_scene
     from soilbin.tillage.soil_bin import (
-        SETTLED_SOLID_FRACTION_GUESS,
         bin_templates,
         estimated_particle_count,
         fill_particle_count,
@@ -102,10 +116,10 @@ def estimate_run(scene, *, rate: float, plan: dict | None = None,
     templates = bin_templates(config)
     shares, _ = template_count_shares(config)
     spheres_per = float(np.sum(shares * np.array([t.sphere_count for t in templates])))
-    count = estimated_particle_count(config)
+    count = estimated_particle_count(config, solid_fraction=KEPT_SOLID_FRACTION)
     density = config.soil.density
     if config.target_bulk_density is not None:
-        density = config.target_bulk_density / SETTLED_SOLID_FRACTION_GUESS
+        density = config.target_bulk_density / SETTLED_SOLID_FRACTION
     dt = _critical_step(config, density=density)
     plan = check_scene(scene) if plan is None else plan
     run_steps = int(math.ceil(plan["average_end"] / dt))
