@@ -151,6 +151,54 @@ def test_a_flat_tiny_funnel_heap_no_longer_blames_the_unscaled_funnel(monkeypatc
     assert "not scaled" not in text
     assert "try another seed, or scale default" in text
 
+
+def test_a_blocked_funnel_is_named_first_without_the_seed_hint(monkeypatch):
+    """A blocked funnel with 4 spheres on the plate was refused as "4 spheres: a heap
+    needs at least 50. At scale tiny the heap of 300 particles ... try another seed", the
+    blockage last. The set-up, not the seed, is the cause: it leads, and no seed hint."""
+    import numpy as np
+
+    from soilbin.errors import SimulationError
+    from soilbin.labtests.scene import SettleOutcome
+
+    radius = 0.006
+    few = np.column_stack([np.arange(4) * 2 * radius, np.zeros(4), np.full(4, radius)])
+    heap = repose_module._Heap(
+        centres=few, radii=np.full(4, radius), particle_count=4,
+        outcome=SettleOutcome(False, float("nan"), 1.55, "not settled by 1.55 s"),
+        simulated_time=1.55, message="the funnel is blocked: 562 spheres are still above "
+        "the outlet (outlet diameter 30 mm); not settled by 1.55 s", cleared=False)
+    monkeypatch.setattr(repose_module, "_funnel", lambda config, **kw: heap)
+    with pytest.raises(SimulationError) as caught:
+        repose_module.run_repose_test(_funnel_config(scale="tiny"))
+    text = str(caught.value)
+    assert text.startswith("repose test (funnel): the funnel is blocked: 562 spheres"), text
+    assert "the heap cannot be measured: 4 spheres" in text
+    assert "try another seed" not in text
+
+
+def test_a_blocked_funnels_particle_count_leaves_out_the_held_particles(monkeypatch):
+    """particle_count counted every clump, those still in the funnel too."""
+    import numpy as np
+
+    from soilbin.labtests.scene import SettleOutcome, particle_count
+
+    seen = {}
+
+    def half_through(solver, state, **kwargs):  # the lower-numbered half left the funnel
+        body = np.asarray(solver.model.body)
+        out = body < np.median(body)
+        state.position[out, 2] = 0.01
+        seen.update(total=particle_count(solver.model), out=np.unique(body[out]).size)
+        return SettleOutcome(False, float("nan"), 1.5, "not settled by 1.5 s")
+
+    monkeypatch.setattr(repose_module, "run_until_settled", half_through)
+    heap = repose_module._funnel(_funnel_config(scale="tiny"), progress=False, time_step=None)
+    assert not heap.cleared and heap.message.startswith("the funnel is blocked")
+    assert 0 < seen["out"] < seen["total"]
+    assert heap.particle_count == seen["out"]
+
+
 @pytest.mark.slow
 def test_tiny_funnel_forms_a_measurable_heap():
     """The pipeline check itself: ``--scale tiny`` on the funnel example measures a heap

@@ -23,7 +23,10 @@ Funnel (``setup = "funnel"``), one stage: the particles are placed loosely in a 
 column on top of the funnel (a frustum mesh from the outlet, ``outlet_height`` above the
 plate, to the top), fall through it and pile up on the plate. The settle criteria count
 only once no particle is left above the outlet; a funnel that stays blocked while the
-bed is quiet for ``STALL_TIME`` is reported (``settled = false``, ``message``). A heap
+bed is quiet for ``STALL_TIME`` is reported (``settled = false``, ``message``, exit 1)
+when what reached the plate can be measured, else refused (``SimulationError``, exit 2)
+with the blockage named first. ``particle_count`` is then the particles that left the
+funnel. A heap
 estimated to reach the outlet (:func:`funnel_heap_height`; the full-scale funnel heap as
 written) is warned about before the run (:func:`check_repose_inputs`).
 
@@ -124,6 +127,7 @@ class _Heap:
     outcome: SettleOutcome
     simulated_time: float
     message: str
+    cleared: bool = True  # the set-up let the heap form: cylinder lifted, funnel emptied
 
 
 def _column_height(config: ReposeTestConfig, *, count: int, radius: float,
@@ -312,7 +316,7 @@ def _lifting_cylinder(config: ReposeTestConfig, *, progress: bool,
         on_filled()
     if not filled.settled:
         return _Heap(state.position, np.asarray(model.radius), particle_count(model), filled,
-                     state.time, f"fill: {filled.message}")
+                     state.time, f"fill: {filled.message}", cleared=False)
     # stage 2: lift from the settle time on
     lift = KinematicsTranslation(velocity=(0.0, 0.0, config.cylinder.lift_speed),
                                  start_time=filled.settle_time)
@@ -327,7 +331,7 @@ def _lifting_cylinder(config: ReposeTestConfig, *, progress: bool,
                                 end_time=config.settle.max_time, ready=cleared,
                                 progress=progress, description="repose: lifting")
     return _Heap(state2.position, np.asarray(model2.radius), particle_count(model2), outcome,
-                 state2.time, outcome.message)
+                 state2.time, outcome.message, cleared=cleared(state2))
 
 
 def scaled_funnel(config: ReposeTestConfig) -> FunnelGeometry:
@@ -390,8 +394,11 @@ def _funnel(config: ReposeTestConfig, *, progress: bool, time_step: float | None
         message = (f"the funnel is blocked: {held} spheres are still above the outlet "
                    f"(outlet diameter {funnel.outlet_diameter_mm:g} mm); {message}")
     keep = state.position[:, 2] - model.radius <= outlet
-    return _Heap(state.position[keep], np.asarray(model.radius)[keep], particle_count(model),
-                 outcome, state.time, message)
+    # the heap's particles: those still in the funnel (any sphere above the outlet) are not
+    held = np.unique(np.asarray(model.body)[~keep]).size
+    return _Heap(state.position[keep], np.asarray(model.radius)[keep],
+                 particle_count(model) - held, outcome, state.time, message,
+                 cleared=emptied(state))
 
 
 def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = None,
@@ -469,7 +476,7 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
                                        min_height_diameters=config.resolved_min_heap_diameters)
     except InputError as exc:
         hint = ""
-        if config.scale == "tiny" and config.particle_count is None:
+        if heap.cleared and config.scale == "tiny" and config.particle_count is None:
             hint = (f" At scale tiny the heap of {heap.particle_count} particles stands near "
                     "the floor; try another seed, or scale default.")
         off = 1.0 - float(np.mean(on_plate)) if len(on_plate) else 0.0
@@ -478,6 +485,9 @@ def run_repose_test(config: ReposeTestConfig, *, out_dir: str | Path | None = No
                      f"{plate_radius * 1e3:.4g} mm, plate_diameter_mm as scaled): the heap "
                      "is cut at its edge; enlarge the plate.")
         where = f" The settled heap: {heap_file}." if heap_file is not None else ""
+        if not heap.cleared:  # a blocked funnel or an unlifted cylinder: the cause, first
+            raise SimulationError(f"repose test ({config.setup}): {heap.message}; so the heap "
+                                  f"cannot be measured: {exc}.{hint}{where}") from exc
         raise SimulationError(f"repose test ({config.setup}): the heap cannot be measured: "
                               f"{exc}.{hint}{where} {heap.message}".strip()) from exc
     image = measure_rendered_heap(centres=centres, radii=radii, z0=0.0,

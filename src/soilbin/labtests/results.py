@@ -39,7 +39,8 @@ class ReposeResult:
     angle : float
         Particle-based angle of repose, mean over sectors [rad].
     spread : float
-        Standard deviation of the sector angles [rad].
+        Standard deviation of the sector angles [rad]; NaN (``spread_deg`` null) when
+        fewer than two sectors were fitted.
     sector_angles : tuple of float
         Angle of each sector [rad] (NaN where not fitted).
     angle_image : float
@@ -54,7 +55,8 @@ class ReposeResult:
     base_radius : float
         Base radius of the heap [m].
     particle_count : int
-        Number of particles (clumps) [-].
+        Number of particles (clumps) [-]; funnel: those that left the funnel (all of
+        them once it emptied; a blocked funnel's held particles are left out).
     simulated_time : float
         Simulated time of the whole run [s].
     settle_time : float
