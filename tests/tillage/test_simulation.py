@@ -204,3 +204,57 @@ def test_tiny_run_with_an_stl_blade(tiny_scene, tiny_bin, tmp_path):
     summary, _ = run_tillage(setup, out_dir=None, plots=False)
     assert summary.blade_touched_soil
     assert summary.mean_torque_Nm > 0.0 and summary.energy_J > 0.0
+
+
+def test_an_interrupted_run_keeps_its_whole_samples(tiny_scene, tiny_bin, tmp_path):
+    """Ctrl-C after three samples: timeseries.csv and soil_motion.csv hold those three,
+    summary.json says the run was interrupted and when, and the interruption goes on
+    to the caller (the CLI reports it as before)."""
+    import json
+
+    from soilbin.tables import read_columns_csv
+    from soilbin.tillage.scene import build_tillage
+    from soilbin.tillage.simulation import run_tillage
+
+    setup = build_tillage(tiny_scene, tiny_bin)
+    sample_steps = max(1, round(setup.scene.run.sample_interval_s / setup.dt))
+    assert setup.stages[0].steps > 4 * sample_steps  # interrupted in the entry stage
+    solver = setup.stages[0].solver
+    run = solver.run
+
+    def interrupted_run(state, **kwargs):
+        if state.step >= 3 * sample_steps:
+            raise KeyboardInterrupt
+        return run(state, **kwargs)
+
+    solver.run = interrupted_run
+    with pytest.raises(KeyboardInterrupt):
+        run_tillage(setup, out_dir=tmp_path, plots=False)
+    ts = read_columns_csv(tmp_path / "timeseries.csv")
+    soil = read_columns_csv(tmp_path / "soil_motion.csv")
+    np.testing.assert_allclose(ts["time_s"], np.arange(1, 4) * sample_steps * setup.dt,
+                               rtol=1e-8)  # 9 digits in the CSV
+    np.testing.assert_array_equal(soil["time_s"], ts["time_s"])
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["interrupted"] is True and summary["samples"] == 3
+    assert summary["interrupted_at_s"] == pytest.approx(3 * sample_steps * setup.dt)
+    assert summary["interrupted_by"] == "KeyboardInterrupt"
+    assert "mean_cutting_resistance_N" not in summary  # no means from a part of the run
+    assert not (tmp_path / "final_state.npz").exists()
+
+
+def test_whole_samples_cut_a_half_stored_sample():
+    """Interrupted inside a sample: the lists already appended to are cut back."""
+    from soilbin.tillage.results import TillageSeries
+    from soilbin.tillage.simulation import _whole_samples
+
+    s = TillageSeries(mesh_labels=["hub", "F00-L0"], omega=1.0)
+    for key, value in vars(s).items():  # two whole samples
+        if key not in ("mesh_labels", "omega"):
+            for v in value.values() if isinstance(value, dict) else [value]:
+                v += [1.0, 2.0]
+    s.time.append(3.0)  # the third one interrupted after its time
+    part = _whole_samples(s)
+    assert part.time == [1.0, 2.0] and part.power == [1.0, 2.0]
+    assert part.mesh_labels == ["hub", "F00-L0"] and s.time == [1.0, 2.0, 3.0]
+    assert all(v == [1.0, 2.0] for v in part.layer_mean_speed.values())

@@ -7,7 +7,10 @@ each sample interval stores the interval means, the soil velocity statistics per
 and the tracked particles. At the end it measures the disturbed soil and the tilled
 surface, and writes (atomically) ``timeseries.csv``, ``soil_motion.csv``,
 ``surface_profile.csv``, ``cross_section.csv``, ``summary.json``, the plots and a VTK
-series for ParaView.
+series for ParaView. An interrupted run (Ctrl-C, a solver error, any failure in the step
+loop) writes the whole samples measured so far to ``timeseries.csv`` and
+``soil_motion.csv`` and a ``summary.json`` marked ``"interrupted": true`` (when, by
+what; no means), then lets the interruption go on.
 """
 
 from __future__ import annotations
@@ -111,6 +114,13 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
     Returns
     -------
     (TillageSummary, TillageSeries)
+
+    Raises
+    ------
+    BaseException
+        Whatever interrupted the step loop (KeyboardInterrupt, SimulationError, ...),
+        after the samples so far and an ``"interrupted": true`` ``summary.json`` were
+        written to ``out_dir`` (:func:`_write_interrupted`).
     """
     from soilbin.labtests.scene import particle_centres, state_carry_over
     from soilbin.tillage.soil_bin import particle_masses
@@ -166,6 +176,11 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
                     writer(state)
                 if bar is not None:
                     bar.update(chunk)
+    except BaseException as exc:
+        # Ctrl-C, a SimulationError, any failure: keep the samples measured so far
+        if out is not None:
+            _write_interrupted(out, setup, series, state, exc)
+        raise
     finally:
         if bar is not None:
             bar.close()
@@ -185,6 +200,43 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
                          initial=initial, final=final, masses=particle_masses(model),
                          wall=wall, out=out, vtk_dir=vtk_dir, plots=plots)
     return summary, series
+
+
+def _whole_samples(series: TillageSeries) -> TillageSeries:
+    """``series`` cut to its whole samples (an interruption inside :func:`_sample` can
+    leave some lists one entry longer than others)."""
+    fields = {key: value for key, value in vars(series).items()
+              if key not in ("mesh_labels", "omega")}
+    n = min(len(v) for value in fields.values()
+            for v in (value.values() if isinstance(value, dict) else [value]))
+    cut = {key: ({k: v[:n] for k, v in value.items()} if isinstance(value, dict)
+                 else value[:n]) for key, value in fields.items()}
+    return TillageSeries(mesh_labels=series.mesh_labels, omega=series.omega, **cut)
+
+
+def _write_interrupted(out: Path, setup, series: TillageSeries, state,
+                       exc: BaseException) -> None:
+    """Write the whole samples of an interrupted run (``timeseries.csv``,
+    ``soil_motion.csv``) and a ``summary.json`` that says it was interrupted (no means:
+    they need the whole averaging window)."""
+    from soilbin.atomic import write_text_atomic
+
+    part = _whole_samples(series)
+    paths = {"timeseries_csv": "", "soil_motion_csv": ""}
+    if part.time:
+        out.mkdir(parents=True, exist_ok=True)
+        paths["timeseries_csv"] = str(write_columns_csv(out / "timeseries.csv",
+                                                        part.columns()))
+        paths["soil_motion_csv"] = str(write_columns_csv(out / "soil_motion.csv",
+                                                         part.soil_columns()))
+    reason = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+    record = {"interrupted": True, "interrupted_at_s": float(state.time),
+              "interrupted_by": reason, "steps": int(state.step), "samples": len(part.time),
+              "last_sample_s": part.time[-1] if part.time else None,
+              "planned_steps": int(setup.total_steps), "soil_bin": setup.soil_bin.as_dict(),
+              "warnings": list(setup.warnings), **paths,
+              "summary_json": str(out / "summary.json")}
+    write_text_atomic(out / "summary.json", json_text(record, indent=2, sort_keys=True))
 
 
 def _carry(stage, previous, state_carry_over):
