@@ -97,8 +97,12 @@ def test_soil_motion_layers_tracked_particles_and_disturbance(tiny_run):
     # the top layer is thrown harder than the deep one
     top = max(series.layer_max_speed["top"])
     assert top > 0.1
-    # each tracked particle started in its layer
-    depth = setup.surface - np.array([series.tracked_position[k][0][2] for k in LAYER_NAMES])
+    # each tracked particle started in its layer (its centre in the settled bin, not at
+    # the end of the first sample)
+    from soilbin.labtests.scene import particle_centres
+
+    start = particle_centres(setup.stages[0].model, setup.soil_bin.state)
+    depth = setup.surface - np.array([start[setup.tracked[k]][2] for k in LAYER_NAMES])
     layers = np.floor(3 * depth / setup.depth)
     assert list(layers) == [0, 1, 2]
     assert 0 < summary.disturbed_particles < summary.particles
@@ -258,3 +262,33 @@ def test_whole_samples_cut_a_half_stored_sample():
     assert part.time == [1.0, 2.0] and part.power == [1.0, 2.0]
     assert part.mesh_labels == ["hub", "F00-L0"] and s.time == [1.0, 2.0, 3.0]
     assert all(v == [1.0, 2.0] for v in part.layer_mean_speed.values())
+
+
+def test_an_empty_layer_has_nan_speeds_and_a_warning(monkeypatch):
+    """A layer with no particle in the tool's path: NaN speeds (not the 0 m/s of soil at
+    rest) and a warning naming it."""
+    import types
+
+    import soilbin.labtests.scene as labscene
+    import soilbin.tillage.simulation as sim
+    from soilbin.tillage.results import TillageSeries
+
+    p = 10
+    velocity = np.tile([1.0, 0.0, 0.5], (p, 1))
+    monkeypatch.setattr(sim, "particle_velocities", lambda model, state: velocity)
+    monkeypatch.setattr(labscene, "particle_centres", lambda model, state: np.zeros((p, 3)))
+    masks = {"top": np.ones(p, bool), "middle": np.ones(p, bool), "deep": np.zeros(p, bool)}
+    setup = types.SimpleNamespace(layer_masks=masks, tracked={"top": 0, "middle": 1, "deep": 2},
+                                  axis_at=lambda t: np.zeros(3))
+    recorder = sim._StepLoads(mesh_count=1, omega=1.0, dt=1e-4)
+    recorder.count = 1
+    series = TillageSeries(mesh_labels=["hub"], omega=1.0)
+    sim._sample(series, recorder, setup, None, types.SimpleNamespace(time=0.1), 1e-4)
+    for values in (series.layer_mean_speed, series.layer_max_speed, series.layer_mean_vx,
+                   series.layer_mean_vz):
+        assert math.isnan(values["deep"][0])
+    assert series.layer_mean_speed["top"][0] == pytest.approx(math.sqrt(1.25))
+    assert series.layer_mean_vz["middle"][0] == pytest.approx(0.5)
+    (warning,) = sim.empty_layer_warnings(masks)
+    assert "'deep'" in warning and "NaN" in warning
+    assert sim.empty_layer_warnings({k: np.ones(p, bool) for k in LAYER_NAMES}) == []

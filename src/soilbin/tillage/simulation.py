@@ -268,11 +268,12 @@ def _sample(series: TillageSeries, recorder: _StepLoads, setup, model, state,
     centres = particle_centres(model, state)
     for k in LAYER_NAMES:
         m = setup.layer_masks[k]
+        # an empty layer has no speed: NaN, not the 0 of soil at rest (warned in summary)
         any_ = bool(m.any())
-        series.layer_mean_speed[k].append(float(speed[m].mean()) if any_ else 0.0)
-        series.layer_max_speed[k].append(float(speed[m].max()) if any_ else 0.0)
-        series.layer_mean_vx[k].append(float(vel[m, 0].mean()) if any_ else 0.0)
-        series.layer_mean_vz[k].append(float(vel[m, 2].mean()) if any_ else 0.0)
+        series.layer_mean_speed[k].append(float(speed[m].mean()) if any_ else math.nan)
+        series.layer_max_speed[k].append(float(speed[m].max()) if any_ else math.nan)
+        series.layer_mean_vx[k].append(float(vel[m, 0].mean()) if any_ else math.nan)
+        series.layer_mean_vz[k].append(float(vel[m, 2].mean()) if any_ else math.nan)
         i = setup.tracked[k]
         series.tracked_position[k].append(centres[i].copy())
         series.tracked_speed[k].append(float(speed[i]))
@@ -371,7 +372,8 @@ def _summarise(setup, series, *, recorder, model, state, initial, final, masses,
         disturbed_particles=int(moved.sum()),
         disturbed_volume_m3=float(masses[moved].sum() / bulk),
         disturbed_cross_section_mm2=area * 1e6, tilled_depth_mm=kin.depth_mm,
-        soil_bin=setup.soil_bin.as_dict(), warnings=list(setup.warnings))
+        soil_bin=setup.soil_bin.as_dict(),
+        warnings=list(setup.warnings) + empty_layer_warnings(setup.layer_masks))
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         paths["timeseries_csv"] = str(write_columns_csv(out / "timeseries.csv",
@@ -406,6 +408,14 @@ def _summarise(setup, series, *, recorder, model, state, initial, final, masses,
         write_text_atomic(out / "summary.json",
                           json_text(summary.as_dict(), indent=2, sort_keys=True))
     return summary
+
+
+def empty_layer_warnings(layer_masks: dict) -> list[str]:
+    """A warning for each soil layer with no particle in the tool's path (its speeds in
+    ``soil_motion.csv`` are NaN); empty when every layer has some."""
+    return [f"soil layer '{k}' has no particle in the tool's path: its speeds in "
+            "soil_motion.csv are NaN (a coarse bin or a shallow depth)"
+            for k in LAYER_NAMES if not layer_masks[k].any()]
 
 
 def _initial_sphere_positions(setup) -> np.ndarray:
