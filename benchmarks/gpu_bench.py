@@ -5,14 +5,14 @@ Runs the settling case of :mod:`soilbin.benchcases.settling` (the LIGGGHTS/Yade 
 r = 5 mm spheres falling into an open box of five plane walls, Hertz-Mindlin, dt =
 1.25e-4 s) with ``SolverDEMCuda`` at NX = 85 (101,150 particles) and NX = 267 (998,046
 particles), 4000 steps each as on the CPU. The first step (upload, first neighbour build,
-first forces) is outside the timed loop, as in ``run_settling``; the transfer of the
-state to and from the device, measured separately, is subtracted and also reported.
+first forces) is outside the timed loop, as in ``run_settling``.
 
-Soil bin with blade: the same lattice (NX = 85 and 267) in its plane-walled box, cut by
-the IT245 rotary blade (a triangle mesh) turning at 110 r/min about a y axis 0.1 m below
-whose bottom the tip reaches, moving forward at 800 m/h (the reference study's tiller
-speeds); ``--blade-steps`` steps after one untimed step, and ``--blade-cpu-steps`` steps of
-the same case on the machine's CPU cores in the same run, for the ratio.
+Soil bin with blade: the same lattice (``--blade-sizes``, default ``--sizes``) in its
+plane-walled box, cut by the IT245 rotary blade (a triangle mesh) turning at 110 r/min
+about a y axis 0.1 m below whose bottom the tip reaches, moving forward at 800 m/h (the
+reference study's tiller speeds); ``--blade-steps`` steps after one untimed step, and
+``--blade-cpu-steps`` steps of the same case on the machine's CPU cores in the same run,
+for the ratio.
 
 SPH: the default ``sph-cut`` scene (soil bin, walls and the IT245 blade) with its spacing
 set to give about 1e5 and 1e6 particles (``--sph-spacings``, mm), the first
@@ -21,12 +21,36 @@ scene's first ``--sph-cpu-steps`` steps with ``SolverSPH`` on the machine's CPU 
 the same run, for the ratio. The blade has not reached the soil by then: the figure is
 the soil's cost (three neighbour passes a step), the blade's pass is per particle.
 
-Prints one line per case and writes the rows to JSON. Usage (about 2 to 6 minutes on
-an H100, most of it the kernels' first compilation and building the 1e6 lattice)::
+Every row has the same timing columns, on either device: ``wall_s``, the timed steps
+(gross: it holds one copy of the state to and/or from the device and the host work
+around it); ``host_transfer_s``, that copy and host work timed apart (DEM: a
+``run(steps=0)``, one upload and one download plus the host work of a run call: mirror
+slots, padding, the neighbour list's rows, so more than the PCIe time; SPH: the final
+download, after the device has finished); ``particle_steps_per_s``, net of it (the rate
+the GPU/CPU ratio compares), and ``particle_steps_per_s_gross``.
 
-    python benchmarks/gpu_bench.py [--sizes 85 267] [--steps 4000] [--json FILE]
-                                   [--sph-spacings 6.5 3] [--sph-steps 200]
+Prints each row as soon as it is measured and rewrites the JSON file (atomically) after
+every row, so a run cut off (a time limit, out of memory) keeps every finished row; the
+file's ``complete`` is true only when all rows are in, and ``elapsed_s`` is the time
+from the start to the last row. Usage::
+
     python benchmarks/gpu_bench.py --check     # GPU against CPU: settling, meshes, SPH
+    python benchmarks/gpu_bench.py --quick     # the 1e5-particle cases, fewer steps
+    python benchmarks/gpu_bench.py             # 1e5 and 1e6 particles, full steps
+    python benchmarks/gpu_bench.py [--sizes 85 267] [--steps 4000] [--blade-sizes ...]
+        [--blade-steps 2000] [--blade-cpu-steps 20] [--sph-spacings 6.5 3]
+        [--sph-steps 200] [--sph-cpu-steps 10] [--json FILE]
+
+An empty list (``--sizes``, ``--blade-sizes`` or ``--sph-spacings`` with no value) skips
+that case. No run time below has been measured on a GPU: they are estimates. ``--check``
+steps a 600-sphere bed 300 times, the mesh scene 30 and the SPH scene 50, so its cost is
+the first compilation of the CPU and GPU kernels (on a 2-core machine without a GPU,
+compiling the CPU kernels the benchmark uses took about 40 s; the GPU kernels' JIT is
+unmeasured); ``--quick`` should fit one 600 s call with room to spare (compilation, then
+about 1.6e8 particle-steps on the GPU and 1.5e6 on the CPU); the full run (building the
+1e6-particle cases, about 7e9 particle-steps on the GPU and 3e7 on the CPU) may not, so
+give it the time left and a ``--json`` in the folder that comes back: a cut-off run keeps
+its finished rows.
 
 Needs numba-cuda with the CUDA libraries matching the driver, for example
 ``pip install "numba-cuda[cu12]==0.30.4"``.
@@ -60,6 +84,27 @@ def warm_up() -> float:
     return time.perf_counter() - start
 
 
+def _empty_run_s(solver, state) -> float:
+    """Seconds of ``solver.run(state, steps=0)``: what one run call adds around its steps.
+
+    On the GPU that is one upload and one download of the state *and* the host work
+    around them (mirror slots, padding, the neighbour list's rows), so it is called
+    host+transfer, not PCIe time; on the CPU it is the run call's own host work.
+    """
+    start = time.perf_counter()
+    solver.run(state, steps=0)
+    return time.perf_counter() - start
+
+
+def _rates(n: int, steps: int, wall: float, host_transfer: float) -> dict:
+    """The timing columns every row has: ``wall_s`` (the timed steps, gross: it holds one
+    host+transfer), ``host_transfer_s`` (timed apart), and particle-steps per second
+    net of it (``particle_steps_per_s``, the rate compared between devices) and gross."""
+    return {"wall_s": wall, "host_transfer_s": host_transfer,
+            "particle_steps_per_s": n * steps / max(wall - host_transfer, 1e-9),
+            "particle_steps_per_s_gross": n * steps / max(wall, 1e-9)}
+
+
 def run_case(nx: int, steps: int) -> dict:
     """Time ``steps`` steps of the settling case with an nx x nx x 14 lattice."""
     import numpy as np
@@ -75,16 +120,11 @@ def run_case(nx: int, steps: int) -> dict:
     start = time.perf_counter()
     solver.run(state, steps=steps - 1)
     wall = time.perf_counter() - start
-    start = time.perf_counter()
-    solver.run(state, steps=0)  # one upload and one download: the transfer cost
-    transfer = time.perf_counter() - start
+    host_transfer = _empty_run_s(solver, state)
     n = model.particle_count
-    kernels = max(wall - transfer, 1e-9)
     return {
         "case": "settling", "nx": nx, "particles": n, "steps": steps,
-        "setup_s": setup, "wall_s": wall, "transfer_s": transfer,
-        "particle_steps_per_s": n * (steps - 1) / kernels,
-        "particle_steps_per_s_with_transfer": n * (steps - 1) / wall,
+        "setup_s": setup, **_rates(n, steps - 1, wall, host_transfer),
         "slots": int(state.neighbors.slots), "neighbor_builds": int(state.neighbors.builds),
         "zcm": float(np.average(state.position[:, 2], weights=model.mass)),
         "zmax": float(state.position[:, 2].max()),
@@ -132,11 +172,12 @@ def run_blade_case(nx: int, steps: int, device: str) -> dict:
     start = time.perf_counter()
     solver.run(state, steps=steps)
     wall = time.perf_counter() - start
+    host_transfer = _empty_run_s(solver, state)
     n = model.particle_count
     force, torque = state.meshes.loads()[0]
     return {"case": "soilbin_blade", "device_kind": device, "nx": nx, "particles": n,
             "triangles": int(model.meshes[0].mesh.triangle_count), "steps": steps,
-            "setup_s": setup, "wall_s": wall, "particle_steps_per_s": n * steps / wall,
+            "setup_s": setup, **_rates(n, steps, wall, host_transfer),
             "mesh_contacts": state.meshes.contact_count(),
             "blade_force_N": [float(x) for x in force],
             "blade_torque_Nm": [float(x) for x in torque]}
@@ -163,12 +204,17 @@ def run_sph_case(spacing_mm: float, steps: int, device: str) -> dict:
     start = time.perf_counter()
     for _ in range(steps):
         solver.step(state)
-    solver.sync(state)
+    if device == "cuda":
+        from numba import cuda
+
+        cuda.synchronize()  # the kernels are done: the sync below times the copy alone
+    middle = time.perf_counter()
+    solver.sync(state)  # the download (the upload was in the untimed first step)
     wall = time.perf_counter() - start
     n = setup.model.particle_count
     return {"case": "sph_cut", "device_kind": device, "spacing_mm": spacing_mm,
             "particles": n, "soil_particles": setup.model.soil_count, "steps": steps,
-            "setup_s": setup_s, "wall_s": wall, "particle_steps_per_s": n * steps / wall,
+            "setup_s": setup_s, **_rates(n, steps, wall, start + wall - middle),
             "neighbor_builds": solver.neighbor_builds,
             "kinetic_energy": solver.kinetic_energy(state)}
 
@@ -252,82 +298,145 @@ def check_sph(steps: int) -> bool:
                                       "ledger_plastic_work", "ledger_blade_work"))
 
 
-def _against_cpu(case, size, steps: int, cpu_steps: int, device: str) -> dict:
+def _against_cpu(case, size, steps: int, cpu_steps: int) -> dict:
     """Run ``case(size, steps, "cuda")`` and, for the ratio, ``cpu_steps`` steps of it on
-    the CPU (0: none); the row gets ``cpu_particle_steps_per_s`` and the printed
-    ``cpu_columns`` (CPU rate and GPU/CPU ratio)."""
+    the CPU (0: none); the row gets ``cpu_particle_steps_per_s`` (net, as the GPU's) and
+    the printed ``cpu_columns`` (CPU rate and GPU/CPU ratio of the net rates)."""
     row = case(size, steps, "cuda")
-    row["device"] = device
     cpu = case(size, cpu_steps, "cpu") if cpu_steps else None
     row["cpu_particle_steps_per_s"] = cpu["particle_steps_per_s"] if cpu else None
     row["cpu_columns"] = (f"{cpu['particle_steps_per_s']:.3g} "
-                          f"{row['particle_steps_per_s'] / cpu['particle_steps_per_s']:.1f}"
+                          f"{row['particle_steps_per_s'] / cpu['particle_steps_per_s']:.3g}"
                           if cpu else "nan -")
     return row
 
 
-def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--sizes", type=int, nargs="+", default=[85, 267],
-                   help="lattice sides NX (particles = NX*NX*14): 85 -> 1.0e5; 267 -> 1.0e6")
-    p.add_argument("--steps", type=int, default=4000)
-    p.add_argument("--json", default="gpu_bench.json", help="write the rows to this file")
-    p.add_argument("--check", action="store_true", help="compare GPU and CPU, then stop")
-    p.add_argument("--check-steps", type=int, default=300)
-    p.add_argument("--blade-steps", type=int, default=2000)
-    p.add_argument("--blade-cpu-steps", type=int, default=20,
-                   help="steps of the blade case on the CPU, for the ratio (0: none)")
-    p.add_argument("--sph-spacings", type=float, nargs="*", default=[6.5, 3.0],
-                   help="SPH particle spacings [mm]: 6.5 -> about 1e5 particles, 3 -> 1e6")
-    p.add_argument("--sph-steps", type=int, default=200)
-    p.add_argument("--sph-cpu-steps", type=int, default=10,
-                   help="steps of the same SPH scene on the CPU, for the ratio (0: none)")
-    args = p.parse_args()
+QUICK = {"sizes": [85], "steps": 1000, "blade_steps": 500, "blade_cpu_steps": 10,
+         "sph_spacings": [6.5], "sph_steps": 100, "sph_cpu_steps": 5}
+"""``--quick``: the 1e5-particle cases only, with fewer steps (each option given on the
+command line still wins)."""
 
-    from soilbin.dem.solver_cuda import require_cuda
-    from soilbin.errors import DeviceError
+
+def write_rows(path: str, header: dict, rows: list) -> None:
+    """Write the rows measured so far to ``path`` atomically (a kill mid-write leaves the
+    previous file whole)."""
+    from soilbin.atomic import write_atomic
+
+    text = json.dumps({**header, "rows": rows}, indent=2)
+    write_atomic(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    """The command line, with ``--quick`` filled in; a count out of range raises an
+    InputError naming the option, the value and what is allowed."""
+    from soilbin.errors import InputError
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true",
+                   help="1e5 particles only, fewer steps: --sizes 85 --steps 1000 "
+                        "--blade-steps 500 --blade-cpu-steps 10 --sph-spacings 6.5 "
+                        "--sph-steps 100 --sph-cpu-steps 5")
+    p.add_argument("--sizes", type=int, nargs="*", default=None,
+                   help="settling lattice sides NX (particles = NX*NX*14): 85 -> 1.0e5; "
+                        "267 -> 1.0e6 (default 85 267; none: skip the settling case)")
+    p.add_argument("--steps", type=int, default=None, help="settling steps, >= 2 (4000)")
+    p.add_argument("--json", default="gpu_bench.json",
+                   help="rewritten (atomically) after every finished row")
+    p.add_argument("--check", action="store_true", help="compare GPU and CPU, then stop")
+    p.add_argument("--check-steps", type=int, default=300,
+                   help="settling steps of --check, >= 1 (meshes a tenth, SPH a sixth)")
+    p.add_argument("--blade-sizes", type=int, nargs="*", default=None,
+                   help="NX of the blade case (default: --sizes; none: skip it)")
+    p.add_argument("--blade-steps", type=int, default=None, help="blade steps, >= 1 (2000)")
+    p.add_argument("--blade-cpu-steps", type=int, default=None,
+                   help="steps of the blade case on the CPU, for the ratio (20; 0: none)")
+    p.add_argument("--sph-spacings", type=float, nargs="*", default=None,
+                   help="SPH particle spacings [mm]: 6.5 -> about 1e5 particles, 3 -> 1e6 "
+                        "(default 6.5 3; none: skip SPH)")
+    p.add_argument("--sph-steps", type=int, default=None, help="SPH steps, >= 1 (200)")
+    p.add_argument("--sph-cpu-steps", type=int, default=None,
+                   help="steps of the same SPH scene on the CPU, for the ratio (10; 0: none)")
+    args = p.parse_args(argv)
+    full = {"sizes": [85, 267], "steps": 4000, "blade_steps": 2000, "blade_cpu_steps": 20,
+            "sph_spacings": [6.5, 3.0], "sph_steps": 200, "sph_cpu_steps": 10}
+    for key, value in (QUICK if args.quick else full).items():
+        if getattr(args, key) is None:
+            setattr(args, key, value)
+    if args.blade_sizes is None:
+        args.blade_sizes = args.sizes
+    for key, least in (("steps", 2), ("blade_steps", 1), ("blade_cpu_steps", 0),
+                       ("sph_steps", 1), ("sph_cpu_steps", 0), ("check_steps", 1)):
+        if getattr(args, key) < least:
+            raise InputError(f"--{key.replace('_', '-')} {getattr(args, key)}: must be a "
+                             f"whole number >= {least}")
+    for key in ("sizes", "blade_sizes"):
+        for nx in getattr(args, key):
+            if nx < 2:
+                raise InputError(f"--{key.replace('_', '-')} {nx}: a lattice side must "
+                                 "be >= 2")
+    for spacing in args.sph_spacings:
+        if not spacing > 0:
+            raise InputError(f"--sph-spacings {spacing:g}: a spacing must be > 0 mm")
+    return args
+
+
+def main(argv=None) -> int:
+    from soilbin.errors import DeviceError, InputError
 
     try:
+        args = parse_args(argv)
+        from soilbin.dem.solver_cuda import require_cuda
+
         require_cuda()
-    except DeviceError as err:
+    except (DeviceError, InputError) as err:
         print(f"gpu_bench: {err}", file=sys.stderr)
         return 2
     name = device_name()
     print(f"# {time.strftime('%Y-%m-%d %H:%M')} {platform.node()} device: {name}", flush=True)
     if args.check:
         return 0 if check(args.check_steps) else 1
+    started = time.perf_counter()
     compile_s = warm_up()
     print(f"# kernels compiled in {compile_s:.1f} s", flush=True)
-    print("case particles steps particle_steps_per_s (with transfers) wall_s transfer_s "
-          "builds slots zcm coordination", flush=True)
-    rows = []
-    for nx in args.sizes:
-        row = run_case(nx, args.steps)
+    header = {"device": name, "date": time.strftime("%Y-%m-%d %H:%M"),
+              "compile_s": compile_s, "complete": False, "elapsed_s": 0.0}
+    rows: list = []
+
+    def record(row: dict, line: str) -> None:
         row["device"] = name
         rows.append(row)
-        print(f"settling {row['particles']} {row['steps']} {row['particle_steps_per_s']:.3g} "
-              f"({row['particle_steps_per_s_with_transfer']:.3g}) {row['wall_s']:.2f} "
-              f"{row['transfer_s']:.2f} {row['neighbor_builds']} {row['slots']} "
-              f"{row['zcm']:.5f} {row['coordination']:.3f}", flush=True)
-    print("case particles triangles steps particle_steps_per_s wall_s mesh_contacts "
-          "cpu_particle_steps_per_s gpu/cpu", flush=True)
+        header["elapsed_s"] = time.perf_counter() - started
+        print(line, flush=True)
+        write_rows(args.json, header, rows)
+        print(f"# {header['elapsed_s']:.0f} s since the start; {len(rows)} rows in "
+              f"{args.json}", flush=True)
+
+    print("case particles steps particle_steps_per_s (gross) wall_s host+transfer_s "
+          "builds slots zcm coordination", flush=True)
     for nx in args.sizes:
-        row = _against_cpu(run_blade_case, nx, args.blade_steps, args.blade_cpu_steps, name)
-        rows.append(row)
-        print(f"soilbin_blade {row['particles']} {row['triangles']} {row['steps']} "
-              f"{row['particle_steps_per_s']:.3g} {row['wall_s']:.2f} {row['mesh_contacts']} "
-              f"{row['cpu_columns']}", flush=True)
-    print("case spacing_mm particles steps particle_steps_per_s wall_s builds "
-          "cpu_particle_steps_per_s gpu/cpu", flush=True)
+        row = run_case(nx, args.steps)
+        record(row, f"settling {row['particles']} {row['steps']} "
+                    f"{row['particle_steps_per_s']:.3g} ({row['particle_steps_per_s_gross']:.3g}) "
+                    f"{row['wall_s']:.2f} {row['host_transfer_s']:.3g} {row['neighbor_builds']} "
+                    f"{row['slots']} {row['zcm']:.5f} {row['coordination']:.3f}")
+    print("case particles triangles steps particle_steps_per_s (gross) wall_s "
+          "host+transfer_s mesh_contacts cpu_particle_steps_per_s gpu/cpu", flush=True)
+    for nx in args.blade_sizes:
+        row = _against_cpu(run_blade_case, nx, args.blade_steps, args.blade_cpu_steps)
+        record(row, f"soilbin_blade {row['particles']} {row['triangles']} {row['steps']} "
+                    f"{row['particle_steps_per_s']:.3g} ({row['particle_steps_per_s_gross']:.3g}) "
+                    f"{row['wall_s']:.2f} {row['host_transfer_s']:.3g} {row['mesh_contacts']} "
+                    f"{row['cpu_columns']}")
+    print("case spacing_mm particles steps particle_steps_per_s (gross) wall_s "
+          "host+transfer_s builds cpu_particle_steps_per_s gpu/cpu", flush=True)
     for spacing in args.sph_spacings:
-        row = _against_cpu(run_sph_case, spacing, args.sph_steps, args.sph_cpu_steps, name)
-        rows.append(row)
-        print(f"sph_cut {spacing:g} {row['particles']} {row['steps']} "
-              f"{row['particle_steps_per_s']:.3g} {row['wall_s']:.2f} "
-              f"{row['neighbor_builds']} {row['cpu_columns']}", flush=True)
-    with open(args.json, "w") as f:
-        json.dump({"device": name, "date": time.strftime("%Y-%m-%d %H:%M"),
-                   "compile_s": compile_s, "rows": rows}, f, indent=2)
+        row = _against_cpu(run_sph_case, spacing, args.sph_steps, args.sph_cpu_steps)
+        record(row, f"sph_cut {spacing:g} {row['particles']} {row['steps']} "
+                    f"{row['particle_steps_per_s']:.3g} ({row['particle_steps_per_s_gross']:.3g}) "
+                    f"{row['wall_s']:.2f} {row['host_transfer_s']:.3g} "
+                    f"{row['neighbor_builds']} {row['cpu_columns']}")
+    header["complete"] = True
+    write_rows(args.json, header, rows)
     print(f"# wrote {args.json}")
     return 0
 
