@@ -8,6 +8,7 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -60,6 +61,9 @@ BAD_SCENES = {
                              "set roller.blade_stl_unit = 'mm'"),
     "STL in a CAD frame": (('blade = "IT245"', 'blade = "stl"\nblade_stl_path = '
                             '"cad/assembly.stl"'), "the STL must be in the blade frame"),
+    "samples too sparse for a revolution": (
+        ("sample_interval_s = 0.005", "sample_interval_s = 0.3"),
+        "run.sample_interval_s = 0.3 s: must be at most period/20 = 0.025 s at 120 r/min"),
 }
 
 
@@ -513,3 +517,28 @@ def test_tiny_scale_keeps_the_scenes_vtk_switch():
     off = scene.model_copy(update={"run": scene.run.model_copy(update={"vtk": False})})
     assert not scaled_scene(off, scale="tiny").run.vtk
     assert "the scene's ``run.vtk`` is kept" in scaled_scene.__doc__
+
+
+def test_the_sample_interval_keeps_each_revolution_window_within_5_percent():
+    # review 2026-12-25: 0.3 s samples at 120 r/min gave "revolutions" of 0.3 and 0.6 s;
+    # at the largest interval allowed (period/20) each window covers the period to within
+    # one interval, also when the averaging starts off a sample edge
+    from soilbin.config import validate
+    from soilbin.errors import InputError
+    from soilbin.tillage.metrics import revolution_windows
+    from soilbin.tillage.scene import TillageScene
+
+    period = 0.5
+    most = validate(TillageScene, {"run": {"sample_interval_s": period / 20}})
+    interval = most.run.sample_interval_s
+    time = np.arange(1, 200) * interval
+    for start in (0.5, 0.5 + 0.3 * interval, 0.5 + 0.5 * interval, 0.5 + 0.7 * interval):
+        windows = revolution_windows(time=time, interval=np.full(time.size, interval),
+                                     start_time=start, period=period)
+        assert len(windows) >= 8
+        for w in windows:
+            assert abs((w.stop - w.start) * interval - period) <= 0.05 * period + 1e-12
+    # the rule follows the rotation speed: the default 5 ms is too coarse at 1000 r/min
+    with pytest.raises(InputError, match=r"run.sample_interval_s = 0.005 s: must be at most "
+                       r"period/20 = 0.003 s at 1000 r/min \(kinematics.rotation_rpm\)"):
+        validate(TillageScene, {"kinematics": {"rotation_rpm": 1000.0}})

@@ -73,6 +73,13 @@ class PlacementSection(ConfigModel):
     error_source: ClassVar[str] = "placement"
 
 
+SAMPLES_PER_REVOLUTION_MIN = 20
+"""Fewest samples per revolution (``run.sample_interval_s`` at most period / 20) [-]: a
+revolution's window is the samples whose midpoints lie in it, so its edges are each
+within half an interval of the revolution's and its length within one interval
+(5 %) of the period; the default 0.005 s is period / 100 at 120 r/min."""
+
+
 class RunSection(ConfigModel):
     """Duration, sampling and outputs."""
 
@@ -83,7 +90,7 @@ class RunSection(ConfigModel):
                              description="whole revolutions averaged")
     sample_interval_s: float = field(0.005, unit="s", gt=0, le=1,
                                      description="time-series interval (loads averaged over "
-                                     "each interval, step by step)")
+                                     "each interval, step by step); at most period / 20")
     vtk: bool = field(True, description="write a VTK series (ParaView)")
     vtk_interval_s: float = field(0.05, unit="s", gt=0, le=10,
                                   description="VTK output interval")
@@ -154,6 +161,17 @@ class TillageScene(ConfigModel):
         if self.kinematics.depth_mm >= self.bin.soil_height_mm:
             raise ValueError(f"kinematics.depth_mm = {self.kinematics.depth_mm} mm must be "
                              f"less than bin.soil_height_mm = {self.bin.soil_height_mm} mm")
+        # a revolution's window is the samples whose midpoints lie in it
+        # (metrics.revolution_windows): it covers the period to within one interval
+        period = self.kinematics.period
+        most = period / SAMPLES_PER_REVOLUTION_MIN
+        if self.run.sample_interval_s > most * (1 + 1e-12):
+            raise ValueError(
+                f"run.sample_interval_s = {self.run.sample_interval_s:g} s: must be at most "
+                f"period/{SAMPLES_PER_REVOLUTION_MIN} = {most:.4g} s at "
+                f"{self.kinematics.rotation_rpm:g} r/min (kinematics.rotation_rpm), so that "
+                "each averaged revolution covers its period to within "
+                f"{100 / SAMPLES_PER_REVOLUTION_MIN:g} %")
         return self
 
 
