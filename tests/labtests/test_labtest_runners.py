@@ -136,6 +136,33 @@ def test_cli_json_exit_status(tmp_path, capsys, monkeypatch, labtest, key, ok):
     assert status == (0 if ok else 1), (labtest, key, ok, status)
 
 
+def test_cli_repose_text_says_na_for_a_spread_over_one_sector(tmp_path, capsys,
+                                                              monkeypatch):
+    """spread_deg is null when fewer than two sectors were fitted (it was 0.0)."""
+    import soilbin.labtests.config as config_module
+    import soilbin.labtests.repose as repose_module
+    from soilbin.cli import main
+
+    record = {"setup": "lifting_cylinder", "angle_deg": 30.0, "angle_image_deg": None,
+              "image_status": "excluded", "spread_deg": None, "heap_height_mm": 50.0,
+              "base_radius_mm": 80.0, "particle_count": 300, "simulated_time_s": 2.0,
+              "wall_time_s": 5.0, "settled": True, "message": ""}
+
+    class _Result:
+        def as_json(self):
+            return record
+
+    class _Config:
+        def model_copy(self, update):
+            return self
+
+    monkeypatch.setattr(config_module, "load_repose_config", lambda path: _Config())
+    monkeypatch.setattr(repose_module, "run_repose_test", lambda config, **kw: _Result())
+    monkeypatch.setattr(repose_module, "check_repose_inputs", lambda config: [])
+    assert main(["labtest", "repose", str(tmp_path / "unused.toml")]) == 0
+    assert "(spread n/a over sectors)" in capsys.readouterr().out
+
+
 def test_slip_tray_keeps_what_falls_off_the_plate_in_the_domain():
     # a sphere thrown along the catch plane at 3 m/s, without rolling resistance, would
     # roll out of the domain (a blow-up); the tray's walls send it back
