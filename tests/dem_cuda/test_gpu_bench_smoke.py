@@ -30,9 +30,9 @@ def _env() -> dict:
     return env
 
 
-def _run(args: list[str], tmp_path: Path) -> subprocess.CompletedProcess:
+def _run(args: list[str], tmp_path: Path, timeout: float = 300) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, *args], env=_env(), cwd=tmp_path,
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=timeout)
 
 
 def _positive(row: dict, key: str) -> None:
@@ -89,8 +89,8 @@ def test_bad_count_is_one_line(tmp_path):
 
 @pytest.mark.slow
 def test_check_passes_at_one_step(tmp_path):
-    """``--check`` end to end (about 30 s under the simulator: the mesh and SPH scenes
-    take at least 10 steps)."""
-    proc = _run([str(SCRIPT), "--check", "--check-steps", "1"], tmp_path)
+    """``--check`` end to end (30 s to 100 s under the simulator on a busy 2-core machine:
+    the mesh and SPH scenes take at least 10 steps)."""
+    proc = _run([str(SCRIPT), "--check", "--check-steps", "1"], tmp_path, timeout=900)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "check: PASS" in proc.stdout
