@@ -401,6 +401,11 @@ def main(argv=None) -> int:
     header = {"device": name, "date": time.strftime("%Y-%m-%d %H:%M"),
               "compile_s": compile_s, "complete": False, "elapsed_s": 0.0}
     rows: list = []
+    try:  # an unwritable --json is found now, not after the first case's minutes
+        write_rows(args.json, header, rows)
+    except InputError as err:
+        print(f"gpu_bench: --json {err}", file=sys.stderr)
+        return 2
 
     def record(row: dict, line: str) -> None:
         row["device"] = name

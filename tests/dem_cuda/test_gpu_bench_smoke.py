@@ -94,3 +94,12 @@ def test_check_passes_at_one_step(tmp_path):
     proc = _run([str(SCRIPT), "--check", "--check-steps", "1"], tmp_path, timeout=900)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "check: PASS" in proc.stdout
+
+
+def test_unwritable_json_is_refused_before_the_cases(tmp_path):
+    proc = _run([str(SCRIPT), "--sizes", "2", "--steps", "2", "--blade-sizes",
+                 "--sph-spacings", "--json", str(tmp_path)], tmp_path)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert proc.stderr.strip() == (f"gpu_bench: --json {tmp_path}: is a folder; give a file "
+                                   "path to write")
+    assert "settling" not in proc.stdout.split("compiled")[-1]
