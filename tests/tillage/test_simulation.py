@@ -210,12 +210,15 @@ def test_tiny_run_with_an_stl_blade(tiny_scene, tiny_bin, tmp_path):
     assert summary.mean_torque_Nm > 0.0 and summary.energy_J > 0.0
 
 
-def test_an_interrupted_run_keeps_its_whole_samples(tiny_scene, tiny_bin, tmp_path):
-    """Ctrl-C after three samples: timeseries.csv and soil_motion.csv hold those three,
-    summary.json says the run was interrupted and when, and the interruption goes on
-    to the caller (the CLI reports it as before)."""
+@pytest.mark.parametrize("stop", ["ctrl-c", "solver error"])
+def test_an_interrupted_run_keeps_its_whole_samples(stop, tiny_scene, tiny_bin, tmp_path):
+    """Ctrl-C (or a solver error) after three samples: timeseries.csv and
+    soil_motion.csv hold those three, summary.json says the run was interrupted and
+    when, and the interruption goes on to the caller (the CLI reports it as before,
+    the message saying where the samples are)."""
     import json
 
+    from soilbin.errors import SimulationError
     from soilbin.tables import read_columns_csv
     from soilbin.tillage.scene import build_tillage
     from soilbin.tillage.simulation import run_tillage
@@ -228,12 +231,17 @@ def test_an_interrupted_run_keeps_its_whole_samples(tiny_scene, tiny_bin, tmp_pa
 
     def interrupted_run(state, **kwargs):
         if state.step >= 3 * sample_steps:
-            raise KeyboardInterrupt
+            raise KeyboardInterrupt if stop == "ctrl-c" else SimulationError("blow-up")
         return run(state, **kwargs)
 
     solver.run = interrupted_run
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt if stop == "ctrl-c" else SimulationError) as info:
         run_tillage(setup, out_dir=tmp_path, plots=False)
+    # the CLI prints it: when, and where the samples are
+    assert str(info.value).startswith(
+        f"interrupted at t = {3 * sample_steps * setup.dt:.4g}" if stop == "ctrl-c"
+        else "blow-up; ")
+    assert "the 3 samples so far are in" in str(info.value)
     ts = read_columns_csv(tmp_path / "timeseries.csv")
     soil = read_columns_csv(tmp_path / "soil_motion.csv")
     np.testing.assert_allclose(ts["time_s"], np.arange(1, 4) * sample_steps * setup.dt,
@@ -242,7 +250,8 @@ def test_an_interrupted_run_keeps_its_whole_samples(tiny_scene, tiny_bin, tmp_pa
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["interrupted"] is True and summary["samples"] == 3
     assert summary["interrupted_at_s"] == pytest.approx(3 * sample_steps * setup.dt)
-    assert summary["interrupted_by"] == "KeyboardInterrupt"
+    assert summary["interrupted_by"] == ("KeyboardInterrupt" if stop == "ctrl-c"
+                                         else "SimulationError: blow-up")
     assert "mean_cutting_resistance_N" not in summary  # no means from a part of the run
     assert not (tmp_path / "final_state.npz").exists()
 

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from soilbin.errors import SimulationError
 from soilbin.outdir import prepare_output_dir, remove_previous_outputs
 from soilbin.strict_json import json_text
 from soilbin.tables import write_columns_csv
@@ -37,6 +38,11 @@ def particle_velocities(model, state) -> np.ndarray:
     """One velocity per particle (free spheres, then clumps' centres of mass) [m/s]."""
     free = model.gravity_mass > 0
     return np.concatenate([state.velocity[free], state.clump_velocity])
+
+
+class TillInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a tillage run, after its samples so far were written; the message
+    says when and where they are."""
 
 
 class _StepLoads:
@@ -117,10 +123,12 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
 
     Raises
     ------
-    BaseException
-        Whatever interrupted the step loop (KeyboardInterrupt, SimulationError, ...),
-        after the samples so far and an ``"interrupted": true`` ``summary.json`` were
-        written to ``out_dir`` (:func:`_write_interrupted`).
+    TillInterrupted, SimulationError, or what else stopped the step loop
+        After the samples so far and an ``"interrupted": true`` ``summary.json`` were
+        written to ``out_dir`` (:func:`_write_interrupted`): Ctrl-C as
+        :class:`TillInterrupted` (a KeyboardInterrupt) and a SimulationError, their
+        messages ending with what was kept; any other error as it was, with that as a
+        note.
     """
     from soilbin.labtests.scene import particle_centres, state_carry_over
     from soilbin.tillage.soil_bin import particle_masses
@@ -178,8 +186,18 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
                     bar.update(chunk)
     except BaseException as exc:
         # Ctrl-C, a SimulationError, any failure: keep the samples measured so far
-        if out is not None:
-            _write_interrupted(out, setup, series, state, exc)
+        if out is None:
+            raise
+        try:
+            kept = _write_interrupted(out, setup, series, state, exc)
+        except Exception as error:  # the interruption stays the news
+            kept = f"the samples so far could not be written ({error})"
+        if isinstance(exc, KeyboardInterrupt):
+            raise TillInterrupted(f"interrupted at t = {float(state.time):.4g} s (step "
+                                  f"{int(state.step)}); {kept}") from None
+        if isinstance(exc, SimulationError):
+            raise SimulationError(f"{exc}; {kept}") from exc
+        exc.add_note(kept)
         raise
     finally:
         if bar is not None:
@@ -215,10 +233,10 @@ def _whole_samples(series: TillageSeries) -> TillageSeries:
 
 
 def _write_interrupted(out: Path, setup, series: TillageSeries, state,
-                       exc: BaseException) -> None:
+                       exc: BaseException) -> str:
     """Write the whole samples of an interrupted run (``timeseries.csv``,
     ``soil_motion.csv``) and a ``summary.json`` that says it was interrupted (no means:
-    they need the whole averaging window)."""
+    they need the whole averaging window); say what was kept (for the message)."""
     from soilbin.atomic import write_text_atomic
 
     part = _whole_samples(series)
@@ -237,6 +255,9 @@ def _write_interrupted(out: Path, setup, series: TillageSeries, state,
               "warnings": list(setup.warnings), **paths,
               "summary_json": str(out / "summary.json")}
     write_text_atomic(out / "summary.json", json_text(record, indent=2, sort_keys=True))
+    where = (f"the {len(part.time)} samples so far are in {out / 'timeseries.csv'} and "
+             "soil_motion.csv" if part.time else "no sample was finished")
+    return f"{where}; summary.json says the run was interrupted (no means)"
 
 
 def _carry(stage, previous, state_carry_over):
