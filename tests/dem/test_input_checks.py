@@ -68,10 +68,16 @@ def test_bad_solver_settings_are_refused():
     with pytest.raises(InputError, match=r"skin = inf m: must be a finite length"):
         SolverDEM(model, skin=float("inf"))
     solver = SolverDEM(model)
-    with pytest.raises(InputError, match=r"callback_every = -1: must be >= 0"):
+    with pytest.raises(InputError, match=r"callback_every = -1: must be a whole number >= 0"):
         solver.run(state, steps=3, callback=print, callback_every=-1)
     with pytest.raises(InputError, match=r"steps = 10.5: must be a whole number"):
         solver.run(state, steps=10.5)
+    # a bool is an int to Python: True ran one step, None raised a TypeError
+    with pytest.raises(InputError, match=r"steps = True: must be a whole number"):
+        solver.run(state, steps=True)
+    for every in (None, 2.5, True):
+        with pytest.raises(InputError, match=rf"callback_every = {every!r}: must be a whole"):
+            solver.run(state, steps=3, callback=print, callback_every=every)
 
 
 def test_a_spinning_fixed_rotation_sphere_is_refused():

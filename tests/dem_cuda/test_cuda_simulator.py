@@ -283,7 +283,8 @@ def test_cuda_solver_with_a_wider_skin_rebuilds_a_loaded_list_and_checks_run_arg
     assert "REBOUND" in proc.stdout, proc.stdout
     assert "REFUSED steps = 2.5: must be a whole number >= 0" in proc.stdout, proc.stdout
     assert "REFUSED steps = -1: must be a whole number >= 0" in proc.stdout, proc.stdout
-    assert "REFUSED callback_every = -1: must be >= 0 steps (0: never)" in proc.stdout
+    assert ("REFUSED callback_every = -1: must be a whole number >= 0 steps (0: never)"
+            in proc.stdout)
     # check_every as steps (before: 2.7 ran as 2, '5' and None gave a TypeError)
     for every in ("2.7", "'5'", "None", "0"):
         assert f"REFUSED check_every = {every}: must be a whole number >= 1" in proc.stdout, (

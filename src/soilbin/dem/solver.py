@@ -75,13 +75,18 @@ def skin_and_speed_limit(model, skin: float | None,
 
 
 def check_run_arguments(steps, callback_every) -> None:
-    """Refuse a ``run`` of ``steps`` that is no whole number >= 0, or a negative
-    ``callback_every`` (shared by the CPU and CUDA solvers)."""
-    if not isinstance(steps, (int, np.integer)) or steps < 0:
+    """Refuse a ``run`` of ``steps`` that is no whole number >= 0, or a ``callback_every``
+    that is no whole number >= 0 (shared by the CPU and CUDA solvers)."""
+    if not is_whole_number(steps) or steps < 0:
         raise InputError(f"steps = {steps!r}: must be a whole number >= 0")
-    if callback_every < 0:
-        raise InputError(f"callback_every = {callback_every}: must be >= 0 steps "
-                         "(0: never)")
+    if not is_whole_number(callback_every) or callback_every < 0:
+        raise InputError(f"callback_every = {callback_every!r}: must be a whole number "
+                         ">= 0 steps (0: never)")
+
+
+def is_whole_number(value) -> bool:
+    """An int or NumPy integer, not a bool (``True`` would run one step silently)."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
 class SolverDEM:

@@ -26,7 +26,7 @@ import numpy as np
 
 from soilbin.dem.kernels_cpu import mirror_slots
 from soilbin.dem.neighbors import MAX_CELLS_PER_PARTICLE, initial_slots, rebuild
-from soilbin.dem.solver import check_run_arguments, skin_and_speed_limit
+from soilbin.dem.solver import check_run_arguments, is_whole_number, skin_and_speed_limit
 from soilbin.dem.state import DemState, NeighborList, history_width
 from soilbin.dem.timestep import choose_time_step, critical_time_step
 from soilbin.errors import DeviceError, InputError, SimulationError
@@ -235,7 +235,7 @@ class SolverDEMCuda:
         require_cuda()
         if integrator not in ("verlet", "euler"):
             raise InputError(f"integrator = {integrator!r}: must be 'verlet' or 'euler'")
-        if not isinstance(check_every, (int, np.integer)) or check_every < 1:
+        if not is_whole_number(check_every) or check_every < 1:
             raise InputError(f"check_every = {check_every!r}: must be a whole number >= 1")
         self.model = model
         self.dt = choose_time_step(model, dt)
