@@ -301,3 +301,53 @@ def test_an_empty_layer_has_nan_speeds_and_a_warning(monkeypatch):
     (warning,) = sim.empty_layer_warnings(masks)
     assert "'deep'" in warning and "NaN" in warning
     assert sim.empty_layer_warnings({k: np.ones(p, bool) for k in LAYER_NAMES}) == []
+
+
+def test_step_resultant_does_not_depend_on_the_sample_interval():
+    """The mean per-step |F| of a noisy step-load series is the same for 1- and 50-step
+    samples; the mean of the samples' |mean F| (mean_resultant_force_N) is not."""
+    import types
+
+    from soilbin.tillage.results import window_mean
+    from soilbin.tillage.simulation import _StepLoads
+
+    rng = np.random.default_rng(0)
+    steps = 2000
+    force = np.array([-35.0, 1.6, 34.7]) + 30.0 * rng.standard_normal((steps, 2, 3))
+    means = {}
+    for every in (1, 50):
+        recorder = _StepLoads(mesh_count=2, omega=1.0, dt=1e-4)
+        step_res, res = [], []
+        for k in range(steps):
+            pairs = [(force[k, m], np.zeros(3)) for m in range(2)]
+            recorder(types.SimpleNamespace(meshes=types.SimpleNamespace(
+                loads=lambda pairs=pairs: pairs), time=k * 1e-4))
+            if (k + 1) % every == 0:
+                loads, _, _, magnitude, _ = recorder.take()
+                step_res.append(magnitude)
+                res.append(float(np.linalg.norm(loads[:, :3].sum(axis=0))))
+        w = np.full(len(res), every * 1e-4)
+        means[every] = (window_mean(step_res, w, slice(None)), window_mean(res, w, slice(None)))
+    assert means[1][0] == pytest.approx(means[50][0], rel=1e-12)
+    assert means[1][0] == pytest.approx(np.linalg.norm(force.sum(axis=1), axis=1).mean())
+    assert means[50][1] < 0.9 * means[1][1]  # the old sample-mean figure falls
+
+
+def test_the_three_resultants_of_the_tiny_run(tiny_run):
+    setup, summary, series, out = tiny_run
+    t, dt = np.array(series.time), np.array(series.interval)
+    mid = t - 0.5 * dt
+    window = (mid >= setup.average_start) & (mid < setup.average_end)
+    f = series.roller_force()
+    mean_f = np.sum(f[window] * dt[window, None], axis=0) / np.sum(dt[window])
+    assert summary.resultant_of_mean_force_N == pytest.approx(np.linalg.norm(mean_f))
+    # |mean F| <= mean over samples of |sample mean F| <= mean of the per-step |F|
+    assert summary.resultant_of_mean_force_N <= summary.mean_resultant_force_N + 1e-9
+    assert summary.mean_resultant_force_N <= summary.mean_step_resultant_force_N + 1e-9
+    factor = summary.full_width_factor
+    assert summary.full_width_step_resultant_force_N == pytest.approx(
+        factor * summary.mean_step_resultant_force_N)
+    assert summary.full_width_resultant_of_mean_force_N == pytest.approx(
+        factor * summary.resultant_of_mean_force_N)
+    header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert "step_resultant_force_N" in header

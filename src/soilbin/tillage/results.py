@@ -47,6 +47,9 @@ class TillageSeries:
         axis point [N m].
     power, traction_power : list of float
         Interval means of the drive power and of the traction power [W].
+    step_resultant : list of float
+        Interval mean of the magnitude of the roller's force at each step [N]: unlike
+        ``|mean force|`` of the interval it does not depend on the sample interval.
     energy : list of float
         Cumulative drive energy at the end of each interval [J].
     axis : list of ndarray of shape (3,)
@@ -68,6 +71,7 @@ class TillageSeries:
     mesh_torque: list = field(default_factory=list)
     power: list = field(default_factory=list)
     traction_power: list = field(default_factory=list)
+    step_resultant: list = field(default_factory=list)
     energy: list = field(default_factory=list)
     axis: list = field(default_factory=list)
     layer_mean_speed: dict = field(default_factory=lambda: {k: [] for k in LAYER_NAMES})
@@ -113,6 +117,8 @@ class TillageSeries:
                 "vertical_force_N": total[:, 2], "torque_Nm": self.drive_torque(),
                 "power_W": np.array(self.power), "energy_J": np.array(self.energy),
                 "traction_power_W": np.array(self.traction_power)}
+        if len(self.step_resultant) == len(self.time):  # a series built without it: none
+            cols["step_resultant_force_N"] = np.array(self.step_resultant)
         for k, label in enumerate(self.mesh_labels):
             cols[f"{label}_cutting_resistance_N"] = -f[:, k, 0]
             cols[f"{label}_lateral_force_N"] = f[:, k, 1]
@@ -178,7 +184,17 @@ class TillageSummary:
     Loads are means over the whole revolutions of the averaging window
     (``average_start_s`` .. ``average_end_s``) for the simulated roller (section or
     blade); ``full_width_*`` scale them to the real roller's width by
-    ``full_width_factor``. ``blade_touched_soil`` is false when no blade had a load at
+    ``full_width_factor``.
+
+    Three resultants: ``mean_resultant_force_N`` is the time mean of each sample's
+    ``|mean F|`` (the step loads averaged over ``run.sample_interval_s``; it falls as the
+    sample interval grows, the figure docs/validation.md quotes);
+    ``mean_step_resultant_force_N`` the mean of the per-step ``|F|`` (independent of the
+    sample interval); ``resultant_of_mean_force_N`` the magnitude ``|mean F|`` of the
+    window-mean force. Scaled by ``full_width_factor``, the first two are upper bounds
+    of the full roller's mean resultant (the triangle inequality: blades' loads partly
+    cancel), ``full_width_resultant_of_mean_force_N`` is the full roller's ``|mean F|``
+    as the section stands for it. ``blade_touched_soil`` is false when no blade had a load at
     any step: every load is then zero because the blades never reached the soil.
     ``warnings`` holds the scene's warnings that ``soilbin till`` also prints on stderr
     (:func:`soilbin.tillage.scene.plan_run`: blades partly outside the bin, whose
@@ -189,6 +205,8 @@ class TillageSummary:
     mean_vertical_force_N: float
     mean_lateral_force_N: float
     mean_resultant_force_N: float
+    mean_step_resultant_force_N: float
+    resultant_of_mean_force_N: float
     mean_torque_Nm: float
     mean_power_W: float
     mean_traction_power_W: float
@@ -205,6 +223,8 @@ class TillageSummary:
     full_width_factor: float
     full_width_cutting_resistance_N: float
     full_width_resultant_force_N: float
+    full_width_step_resultant_force_N: float
+    full_width_resultant_of_mean_force_N: float
     full_width_torque_Nm: float
     full_width_power_W: float
     measured_cutting_resistance_N: float

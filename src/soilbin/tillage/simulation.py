@@ -55,6 +55,7 @@ class _StepLoads:
         self.axis_velocity = np.zeros(3)
         self.total = np.zeros((mesh_count, 6))
         self.count = 0
+        self.magnitude = 0.0  # sum of the per-step |F| of the whole roller
         self.power = 0.0
         self.traction = 0.0
         self.energy = 0.0
@@ -65,6 +66,7 @@ class _StepLoads:
         loads = np.array([np.concatenate(pair) for pair in state.meshes.loads()])
         self.total += loads
         self.count += 1
+        self.magnitude += float(np.linalg.norm(loads[:, :3].sum(axis=0)))
         p = -self.omega * float(loads[:, 4].sum())
         self.power += p
         self.traction -= float(loads[:, :3].sum(axis=0) @ self.axis_velocity)
@@ -73,12 +75,14 @@ class _StepLoads:
             self.first_contact = float(state.time)
         self.blade_contact = self.blade_contact or bool(np.any(loads[1:, :3] != 0.0))
 
-    def take(self) -> tuple[np.ndarray, float, float, int]:
-        """Interval means (loads (m, 6), power, traction power) and the step count; reset."""
+    def take(self) -> tuple[np.ndarray, float, float, float, int]:
+        """Interval means (loads (m, 6), power, traction power, per-step magnitude of the
+        roller's force) and the step count; reset."""
         n = max(self.count, 1)
-        out = (self.total / n, self.power / n, self.traction / n, self.count)
+        out = (self.total / n, self.power / n, self.traction / n, self.magnitude / n,
+               self.count)
         self.total = np.zeros_like(self.total)
-        self.count, self.power, self.traction = 0, 0.0, 0.0
+        self.count, self.power, self.traction, self.magnitude = 0, 0.0, 0.0, 0.0
         return out
 
 
@@ -273,13 +277,14 @@ def _carry(stage, previous, state_carry_over):
 
 def _sample(series: TillageSeries, recorder: _StepLoads, setup, model, state,
             interval: float) -> None:
-    loads, power, traction, _ = recorder.take()
+    loads, power, traction, magnitude, _ = recorder.take()
     series.time.append(float(state.time))
     series.interval.append(float(interval))
     series.mesh_force.append(loads[:, :3].copy())
     series.mesh_torque.append(loads[:, 3:].copy())
     series.power.append(power)
     series.traction_power.append(traction)
+    series.step_resultant.append(magnitude)
     series.energy.append(recorder.energy)
     series.axis.append(setup.axis_at(state.time))
     from soilbin.labtests.scene import particle_centres
@@ -323,6 +328,12 @@ def _summarise(setup, series, *, recorder, model, state, initial, final, masses,
     power = np.array(series.power)
     mean_r = window_mean(resistance, dt_i, window)
     mean_res = window_mean(resultant, dt_i, window)
+    # the mean of the per-step |F| (independent of the sample interval, unlike mean_res,
+    # the mean of the samples' |mean F|) and |mean F| over the window (the full roller's
+    # resultant scales as this; factor x mean |F| is only an upper bound of it)
+    mean_step_res = window_mean(np.array(series.step_resultant), dt_i, window)
+    res_of_mean = (float(np.linalg.norm([window_mean(f[:, j], dt_i, window)
+                                         for j in range(3)])) if windows else math.nan)
     mean_m = window_mean(torque, dt_i, window)
     mean_p = window_mean(power, dt_i, window)
     blade_f = series.forces()
@@ -369,7 +380,9 @@ def _summarise(setup, series, *, recorder, model, state, initial, final, masses,
         mean_cutting_resistance_N=mean_r,
         mean_vertical_force_N=window_mean(f[:, 2], dt_i, window),
         mean_lateral_force_N=window_mean(f[:, 1], dt_i, window),
-        mean_resultant_force_N=mean_res, mean_torque_Nm=mean_m, mean_power_W=mean_p,
+        mean_resultant_force_N=mean_res, mean_step_resultant_force_N=mean_step_res,
+        resultant_of_mean_force_N=res_of_mean,
+        mean_torque_Nm=mean_m, mean_power_W=mean_p,
         mean_traction_power_W=window_mean(np.array(series.traction_power), dt_i, window),
         energy_J=float(recorder.energy),
         window_energy_J=float(np.sum(power[window] * dt_i[window])),
@@ -379,6 +392,8 @@ def _summarise(setup, series, *, recorder, model, state, initial, final, masses,
         tilled_width_mm=tilled * 1e3, full_width_factor=factor,
         full_width_cutting_resistance_N=factor * mean_r,
         full_width_resultant_force_N=factor * mean_res,
+        full_width_step_resultant_force_N=factor * mean_step_res,
+        full_width_resultant_of_mean_force_N=factor * res_of_mean,
         full_width_torque_Nm=factor * mean_m, full_width_power_W=factor * mean_p,
         measured_cutting_resistance_N=measured,
         cutting_resistance_error=(factor * mean_r - measured) / measured,
