@@ -583,6 +583,20 @@ def test_summary_list_on_the_command_line_is_an_error(folders, tmp_path):
     assert "summary.json' holds a JSON list" in proc.stderr
 
 
+def test_an_interrupted_till_run_is_refused(folders, tmp_path):
+    """An interrupted till run writes a summary.json of its partial samples (interrupted:
+    true, no means): its CSVs read fine, so before it was compared as if finished."""
+    import json
+
+    dem = _copy(folders[0], tmp_path, "dem")
+    summary = json.loads((dem / "summary.json").read_text())
+    summary.update(interrupted=True, interrupted_at_s=0.31)
+    (dem / "summary.json").write_text(json.dumps(summary))
+    with pytest.raises(InputError, match=r"dem/summary.json': the `soilbin till` run was "
+                       r"interrupted at t = 0.31 s; compare finished runs"):
+        cc.read_dem_run(dem)
+
+
 # -- blade, direction and start pose (audit 2026-12-25) -----------------------------------
 
 def _matched_pair(folders, tmp_path, *, roller=None, placement=None, **summary):

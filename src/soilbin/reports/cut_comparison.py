@@ -187,6 +187,11 @@ def _read_summary(path: Path, *, command: str) -> dict:
         raise InputError(f"{str(path)!r} holds a JSON {_json_kind(data)} where a JSON "
                          f"object is expected: it is not the {path.name} of a "
                          f"`soilbin {command}` run")
+    if data.get("interrupted"):  # its series stop early and it has no means
+        at = data.get("interrupted_at_s")
+        when = f" at t = {at:.4g} s" if isinstance(at, (int, float)) else ""
+        raise InputError(f"{str(path)!r}: the `soilbin {command}` run was interrupted"
+                         f"{when}; compare finished runs (run it again to the end)")
     return data
 
 
