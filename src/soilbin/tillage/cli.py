@@ -40,6 +40,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--device", choices=("cpu", "cuda"), default=None,
                    help="DEM device (overrides the scene's run.device): cpu, or cuda for an "
                    "NVIDIA GPU")
+    p.add_argument("--restart", action="store_true",
+                   help="start afresh even when --out holds the checkpoint of an "
+                   "interrupted run of this scene (by default the run resumes from it)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     p.set_defaults(func=_run)
@@ -109,13 +112,19 @@ def _run(args: argparse.Namespace) -> int:
 
         set_thread_count(scene.run.threads)
     from soilbin.outdir import prepare_output_dir
+    from soilbin.tillage.run_checkpoint import checkpoint_key, run_key
     from soilbin.tillage.scene import build_tillage
     from soilbin.tillage.simulation import clear_previous_outputs, run_tillage
-    from soilbin.tillage.soil_bin import prepare_soil_bin
+    from soilbin.tillage.soil_bin import prepare_soil_bin, soil_bin_key
 
     # before the hours of settling and tilling whose results it will hold; an earlier
-    # run's files go now, so that a run failing later never leaves them as its own
-    clear_previous_outputs(prepare_output_dir(args.out, what="--out"))
+    # run's files go now, so that a run failing later never leaves them as its own;
+    # unless the run will resume from its checkpoint (kept with the samples and frames)
+    folder = prepare_output_dir(args.out, what="--out")
+    resume = not args.restart and checkpoint_key(folder) == run_key(
+        scene, soil_bin_key(scene.bin))
+    if not resume:
+        clear_previous_outputs(folder)
     progress = not args.no_progress and not args.json and sys.stderr.isatty()
     soil_bin = prepare_soil_bin(scene.bin, cache_dir=_cache_dir(args),
                                 device=scene.run.device, threads=scene.run.threads,
@@ -125,7 +134,7 @@ def _run(args: argparse.Namespace) -> int:
     # the roller the check built: the same configuration, not built a second time
     setup = build_tillage(scene, soil_bin, roller=plan["roller"])
     summary, _ = run_tillage(setup, out_dir=args.out, progress=progress,
-                             plots=not args.no_plots)
+                             plots=not args.no_plots, resume=resume)
     record = summary.as_dict()
     record["scale"] = args.scale
     if args.json:

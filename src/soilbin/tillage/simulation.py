@@ -10,7 +10,9 @@ surface, and writes (atomically) ``timeseries.csv``, ``soil_motion.csv``,
 series for ParaView. An interrupted run (Ctrl-C, a solver error, any failure in the step
 loop) writes the whole samples measured so far to ``timeseries.csv`` and
 ``soil_motion.csv`` and a ``summary.json`` marked ``"interrupted": true`` (when, by
-what; no means), then lets the interruption go on.
+what; no means), then lets the interruption go on. While it steps, the run keeps a
+resume checkpoint in the output folder (:mod:`soilbin.tillage.run_checkpoint`), so that
+running it again goes on from the last one.
 """
 
 from __future__ import annotations
@@ -31,6 +33,16 @@ from soilbin.tillage.results import (
     TillageSummary,
     revolution_means,
     window_mean,
+)
+from soilbin.tillage.run_checkpoint import (
+    CHECKPOINT_COST,
+    checkpoint_key,
+    checkpoint_path,
+    load_checkpoint,
+    remove_checkpoint,
+    run_key,
+    save_checkpoint,
+    series_from_record,
 )
 
 
@@ -98,14 +110,19 @@ def clear_previous_outputs(out_dir: str | Path) -> Path:
 
     ``soilbin till`` calls it before the bin is settled, so that a run that fails later
     (in the settling or the tillage) never leaves the previous run's ``summary.json``
-    beside nothing of its own."""
+    beside nothing of its own; the resume checkpoint goes too (a run that will resume
+    from it does not call this)."""
     folder = prepare_output_dir(out_dir, what="tillage output folder")
-    remove_previous_outputs(folder, names=OUTPUT_FILES, patterns=("vtk/*.pvd", "vtk/*.vtu"))
+    from soilbin.tillage.run_checkpoint import CHECKPOINT_FILE
+
+    remove_previous_outputs(folder, names=(*OUTPUT_FILES, CHECKPOINT_FILE),
+                            patterns=("vtk/*.pvd", "vtk/*.vtu"))
     return Path(folder)
 
 
 def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
-                plots: bool = True) -> tuple[TillageSummary, TillageSeries]:
+                plots: bool = True, resume: bool = True,
+                checkpoint_every: int | None = None) -> tuple[TillageSummary, TillageSeries]:
     """Advance a tillage scene through its stages and record its outputs.
 
     Parameters
@@ -115,7 +132,17 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
     out_dir : path-like or None
         Output folder, checked writable and cleared of an earlier run's
         :data:`OUTPUT_FILES` and VTK series before the first step, when ``scene.json``
-        (the scene as run) is written; None writes nothing.
+        (the scene as run) is written; None writes nothing. Unless the run resumes
+        (``resume``).
+    resume : bool
+        Go on from the checkpoint ``run_checkpoint.npz`` of ``out_dir`` when its key
+        matches this scene and soil bin (saying so on stderr); a checkpoint of another
+        scene is discarded with a note. False starts afresh.
+    checkpoint_every : int or None
+        Write the checkpoint every this many samples; None (the default): at a sample
+        boundary once the stepping since the last one took 1 / ``CHECKPOINT_COST`` (50)
+        times as long as writing the last one (the first after the first sample), so
+        checkpoints cost at most 2 % of the wall time.
     progress : bool
         Show a progress bar over the time steps (tqdm, stderr).
     plots : bool
@@ -145,7 +172,10 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
     sample_steps = max(1, int(round(run.sample_interval_s / dt)))
     vtk_steps = max(1, int(round(run.vtk_interval_s / dt)))
     vtk_dir = out / "vtk" if (out is not None and run.vtk) else None
-    if out is not None:
+    key = run_key(scene, setup.soil_bin.key)
+    resumed = _resume_point(setup, out, key) if (out is not None and resume) else None
+    checkpoint = None  # (time [s], samples) of the last checkpoint written or resumed
+    if out is not None and resumed is None:
         clear_previous_outputs(out)
         # the scene as run (after --scale, the calibration file resolved), first: a run
         # folder, an interrupted one too, must tell what made it
@@ -161,11 +191,28 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
         from tqdm import tqdm
 
         bar = tqdm(total=setup.total_steps, desc="till", unit="step", mininterval=0.5)
+    start_stage, start_done, wall_before = 0, 0, 0.0
+    if resumed is not None:
+        state, meta = resumed
+        start_stage, start_done = meta["stage"], meta["stage_steps_done"]
+        wall_before = float(meta["wall_s_before"])
+        series = series_from_record(meta["series"], mesh_labels=setup.mesh_labels,
+                                    omega=setup.omega)
+        recorder.energy = float(meta["energy_J"])
+        recorder.first_contact = meta["first_contact_s"]
+        recorder.blade_contact = bool(meta["blade_contact"])
+        checkpoint = (float(state.time), len(series.time))
+        if bar is not None:
+            bar.update(int(state.step))
+    planned_samples = sum(-(-s.steps // sample_steps) for s in setup.stages)
     t_wall = time.perf_counter()
     writer = None
+    saved_at, save_cost = t_wall, 0.0
     try:
         for index, stage in enumerate(setup.stages):
-            if index > 0:
+            if index < start_stage:
+                continue
+            if index > 0 and not (resumed is not None and index == start_stage):
                 previous = state
                 state = _carry(stage, previous, state_carry_over)
             recorder.axis_velocity = np.array(
@@ -174,9 +221,14 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
                 from soilbin.dem.vtk_output import StateVtkWriter
 
                 writer = StateVtkWriter(stage.model, vtk_dir)
-                if index == 0:
+                if resumed is not None and index == start_stage:
+                    # the frames after the checkpoint are redone: listed once
+                    for collection in [writer.particles.collection,
+                                       *(m.collection for m in writer.meshes)]:
+                        collection.truncate_after(float(state.time))
+                elif index == 0:
                     writer(state)
-            done = 0
+            done = start_done if (resumed is not None and index == start_stage) else 0
             while done < stage.steps:
                 chunk = min(sample_steps, stage.steps - done)
                 stage.solver.run(state, steps=chunk, callback=recorder, callback_every=1)
@@ -188,12 +240,24 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
                     writer(state)
                 if bar is not None:
                     bar.update(chunk)
+                now = time.perf_counter()
+                due = (len(series.time) % checkpoint_every == 0 if checkpoint_every
+                       else now - saved_at >= save_cost / CHECKPOINT_COST)
+                if out is not None and due and done < stage.steps:
+                    save_checkpoint(out, model=stage.model, state=state, key=key,
+                                    stage=index, done=done, recorder=recorder,
+                                    series=series, wall_s=wall_before + now - t_wall,
+                                    samples=len(series.time),
+                                    planned_samples=planned_samples)
+                    saved_at = time.perf_counter()
+                    save_cost = saved_at - now
+                    checkpoint = (float(state.time), len(series.time))
     except BaseException as exc:
         # Ctrl-C, a SimulationError, any failure: keep the samples measured so far
         if out is None:
             raise
         try:
-            kept = _write_interrupted(out, setup, series, state, exc)
+            kept = _write_interrupted(out, setup, series, state, exc, checkpoint)
         except Exception as error:  # the interruption stays the news
             kept = f"the samples so far could not be written ({error})"
         if isinstance(exc, KeyboardInterrupt):
@@ -206,7 +270,7 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
     finally:
         if bar is not None:
             bar.close()
-    wall = time.perf_counter() - t_wall
+    wall = wall_before + time.perf_counter() - t_wall
     model = setup.stages[-1].model
     final = particle_centres(model, state)
     if out is not None:
@@ -218,6 +282,7 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
         write_columns_csv(out / "soil_motion.csv", series.soil_columns())
         state_save(out / "final_state.npz", model, state,
                    metadata={"soil_bin_key": setup.soil_bin.key, "wall_s": wall})
+        remove_checkpoint(out)  # the run is finished: nothing to resume
     summary = _summarise(setup, series, recorder=recorder, model=model, state=state,
                          initial=initial, final=final, masses=particle_masses(model),
                          wall=wall, out=out, vtk_dir=vtk_dir, plots=plots)
@@ -236,11 +301,43 @@ def _whole_samples(series: TillageSeries) -> TillageSeries:
     return TillageSeries(mesh_labels=series.mesh_labels, omega=series.omega, **cut)
 
 
+def _resume_point(setup, out: Path, key: str):
+    """(state, metadata) of the checkpoint in ``out`` to resume from, saying so on
+    stderr; None when there is none, or it is of another scene or damaged (then
+    discarded, with a note)."""
+    import sys
+
+    from soilbin.errors import InputError
+
+    path = checkpoint_path(out)
+    if not path.is_file():
+        return None
+    found = checkpoint_key(out)
+    why = ""
+    if found != key:
+        why = "of another scene or soil bin" if found else "unreadable"
+    else:
+        try:
+            state, meta = load_checkpoint(out, setup)
+        except InputError as exc:
+            why = f"not usable ({exc})"
+    if why:
+        print(f"soilbin till: note: discarding the checkpoint {path} ({why}); starting "
+              "afresh", file=sys.stderr)
+        return None
+    print(f"soilbin till: resuming from t = {float(state.time):.6g} s (sample "
+          f"{meta['samples']} of {meta['planned_samples']}) from {path}; --restart starts "
+          "afresh", file=sys.stderr)
+    return state, meta
+
+
 def _write_interrupted(out: Path, setup, series: TillageSeries, state,
-                       exc: BaseException) -> str:
+                       exc: BaseException, checkpoint: tuple | None = None) -> str:
     """Write the whole samples of an interrupted run (``timeseries.csv``,
     ``soil_motion.csv``) and a ``summary.json`` that says it was interrupted (no means:
-    they need the whole averaging window); say what was kept (for the message)."""
+    they need the whole averaging window) and, when a checkpoint was written
+    (``checkpoint``: its time [s] and samples), that running the same command again
+    resumes from it; say what was kept (for the message)."""
     from soilbin.atomic import write_text_atomic
 
     part = _whole_samples(series)
@@ -257,11 +354,20 @@ def _write_interrupted(out: Path, setup, series: TillageSeries, state,
               "last_sample_s": part.time[-1] if part.time else None,
               "planned_steps": int(setup.total_steps), "soil_bin": setup.soil_bin.as_dict(),
               "warnings": list(setup.warnings), **paths,
-              "summary_json": str(out / "summary.json")}
+              "summary_json": str(out / "summary.json"),
+              "resumable": checkpoint is not None,
+              "checkpoint": str(checkpoint_path(out)) if checkpoint else "",
+              "resume_from_s": checkpoint[0] if checkpoint else None}
+    if checkpoint:
+        record["resume"] = (f"run the same command again to resume from t = "
+                            f"{checkpoint[0]:.6g} s (sample {checkpoint[1]}, "
+                            f"{checkpoint_path(out).name}); --restart starts afresh")
     write_text_atomic(out / "summary.json", json_text(record, indent=2, sort_keys=True))
     where = (f"the {len(part.time)} samples so far are in {out / 'timeseries.csv'} and "
              "soil_motion.csv" if part.time else "no sample was finished")
-    return f"{where}; summary.json says the run was interrupted (no means)"
+    again = (f"; run the same command again to resume from t = {checkpoint[0]:.6g} s"
+             if checkpoint else "")
+    return f"{where}; summary.json says the run was interrupted (no means){again}"
 
 
 def _carry(stage, previous, state_carry_over):

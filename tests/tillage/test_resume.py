@@ -1,0 +1,106 @@
+"""An interrupted tillage run resumes from its checkpoint: the same results as one run
+through (bit for bit on the CPU), each VTK frame listed once; another scene discards it."""
+
+import json
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from soilbin.tables import read_columns_csv
+
+
+def _interrupt_after(setup, samples):
+    """Make the entry stage's solver raise Ctrl-C once ``samples`` samples are done."""
+    sample_steps = max(1, round(setup.scene.run.sample_interval_s / setup.dt))
+    solver = setup.stages[0].solver
+    run = solver.run
+
+    def interrupted_run(state, **kwargs):
+        if state.step >= samples * sample_steps:
+            raise KeyboardInterrupt
+        return run(state, **kwargs)
+
+    solver.run = interrupted_run
+
+
+def _pvd_times(path):
+    return [float(ds.get("timestep")) for ds in ET.parse(path).getroot().iter("DataSet")]
+
+
+@pytest.fixture(scope="module")
+def through(tiny_scene, tiny_bin, tmp_path_factory):
+    """The tiny run, uninterrupted."""
+    from soilbin.tillage.scene import build_tillage
+    from soilbin.tillage.simulation import run_tillage
+
+    out = tmp_path_factory.mktemp("till_through")
+    summary, _ = run_tillage(build_tillage(tiny_scene, tiny_bin), out_dir=out, plots=False)
+    return summary, out
+
+
+def test_an_interrupted_run_resumes_to_the_same_results(tiny_scene, tiny_bin, through,
+                                                         tmp_path, capsys):
+    from soilbin.tillage.run_checkpoint import CHECKPOINT_FILE
+    from soilbin.tillage.scene import build_tillage
+    from soilbin.tillage.simulation import run_tillage
+
+    setup = build_tillage(tiny_scene, tiny_bin)
+    _interrupt_after(setup, 3)
+    with pytest.raises(KeyboardInterrupt) as info:
+        run_tillage(setup, out_dir=tmp_path, plots=False, checkpoint_every=1)
+    assert "run the same command again to resume from t = " in str(info.value)
+    record = json.loads((tmp_path / "summary.json").read_text())
+    assert record["interrupted"] and record["resumable"] and record["samples"] == 3
+    assert "run the same command again" in record["resume"]
+    assert (tmp_path / CHECKPOINT_FILE).is_file()
+    capsys.readouterr()
+
+    summary, _ = run_tillage(build_tillage(tiny_scene, tiny_bin), out_dir=tmp_path,
+                             plots=False)
+    t3 = 3 * max(1, round(setup.scene.run.sample_interval_s / setup.dt)) * setup.dt
+    err = capsys.readouterr().err
+    assert f"resuming from t = {t3:.6g} s (sample 3 of " in err
+    expected, out = through
+    # bit for bit: the CSV is the same text
+    assert (tmp_path / "timeseries.csv").read_text() == (out / "timeseries.csv").read_text()
+    assert (tmp_path / "soil_motion.csv").read_text() == (out / "soil_motion.csv").read_text()
+    got, want = summary.as_dict(), expected.as_dict()
+    for key in ("energy_J", "mean_cutting_resistance_N", "mean_torque_Nm", "mean_power_W",
+                "first_contact_s", "blade_touched_soil", "disturbed_particles", "steps",
+                "revolutions"):
+        assert got[key] == want[key], key
+    assert not (tmp_path / CHECKPOINT_FILE).exists()  # a finished run has nothing to resume
+    assert (tmp_path / "final_state.npz").is_file()
+    for pvd in sorted((out / "vtk").glob("*.pvd")):
+        times = _pvd_times(tmp_path / "vtk" / pvd.name)
+        assert times == _pvd_times(pvd) and len(set(times)) == len(times), pvd.name
+    ts = read_columns_csv(tmp_path / "timeseries.csv")
+    assert len(np.unique(ts["time_s"])) == len(ts["time_s"])
+
+
+def test_a_changed_scene_discards_the_checkpoint(tiny_scene, tiny_bin, tmp_path, capsys):
+    from soilbin.tillage.run_checkpoint import CHECKPOINT_FILE, checkpoint_key, run_key
+    from soilbin.tillage.scene import build_tillage
+    from soilbin.tillage.simulation import run_tillage
+
+    setup = build_tillage(tiny_scene, tiny_bin)
+    _interrupt_after(setup, 2)
+    with pytest.raises(KeyboardInterrupt):
+        run_tillage(setup, out_dir=tmp_path, plots=False, checkpoint_every=1)
+    assert checkpoint_key(tmp_path) == run_key(tiny_scene, tiny_bin.key)
+    capsys.readouterr()
+    kin = tiny_scene.kinematics.model_copy(
+        update={"rotation_rpm": tiny_scene.kinematics.rotation_rpm + 10.0})
+    changed = tiny_scene.model_copy(update={"kinematics": kin})
+    other = build_tillage(changed, tiny_bin)
+    _interrupt_after(other, 1)
+    with pytest.raises(KeyboardInterrupt):
+        run_tillage(other, out_dir=tmp_path, plots=False, checkpoint_every=1)
+    err = capsys.readouterr().err
+    assert "discarding the checkpoint" in err and "another scene" in err
+    assert "resuming" not in err
+    record = json.loads((tmp_path / "summary.json").read_text())
+    assert record["samples"] == 1  # started afresh, not from the 2 samples of the other
+    assert checkpoint_key(tmp_path) == run_key(changed, tiny_bin.key)
+    assert (tmp_path / CHECKPOINT_FILE).is_file()
