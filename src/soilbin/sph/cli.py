@@ -13,7 +13,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ": IT245 blade, 10 mm spacing, 100 mm depth, 800 m/h, 110 r/min). Writes "
         "timeseries.csv, summary.json, scene.json, sph_cut.png and a VTK series (ParaView) to "
         "--out, after clearing an earlier run's outputs there; a run stopped by Ctrl-C or a "
-        "blow-up keeps its samples and frames so far, without summary.json.")
+        "blow-up keeps its samples and frames so far, without summary.json, and a "
+        "checkpoint (run_checkpoint.npz) from which the same command resumes.")
     p.add_argument("scene", nargs="?", default=None, metavar="SCENE.toml",
                    help="scene file (see docs/sph.md); default: the built-in scene")
     p.add_argument("--scale", choices=("tiny", "default"), default="default",
@@ -24,6 +25,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="output folder (default: ./sph-cut-out)")
     p.add_argument("--device", choices=("cpu", "cuda"), default="cpu",
                    help="run on the CPU (default) or an NVIDIA GPU (numba-cuda)")
+    p.add_argument("--restart", action="store_true",
+                   help="start afresh even where --out holds a checkpoint of this scene "
+                   "(run_checkpoint.npz, left by an interrupted run, which is otherwise "
+                   "resumed)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--no-plots", action="store_true",
                    help="skip sph_cut.png (force, torque and energies against time)")
@@ -110,7 +115,7 @@ def _run(args: argparse.Namespace) -> int:
     # handler prints, with exit status 130
     summary, _ = run_cut(setup, scene=scene, out_dir=out,
                          progress=not args.no_progress and sys.stderr.isatty(),
-                         plots=not args.no_plots)
+                         plots=not args.no_plots, restart=args.restart)
     if args.json:
         print(json_text(summary.as_dict(), indent=2, sort_keys=True))
     else:

@@ -5,23 +5,34 @@ The output folder is checked writable and cleared of an earlier run's
 A run stopped by Ctrl-C or by a blow-up (:class:`~soilbin.errors.SimulationError`)
 writes the samples and VTK frames it has so far and no ``summary.json``: only a
 finished run has one, so its absence marks the folder incomplete.
+
+Resuming: every :data:`CHECKPOINT_EVERY_S` of wall time (at least
+:data:`CHECKPOINT_COST_FACTOR` times the last save's own time) and on Ctrl-C, the run
+at its last sample boundary goes to ``run_checkpoint.npz``
+(:mod:`soilbin.sph.checkpoint`). A run started on a folder holding a checkpoint of the
+same scene goes on from it, keeping the earlier samples and VTK frames up to its time;
+a checkpoint of another scene is discarded with a note; ``restart=True`` always starts
+afresh. A finished run removes its checkpoint.
 """
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from soilbin.errors import SimulationError
+from soilbin.errors import InputError, SimulationError
 from soilbin.outdir import prepare_output_dir, remove_previous_outputs
+from soilbin.sph import checkpoint
 from soilbin.sph.model import KIND_SOIL
 from soilbin.sph.results import LAYERS, CutTimeSeries, SphCutSummary, energy_totals
 from soilbin.sph.scene import CutScene, CutSetup
 from soilbin.tables import write_columns_csv
 
-OUTPUT_FILES = ("timeseries.csv", "summary.json", "scene.json", "sph_cut.png")
+OUTPUT_FILES = ("timeseries.csv", "summary.json", "scene.json", "sph_cut.png",
+                checkpoint.CHECKPOINT_NAME)
 """The files a run writes in its output folder (besides ``vtk/``)."""
 
 VTK_PATTERNS = ("vtk/*.vtu", "vtk/*.pvd")
@@ -31,8 +42,18 @@ VTK_PATTERNS = ("vtk/*.vtu", "vtk/*.pvd")
 OUTPUT_PURPOSES = {"timeseries.csv": "the time series", "summary.json": "the summary",
                    "scene.json": "the scene as run", "sph_cut.png": "the plot",
                    "vtk/particles.pvd": "the particles' VTK series",
-                   "vtk/blade.pvd": "the blade's VTK series"}
+                   "vtk/blade.pvd": "the blade's VTK series",
+                   checkpoint.CHECKPOINT_NAME: "the checkpoint to resume from"}
 """What each file of a run holds (for the messages of :func:`check_output_names`)."""
+
+
+CHECKPOINT_EVERY_S = 60.0
+"""Least wall time between two checkpoints [s]: a hard kill (no Ctrl-C) loses at most
+about this much work."""
+
+CHECKPOINT_COST_FACTOR = 50.0
+"""And at least this many times the last checkpoint's own save time: checkpoints cost at
+most 1/50 = 2 % of the wall time, however large the scene."""
 
 
 def check_output_names(out: str | Path, *, vtk: bool, plots: bool) -> None:
@@ -68,7 +89,7 @@ def _contact_warning(*, samples: int, duration: float) -> str:
 
 
 def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: str | Path | None,
-            progress: bool = False, plots: bool = False
+            progress: bool = False, plots: bool = False, restart: bool = False
             ) -> tuple[SphCutSummary, CutTimeSeries]:
     """Advance a cutting scene to ``scene.run.duration`` and record its outputs.
 
@@ -83,11 +104,16 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: str | Path | None,
         run, written first), ``sph_cut.png`` and the VTK series; checked writable and
         cleared of an earlier run's outputs before the first step, and refused
         (:func:`check_output_names`) where one of those names is taken by something
-        the run cannot replace. None writes nothing.
+        the run cannot replace. None writes nothing. A checkpoint there of the same
+        scene (``run_checkpoint.npz``, see the module's notes) is resumed: its samples
+        and VTK frames are kept, later frames removed, and stderr says
+        ``resuming from t = ... s``.
     progress : bool
         Show a progress bar (tqdm) on stderr.
     plots : bool
         Write ``sph_cut.png`` (force, torque and energies against time; matplotlib).
+    restart : bool
+        Start afresh even where the folder holds a checkpoint of this scene.
 
     Returns
     -------
@@ -97,7 +123,10 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: str | Path | None,
     ------
     CutInterrupted
         On Ctrl-C, after writing ``timeseries.csv`` and the ``.pvd`` files of the frames
-        so far (no ``summary.json``); the message names them and the time reached.
+        so far (no ``summary.json``) and a checkpoint at the last sample boundary; the
+        message names them and the time reached.
+    InputError
+        A checkpoint of this scene written on another device (``--device``).
     SimulationError
         On a blow-up, likewise, with the solver's message and what was kept.
     """
@@ -106,20 +135,54 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: str | Path | None,
     solver, state, model = setup.solver, setup.state, setup.model
     run = scene.run
     out = None if out_dir is None else Path(out_dir)
+    key = checkpoint.scene_key(scene, setup)  # before the first step changes the state
+    saved = None
     if out is not None:
         prepare_output_dir(out, what="--out")
         # every name the run writes, before its first step (not at its end)
         check_output_names(out, vtk=run.vtk, plots=plots)
-        remove_previous_outputs(out, names=OUTPUT_FILES, patterns=VTK_PATTERNS)
+        if not restart:
+            saved, note = checkpoint.load(out / checkpoint.CHECKPOINT_NAME, key=key)
+            if note:
+                print(f"soilbin sph-cut: {note}", file=sys.stderr)
+        if saved is not None and str(saved["device"]) != solver.device:
+            # the sums run in another order there: the series would not be one run's
+            raise InputError(
+                f"--device {solver.device}: {out / checkpoint.CHECKPOINT_NAME} was written "
+                f"by a run on --device {saved['device']}; resume it with --device "
+                f"{saved['device']}, or start afresh with --restart")
+        if saved is None:
+            remove_previous_outputs(out, names=OUTPUT_FILES, patterns=VTK_PATTERNS)
         # the scene as run (after --scale): a run folder must tell what made it, and
         # an interrupted one too
         io.write_json(out / "scene.json", scene.model_dump(mode="json"))
     series = CutTimeSeries()
-    solver.start(state)
-    initial = energy_totals(solver=solver, state=state)
     pvd_p: list[tuple[float, str]] = []
     pvd_b: list[tuple[float, str]] = []
     vtk_dir = out / "vtk" if (out is not None and run.vtk) else None
+    wall_before = 0.0  # of the runs before a resume
+    if saved is None:
+        solver.start(state)
+        initial = energy_totals(solver=solver, state=state)
+    else:
+        back = checkpoint.restore(saved, solver=solver, state=state, series=series,
+                                  pvd_p=pvd_p, pvd_b=pvd_b)
+        initial, wall_before = back["initial"], back["wall_s"]
+        next_sample, next_vtk = back["next_sample"], back["next_vtk"]
+        _drop_later_outputs(out, vtk_dir=vtk_dir, pvd_p=pvd_p, pvd_b=pvd_b)
+        print(f"soilbin sph-cut: resuming from t = {state.time:.4g} s (step {state.step}, "
+              f"{len(series.time)} samples, {len(pvd_p)} VTK frames) of "
+              f"{out / checkpoint.CHECKPOINT_NAME}; --restart starts afresh",
+              file=sys.stderr)
+    snap = None  # the run at its last sample boundary
+    last_save = {"at": time.perf_counter(), "cost": 0.0}
+
+    def save_checkpoint() -> None:
+        t = time.perf_counter()
+        checkpoint.save(out / checkpoint.CHECKPOINT_NAME, snap, key=key,
+                        device=solver.device, series=series, pvd_p=pvd_p, pvd_b=pvd_b)
+        last_save["at"] = now = time.perf_counter()
+        last_save["cost"] = now - t
 
     def sample() -> None:
         solver.sync(state)  # the device's arrays (a no-op on the CPU)
@@ -168,27 +231,42 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: str | Path | None,
                    bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
     t0 = time.perf_counter()
     try:
-        sample()
-        if vtk_dir is not None:
-            write_vtk()
-        next_sample = run.sample_interval
-        next_vtk = run.vtk_interval
+        if saved is None:
+            sample()
+            if vtk_dir is not None:
+                write_vtk()
+            next_sample = run.sample_interval
+            next_vtk = run.vtk_interval
         while state.time < run.duration - 1e-12:
             solver.step(state)
             if bar is not None:
                 # the last step ends past the duration: the bar must not pass its total
                 bar.update(max(min(state.time, run.duration) - bar.n, 0.0))
-            if state.time >= next_sample - 1e-12:
+            sampled = state.time >= next_sample - 1e-12
+            if sampled:
                 sample()
                 next_sample += run.sample_interval
             if vtk_dir is not None and state.time >= next_vtk - 1e-12:
                 write_vtk()
                 next_vtk += run.vtk_interval
+            if sampled and out is not None:
+                snap = checkpoint.capture(
+                    solver=solver, state=state, initial=initial, next_sample=next_sample,
+                    next_vtk=next_vtk, samples=len(series.time), frames=len(pvd_p),
+                    wall_s=wall_before + time.perf_counter() - t0)
+                since = time.perf_counter() - last_save["at"]
+                if since >= max(CHECKPOINT_EVERY_S,
+                                CHECKPOINT_COST_FACTOR * last_save["cost"]):
+                    save_checkpoint()
     except (KeyboardInterrupt, SimulationError) as exc:
         if bar is not None:
             bar.close()
             bar = None
-        kept = _write_partial(out, series=series, vtk_dir=vtk_dir, pvd_p=pvd_p, pvd_b=pvd_b)
+        if isinstance(exc, KeyboardInterrupt) and snap is not None:
+            # not on a blow-up: a resumed run would only blow up again
+            save_checkpoint()
+        kept = _write_partial(out, series=series, vtk_dir=vtk_dir, pvd_p=pvd_p, pvd_b=pvd_b,
+                              resumable=snap["time"] if snap is not None else None)
         if isinstance(exc, SimulationError):
             raise SimulationError(f"{exc}; {kept}") from exc
         raise CutInterrupted(f"interrupted at t = {state.time:.4g} s (step {state.step}); "
@@ -196,7 +274,7 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: str | Path | None,
     finally:
         if bar is not None:
             bar.close()
-    wall = time.perf_counter() - t0
+    wall = wall_before + time.perf_counter() - t0
     solver.sync(state)
     final = energy_totals(solver=solver, state=state)
     forces = np.array(series.blade_force).reshape(-1, 3)
@@ -243,11 +321,30 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: str | Path | None,
         **paths)
     if out is not None:
         io.write_json(out / "summary.json", summary.as_dict())
+        # finished: nothing to resume (and a rerun must start afresh)
+        (out / checkpoint.CHECKPOINT_NAME).unlink(missing_ok=True)
     return summary, series
 
 
+def _drop_later_outputs(out: Path, *, vtk_dir: Path | None, pvd_p: list,
+                        pvd_b: list) -> None:
+    """Before a resumed run's first step: remove the outputs of the stopped run that
+    the checkpoint does not cover (its summary, plot and time series, and the VTK frames
+    after the checkpoint time), and write the ``.pvd`` lists of the frames kept."""
+    from soilbin.sph import io
+
+    remove_previous_outputs(out, names=("timeseries.csv", "summary.json", "sph_cut.png"))
+    kept = {name for _, name in pvd_p + pvd_b}
+    for path in out.glob("vtk/*.vtu"):
+        if path.name not in kept and not path.is_dir():
+            path.unlink(missing_ok=True)
+    if vtk_dir is not None and pvd_p:
+        io.write_pvd(vtk_dir / "particles.pvd", entries=pvd_p)
+        io.write_pvd(vtk_dir / "blade.pvd", entries=pvd_b)
+
+
 def _write_partial(out: Path | None, *, series: CutTimeSeries, vtk_dir: Path | None,
-                   pvd_p: list, pvd_b: list) -> str:
+                   pvd_p: list, pvd_b: list, resumable: float | None = None) -> str:
     """Write the time series and the VTK collections of a stopped run; say what was kept
     (for the message)."""
     from soilbin.sph import io
@@ -264,4 +361,7 @@ def _write_partial(out: Path | None, *, series: CutTimeSeries, vtk_dir: Path | N
         kept.append(f"the {len(pvd_p)} VTK frames in {vtk_dir / 'particles.pvd'} and "
                     "blade.pvd")
     kept.append(f"the scene in {out / 'scene.json'}")
+    if resumable is not None:
+        kept.append(f"a checkpoint at t = {resumable:.4g} s in "
+                    f"{out / checkpoint.CHECKPOINT_NAME} (the same command resumes from it)")
     return (", ".join(kept) + "; no summary.json: the run is incomplete")

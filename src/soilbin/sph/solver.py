@@ -135,6 +135,52 @@ class SolverSPH:
         """Make the arrays of ``state`` current (nothing to do on the CPU; the CUDA
         solver copies them back from the device)."""
 
+    # ------------------------------------------------------------------ checkpoints
+    device = "cpu"
+    """Where the steps run (the CUDA solver says "cuda"): a checkpoint resumes only on
+    the device that wrote it."""
+
+    def history(self) -> dict[str, np.ndarray]:
+        """What the solver carries from step to step besides the state (for a checkpoint,
+        after :meth:`sync`): the kinds with the lost soil, the lost count, the Verlet rows'
+        reference positions (empty when the rows are due for a rebuild) and width, and the
+        last step's blade load."""
+        x_ref = self._x_ref if self._nb is not None else np.zeros((0, 3))
+        return {"kind": self.kind.copy(), "lost_count": np.array(self.lost_count),
+                "x_ref": x_ref.copy(), "max_neighbors": np.array(self._max_neighbors),
+                "neighbor_builds": np.array(self.neighbor_builds),
+                "last_elastic_energy": np.array(self.last_elastic_energy),
+                "blade_force": self.blade_force.copy(),
+                "blade_torque": self.blade_torque.copy()}
+
+    def restore_history(self, saved: dict[str, np.ndarray]) -> None:
+        """Take back what :meth:`history` gave, before the first step of a resumed run.
+
+        The Verlet rows are built again from their saved reference positions, so they
+        hold the same pairs in the same order as the run that wrote the checkpoint: the
+        resumed run repeats its sums bit for bit (at the same thread count)."""
+        self.kind[:] = saved["kind"]
+        self._soil = self.kind == KIND_SOIL
+        self.lost_count = int(saved["lost_count"])
+        self._max_neighbors = int(saved["max_neighbors"])
+        self.last_elastic_energy = float(saved["last_elastic_energy"])
+        self.blade_force = np.array(saved["blade_force"], float)
+        self.blade_torque = np.array(saved["blade_torque"], float)
+        x_ref = np.asarray(saved["x_ref"], float)
+        self._nb = self._x_ref = None
+        if len(x_ref):
+            self._restore_rows(x_ref)
+        self.neighbor_builds = int(saved["neighbor_builds"])
+
+    def _restore_rows(self, x_ref: np.ndarray) -> None:
+        """The Verlet rows as last built, from their reference positions."""
+        model = self.model
+        self._nb = neighbor_build(x=x_ref, radius=self._search_radius,
+                                  periodic_length=model.periodic_length,
+                                  periodic_origin=model.periodic_origin,
+                                  max_neighbors=self._max_neighbors, kind=self.kind)
+        self._x_ref = x_ref.copy()
+
     # ------------------------------------------------------------------ one step
     def step(self, state: SphState, dt: float | None = None) -> float:
         """Advance ``state`` by one time step in place.

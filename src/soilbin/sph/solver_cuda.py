@@ -147,6 +147,12 @@ class SolverSPHCuda(SolverSPH):
         self._rebuild = True
         self._speed2 = None
 
+    device = "cuda"
+
+    def _restore_rows(self, x_ref: np.ndarray) -> None:
+        """Nothing: the device builds its rows afresh at its first step (a superset of
+        the pairs in reach, so the same physics, but not the same order of the sums)."""
+
     def sync(self, state: SphState) -> None:
         """Copy the particle arrays of ``state`` back from the device (in place)."""
         if state is not self._bound or self._host_current:

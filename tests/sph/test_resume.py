@@ -1,0 +1,143 @@
+"""An interrupted ``sph-cut`` resumes from its checkpoint: the finished run's time series,
+energies and VTK frames are those of a run never stopped.
+
+Short runs of the tiny bin (20 mm spacing) with fine sample and frame intervals; the
+runs are bit-identical at one thread count (NUMBA_NUM_THREADS of the test process).
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from soilbin.config import validate
+from soilbin.errors import InputError, SimulationError
+from soilbin.sph import cutting
+from soilbin.sph.checkpoint import CHECKPOINT_NAME
+from soilbin.sph.cutting import CutInterrupted, run_cut
+from soilbin.sph.scene import CutScene, build_cut
+from soilbin.tables import read_columns_csv
+
+
+def scene(duration=0.03):
+    return validate(CutScene, {"bin": {"spacing_mm": 20.0},
+                               "run": {"duration": duration, "sample_interval": 0.002,
+                                       # frames between samples: a stopped run
+                                       # writes some after its checkpoint
+                                       "vtk_interval": 0.003}})
+
+
+def stopped(sc, out, *, steps, error=None):
+    """Run ``sc`` into ``out`` and stop it with ``error`` (Ctrl-C) on its ``steps``-th
+    step."""
+    error = KeyboardInterrupt() if error is None else error
+    setup = build_cut(sc)
+    step, count = setup.solver.step, {"n": 0}
+
+    def stepping(state, dt=None):
+        count["n"] += 1
+        if count["n"] == steps:
+            raise error
+        return step(state, dt)
+
+    setup.solver.step = stepping
+    with pytest.raises(CutInterrupted if isinstance(error, KeyboardInterrupt)
+                       else SimulationError) as exc:
+        run_cut(setup, scene=sc, out_dir=out)
+    return setup, str(exc.value)
+
+
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory):
+    """The uninterrupted run: (folder, summary)."""
+    out = tmp_path_factory.mktemp("whole")
+    summary, _ = run_cut(build_cut(scene()), scene=scene(), out_dir=out)
+    return out, summary
+
+
+def frames(out):
+    """The (time, file) entries of both .pvd lists."""
+    return [line.strip() for name in ("particles.pvd", "blade.pvd")
+            for line in (out / "vtk" / name).read_text().splitlines() if "<DataSet" in line]
+
+
+def same_run(out, whole):
+    ref_out, ref = whole
+    a, b = read_columns_csv(ref_out / "timeseries.csv"), read_columns_csv(out / "timeseries.csv")
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_array_equal(b[k], a[k], err_msg=k)
+    got = json.loads((out / "summary.json").read_text())
+    for k, v in ref.as_dict().items():
+        if k not in ("wall_s",) and not k.endswith(("_csv", "_json", "_particles",
+                                                    "_blade", "_png")):
+            assert got[k] == v, k
+    listed = frames(out)
+    assert listed == frames(ref_out) and len(set(listed)) == len(listed)
+    assert (sorted(p.name for p in (out / "vtk").glob("*.vtu"))
+            == sorted(p.name for p in (ref_out / "vtk").glob("*.vtu")))
+    assert not (out / CHECKPOINT_NAME).exists()  # a finished run leaves none
+
+
+def test_ctrl_c_then_rerun_gives_the_uninterrupted_run(tmp_path, whole, capsys):
+    out = tmp_path / "out"
+    # t = 0.0093 s: past the checkpoint of the 0.008 s sample and the 0.009 s frame
+    setup, text = stopped(scene(), out, steps=72)
+    assert (out / CHECKPOINT_NAME).is_file()
+    assert "a checkpoint at t = " in text and "the same command resumes from it" in text
+    stop_t = setup.state.time
+    written = sorted(p.name for p in (out / "vtk").glob("particles_*.vtu"))
+    capsys.readouterr()
+    run_cut(build_cut(scene()), scene=scene(), out_dir=out)
+    err = capsys.readouterr().err
+    assert "resuming from t = " in err
+    resumed_t = float(err.split("resuming from t = ")[1].split(" s")[0])
+    assert 0 < resumed_t <= stop_t
+    kept = int(err.split(" VTK frames")[0].rsplit(" ", 1)[1])
+    assert kept >= 2 and len(written) > kept  # a frame after the checkpoint, cut
+    same_run(out, whole)
+
+
+def test_a_periodic_checkpoint_survives_a_blow_up_and_resumes(tmp_path, whole, capsys,
+                                                               monkeypatch):
+    # a checkpoint at every sample; a blow-up writes none of its own
+    monkeypatch.setattr(cutting, "CHECKPOINT_EVERY_S", 0.0)
+    monkeypatch.setattr(cutting, "CHECKPOINT_COST_FACTOR", 0.0)
+    out = tmp_path / "out"
+    stopped(scene(), out, steps=30, error=SimulationError("it blew up"))
+    assert (out / CHECKPOINT_NAME).is_file()
+    capsys.readouterr()
+    run_cut(build_cut(scene()), scene=scene(), out_dir=out)
+    assert "resuming from t = " in capsys.readouterr().err
+    same_run(out, whole)
+
+
+def test_a_changed_scene_or_restart_discards_the_checkpoint(tmp_path, capsys):
+    out = tmp_path / "out"
+    stopped(scene(), out, steps=20)
+    capsys.readouterr()
+    summary, _ = run_cut(build_cut(scene(duration=0.01)), scene=scene(duration=0.01),
+                         out_dir=out)
+    err = capsys.readouterr().err
+    assert "the checkpoint is of another scene" in err and "resuming" not in err
+    assert summary.simulated_s == pytest.approx(0.01, abs=1e-3)
+    assert not (out / CHECKPOINT_NAME).exists()
+    # restart=True (--restart): afresh without a word
+    stopped(scene(), out, steps=20)
+    capsys.readouterr()
+    summary, _ = run_cut(build_cut(scene()), scene=scene(), out_dir=out, restart=True)
+    err = capsys.readouterr().err
+    assert "resuming" not in err and "another scene" not in err
+    assert summary.simulated_s >= 0.03 - 1e-9 and not (out / CHECKPOINT_NAME).exists()
+
+
+def test_a_checkpoint_of_another_device_is_refused(tmp_path):
+    out = tmp_path / "out"
+    stopped(scene(), out, steps=20)
+    setup = build_cut(scene())
+    setup.solver.device = "cuda"  # as if this rerun had --device cuda
+    with pytest.raises(InputError, match=r"--device cuda: .*run_checkpoint.npz was "
+                       r"written by a run on --device cpu; resume it with --device cpu, "
+                       r"or start afresh with --restart"):
+        run_cut(setup, scene=scene(), out_dir=out)
+    assert (out / CHECKPOINT_NAME).is_file()  # kept for the right device
