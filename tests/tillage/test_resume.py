@@ -104,3 +104,38 @@ def test_a_changed_scene_discards_the_checkpoint(tiny_scene, tiny_bin, tmp_path,
     assert record["samples"] == 1  # started afresh, not from the 2 samples of the other
     assert checkpoint_key(tmp_path) == run_key(changed, tiny_bin.key)
     assert (tmp_path / CHECKPOINT_FILE).is_file()
+
+
+@pytest.mark.parametrize("restart", [False, True])
+def test_till_keeps_the_checkpoint_unless_restart(restart, tiny_scene, tiny_bin, bin_cache,
+                                                   tmp_path, monkeypatch):
+    """``soilbin till`` keeps the checkpoint and frames of an interrupted run of the same
+    scene and resumes; with --restart it clears them and starts afresh."""
+    import soilbin.tillage.simulation as simulation
+    from soilbin.cli import main
+    from soilbin.tillage.run_checkpoint import CHECKPOINT_FILE
+    from soilbin.tillage.scene import build_tillage
+    from soilbin.tillage.simulation import run_tillage
+
+    from .conftest import FIELD_SCENE
+
+    setup = build_tillage(tiny_scene, tiny_bin)
+    _interrupt_after(setup, 1)
+    with pytest.raises(KeyboardInterrupt):
+        run_tillage(setup, out_dir=tmp_path, plots=False, checkpoint_every=1)
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def stub(setup, *, out_dir, resume, **kwargs):
+        seen.update(resume=resume, kept=(tmp_path / CHECKPOINT_FILE).is_file(),
+                    frames=bool(list((tmp_path / "vtk").glob("*.vtu"))))
+        raise Stop
+
+    monkeypatch.setattr(simulation, "run_tillage", stub)
+    args = ["till", str(FIELD_SCENE), "--scale", "tiny", "--cache", str(bin_cache),
+            "--out", str(tmp_path), "--no-plots", "--no-progress"]
+    with pytest.raises(Stop):
+        main(args + (["--restart"] if restart else []))
+    assert seen == {"resume": not restart, "kept": not restart, "frames": not restart}
