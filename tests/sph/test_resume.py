@@ -104,8 +104,8 @@ def test_a_periodic_checkpoint_survives_a_blow_up_and_resumes(tmp_path, whole, c
     monkeypatch.setattr(cutting, "CHECKPOINT_EVERY_S", 0.0)
     monkeypatch.setattr(cutting, "CHECKPOINT_COST_FACTOR", 0.0)
     out = tmp_path / "out"
-    stopped(scene(), out, steps=30, error=SimulationError("it blew up"))
-    assert (out / CHECKPOINT_NAME).is_file()
+    _, text = stopped(scene(), out, steps=30, error=SimulationError("it blew up"))
+    assert (out / CHECKPOINT_NAME).is_file() and "a checkpoint at t = " in text
     capsys.readouterr()
     run_cut(build_cut(scene()), scene=scene(), out_dir=out)
     assert "resuming from t = " in capsys.readouterr().err

@@ -175,7 +175,10 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: str | Path | None,
               f"{out / checkpoint.CHECKPOINT_NAME}; --restart starts afresh",
               file=sys.stderr)
     snap = None  # the run at its last sample boundary
-    last_save = {"at": time.perf_counter(), "cost": 0.0}
+    # when the last checkpoint was written, its cost [s] and the time it is at [s] (the
+    # resumed one's, until a new one is written; None: none on disk)
+    last_save = {"at": time.perf_counter(), "cost": 0.0,
+                 "time": None if saved is None else state.time}
 
     def save_checkpoint() -> None:
         t = time.perf_counter()
@@ -183,6 +186,7 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: str | Path | None,
                         device=solver.device, series=series, pvd_p=pvd_p, pvd_b=pvd_b)
         last_save["at"] = now = time.perf_counter()
         last_save["cost"] = now - t
+        last_save["time"] = snap["time"]
 
     def sample() -> None:
         solver.sync(state)  # the device's arrays (a no-op on the CPU)
@@ -266,7 +270,7 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: str | Path | None,
             # not on a blow-up: a resumed run would only blow up again
             save_checkpoint()
         kept = _write_partial(out, series=series, vtk_dir=vtk_dir, pvd_p=pvd_p, pvd_b=pvd_b,
-                              resumable=snap["time"] if snap is not None else None)
+                              resumable=last_save["time"])
         if isinstance(exc, SimulationError):
             raise SimulationError(f"{exc}; {kept}") from exc
         raise CutInterrupted(f"interrupted at t = {state.time:.4g} s (step {state.step}); "
