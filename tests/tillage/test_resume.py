@@ -10,18 +10,20 @@ import pytest
 from soilbin.tables import read_columns_csv
 
 
-def _interrupt_after(setup, samples):
-    """Make the entry stage's solver raise Ctrl-C once ``samples`` samples are done."""
+def _interrupt_after(setup, samples, *, steps=None):
+    """Make the stages' solvers raise Ctrl-C once ``samples`` samples of the entry stage
+    (or ``steps`` steps, at a sample boundary) are done."""
     sample_steps = max(1, round(setup.scene.run.sample_interval_s / setup.dt))
-    solver = setup.stages[0].solver
-    run = solver.run
+    steps = samples * sample_steps if steps is None else steps
+    for stage in setup.stages:
+        solver = stage.solver
 
-    def interrupted_run(state, **kwargs):
-        if state.step >= samples * sample_steps:
-            raise KeyboardInterrupt
-        return run(state, **kwargs)
+        def interrupted_run(state, _run=solver.run, **kwargs):
+            if state.step >= steps:
+                raise KeyboardInterrupt
+            return _run(state, **kwargs)
 
-    solver.run = interrupted_run
+        solver.run = interrupted_run
 
 
 def _pvd_times(path):
@@ -39,28 +41,34 @@ def through(tiny_scene, tiny_bin, tmp_path_factory):
     return summary, out
 
 
-def test_an_interrupted_run_resumes_to_the_same_results(tiny_scene, tiny_bin, through,
-                                                         tmp_path, capsys):
+@pytest.mark.parametrize("stage", ["entry", "work"])
+def test_an_interrupted_run_resumes_to_the_same_results(stage, tiny_scene, tiny_bin,
+                                                         through, tmp_path, capsys):
     from soilbin.tillage.run_checkpoint import CHECKPOINT_FILE
     from soilbin.tillage.scene import build_tillage
     from soilbin.tillage.simulation import run_tillage
 
     setup = build_tillage(tiny_scene, tiny_bin)
-    _interrupt_after(setup, 3)
+    sample_steps = max(1, round(setup.scene.run.sample_interval_s / setup.dt))
+    entry = setup.stages[0].steps
+    assert entry > 4 * sample_steps
+    # in the work stage: two samples after the entry's last (shorter) one
+    steps = 3 * sample_steps if stage == "entry" else entry + 2 * sample_steps
+    k = 3 if stage == "entry" else -(-entry // sample_steps) + 2
+    _interrupt_after(setup, k, steps=steps)
     with pytest.raises(KeyboardInterrupt) as info:
         run_tillage(setup, out_dir=tmp_path, plots=False, checkpoint_every=1)
     assert "run the same command again to resume from t = " in str(info.value)
     record = json.loads((tmp_path / "summary.json").read_text())
-    assert record["interrupted"] and record["resumable"] and record["samples"] == 3
+    assert record["interrupted"] and record["resumable"] and record["samples"] == k
     assert "run the same command again" in record["resume"]
     assert (tmp_path / CHECKPOINT_FILE).is_file()
     capsys.readouterr()
 
     summary, _ = run_tillage(build_tillage(tiny_scene, tiny_bin), out_dir=tmp_path,
                              plots=False)
-    t3 = 3 * max(1, round(setup.scene.run.sample_interval_s / setup.dt)) * setup.dt
     err = capsys.readouterr().err
-    assert f"resuming from t = {t3:.6g} s (sample 3 of " in err
+    assert f"resuming from t = {steps * setup.dt:.6g} s (sample {k} of " in err
     expected, out = through
     # bit for bit: the CSV is the same text
     assert (tmp_path / "timeseries.csv").read_text() == (out / "timeseries.csv").read_text()
@@ -72,7 +80,9 @@ def test_an_interrupted_run_resumes_to_the_same_results(tiny_scene, tiny_bin, th
         assert got[key] == want[key], key
     assert not (tmp_path / CHECKPOINT_FILE).exists()  # a finished run has nothing to resume
     assert (tmp_path / "final_state.npz").is_file()
-    for pvd in sorted((out / "vtk").glob("*.pvd")):
+    pvds = sorted((out / "vtk").glob("*.pvd"))
+    assert pvds  # the tiny scene writes a VTK series
+    for pvd in pvds:
         times = _pvd_times(tmp_path / "vtk" / pvd.name)
         assert times == _pvd_times(pvd) and len(set(times)) == len(times), pvd.name
     ts = read_columns_csv(tmp_path / "timeseries.csv")

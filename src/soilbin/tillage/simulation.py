@@ -132,8 +132,8 @@ def run_tillage(setup, *, out_dir: str | Path | None, progress: bool = False,
     out_dir : path-like or None
         Output folder, checked writable and cleared of an earlier run's
         :data:`OUTPUT_FILES` and VTK series before the first step, when ``scene.json``
-        (the scene as run) is written; None writes nothing. Unless the run resumes
-        (``resume``).
+        (the scene as run) is written (not cleared when the run resumes); None writes
+        nothing and keeps no checkpoint.
     resume : bool
         Go on from the checkpoint ``run_checkpoint.npz`` of ``out_dir`` when its key
         matches this scene and soil bin (saying so on stderr); a checkpoint of another
