@@ -237,5 +237,21 @@ def test_a_fill_and_lift_past_max_time_are_refused_after_the_fill(tmp_path, monk
     assert _untouched(out)
     message = str(info.value)
     for words in ("cylinder.lift_speed_mm_per_s = 50 mm/s", "the fill settled at 2.99 s",
-                  "settle.max_time = 3 s", "raise settle.max_time"):
+                  "settle.hold_time = 0.5 s", "settle.max_time = 3 s", "raise settle.max_time"):
         assert words in message, (words, message)
+
+    # the heap must also hold still for settle.hold_time once the bed is clear: a fill
+    # whose lift clears it 0.25 s before max_time (less than the 0.5 s hold) is refused too
+    import re
+
+    lift = float(re.search(r"the lift takes ([0-9.]+) s more", message).group(1))
+    settle_at = 3.0 - lift - 0.25
+
+    def fill_leaving_less_than_the_hold(solver, state, **kwargs):
+        assert kwargs.get("ready") is None, "the lift ran: it should have been refused"
+        state.position[:, 2] *= 0.05 / float(np.max(state.position[:, 2]))
+        return SettleOutcome(True, settle_at, settle_at, "")
+
+    monkeypatch.setattr(repose_module, "run_until_settled", fill_leaving_less_than_the_hold)
+    with pytest.raises(InputError, match=r"settle.hold_time = 0.5 s at rest"):
+        repose_module.run_repose_test(config, out_dir=out)

@@ -302,15 +302,18 @@ def _lifting_cylinder(config: ReposeTestConfig, *, progress: bool,
                          f"settled to, {packed:.2f}, about {math.floor(count * height / top)} "
                          "particles fit); lower particle_count or enlarge the cylinder")
     # fill and lift share one clock ending at settle.max_time: a lift that would clear
-    # the bed only at or after it can never let the heap settle (known only now)
+    # the bed, and then hold still for settle.hold_time, only at or after it can never
+    # let the heap settle (known only now)
     clear = min(lift_height, top + 2.0 * float(np.median(model.radius)))
-    cyl = config.cylinder
-    if filled.settled and filled.settle_time + clear / cyl.lift_speed >= config.settle.max_time:
+    cyl, settle = config.cylinder, config.settle
+    needed = filled.settle_time + clear / cyl.lift_speed + settle.hold_time
+    if filled.settled and needed >= settle.max_time:
         raise InputError(
             f"cylinder.lift_speed_mm_per_s = {cyl.lift_speed_mm_per_s:g} mm/s: the fill "
             f"settled at {filled.settle_time:.4g} s and the lift takes {clear / cyl.lift_speed:.4g}"
-            f" s more to clear the bed ({clear * 1e3:.3g} mm), together not less than "
-            f"settle.max_time = {config.settle.max_time:g} s (fill and lift share one clock), "
+            f" s more to clear the bed ({clear * 1e3:.3g} mm); with settle.hold_time = "
+            f"{settle.hold_time:g} s at rest that is {needed:.4g} s, not less than "
+            f"settle.max_time = {settle.max_time:g} s (fill and lift share one clock), "
             "so the heap could never settle; raise settle.max_time or the lift speed")
     if on_filled is not None:  # after the last refusal, before the lift
         on_filled()
