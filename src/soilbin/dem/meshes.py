@@ -135,7 +135,9 @@ def _csr(keys: np.ndarray, values: np.ndarray, count: int) -> tuple[np.ndarray, 
 
 
 MERGE_TOLERANCE = 1e-9
-"""Vertices closer than this fraction of a mesh's largest extent are one vertex [-]."""
+"""Grid step for merging vertices, a fraction of a mesh's largest extent [-]: vertices that
+round to one grid point are one vertex (coincident ones always do, unless they straddle a
+grid edge by a last-bit difference; vertices this close are never distinct on purpose)."""
 
 
 def _merge_coincident(v: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

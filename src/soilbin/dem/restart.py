@@ -52,7 +52,9 @@ def _digest(model, names) -> str:
         a = np.asarray(() if value is None else value)
         if a.dtype.kind == "f":
             # 30 of the 52 mantissa bits (9 digits): the same scene rebuilt on another
-            # machine may differ in the last bits (an eigen-decomposition) yet still loads
+            # machine may differ in the last bits (an eigen-decomposition) yet still loads,
+            # unless a value sits on a rounding edge (odds ~1e-7 per value differing); then
+            # it is refused as another scene, the safe side (a soil bin is made afresh)
             mantissa, exponent = np.frexp(a.astype(np.float64))
             a = np.ldexp(np.round(np.ldexp(mantissa, 30)), exponent - 30)
         else:
