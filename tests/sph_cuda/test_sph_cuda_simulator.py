@@ -180,3 +180,53 @@ def test_sph_cuda_given_another_state_copies_the_first_one_back(tmp_path):
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "SYNCED" in proc.stdout, proc.stdout
+
+
+RESUME = """
+import sys
+from pathlib import Path
+import numpy as np
+from soilbin.config import validate
+from soilbin.sph.cutting import CutInterrupted, run_cut
+from soilbin.sph.scene import CutScene, build_cut
+from soilbin.tables import read_columns_csv
+out = Path(sys.argv[1])
+scene = validate(CutScene, {"bin": {"spacing_mm": 40.0}, "run": {
+    "duration": 0.0015, "sample_interval": 0.0005, "vtk_interval": 0.0005}})
+ref, _ = run_cut(build_cut(scene, device="cuda"), scene=scene, out_dir=out / "ref")
+setup = build_cut(scene, device="cuda")
+step, n = setup.solver.step, {"k": 0}
+def stepping(state, dt=None):
+    n["k"] += 1
+    if n["k"] == ref.steps // 2 + 1:
+        raise KeyboardInterrupt
+    return step(state, dt)
+setup.solver.step = stepping
+try:
+    run_cut(setup, scene=scene, out_dir=out / "res")
+except CutInterrupted:
+    print("STOPPED")
+got, _ = run_cut(build_cut(scene, device="cuda"), scene=scene, out_dir=out / "res")
+a = read_columns_csv(out / "ref" / "timeseries.csv")
+b = read_columns_csv(out / "res" / "timeseries.csv")
+assert a.keys() == b.keys() and got.steps == ref.steps
+worst = max(float(np.max(np.abs(b[k] - a[k]))) / (float(np.max(np.abs(a[k]))) or 1.0)
+            for k in a)
+print(f"WORST {worst:.3g}")
+"""
+
+
+@needs_simulator
+def test_sph_cut_on_the_simulator_resumes_from_its_checkpoint(tmp_path):
+    """A CUDA ``sph-cut`` stopped by Ctrl-C resumes on the device (its rows built afresh
+    there): the finished time series is the unstopped run's (to round-off)."""
+    env = dict(os.environ)
+    env["NUMBA_ENABLE_CUDASIM"] = "1"
+    src = str(Path(__file__).resolve().parents[2] / "src")
+    env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
+    proc = subprocess.run([sys.executable, "-c", RESUME, str(tmp_path)], env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "STOPPED" in proc.stdout and "resuming from t = " in proc.stderr
+    worst = float(proc.stdout.split("WORST ")[1])
+    assert worst <= RTOL, proc.stdout
