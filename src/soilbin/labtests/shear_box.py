@@ -280,14 +280,23 @@ def _grid_mesh(xs, ys, z: float, *, skip=(), name: str):
 
 
 def _merge(parts, name: str):
-    """One TriangleMesh from (vertices, triangles) parts (mesh_from_arrays merges their
-    coincident vertices, so the parts' seams are shared edges)."""
+    """One TriangleMesh from (vertices, triangles) parts, coincident vertices merged.
+
+    Merged here, numbered in sorted order, though :func:`mesh_from_arrays` would merge them
+    too (in first-seen order): the numbering decides the mesh contacts' summation order,
+    and so the last bits of the direct shear test, whose friction angle sets the McKyes
+    check's expected draft (first-seen numbering moved it from 137.7 to 156.1 N/m)."""
     from soilbin.dem.meshes import mesh_from_arrays
 
-    offsets = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
-    triangles = [t + o for (_, t), o in zip(parts, offsets, strict=True)]
-    return mesh_from_arrays(vertices=np.vstack([v for v, _ in parts]),
-                            triangles=np.vstack(triangles), name=name)
+    verts, tris, offset = [], [], 0
+    for v, t in parts:
+        verts.append(v)
+        tris.append(t + offset)
+        offset += len(v)
+    v, t = np.vstack(verts), np.vstack(tris)
+    key = np.round(v / 1e-9).astype(np.int64)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    return mesh_from_arrays(vertices=v[first], triangles=inverse.reshape(-1)[t], name=name)
 
 
 def _walls(length: float, width: float, z0: float, z1: float):
