@@ -78,10 +78,11 @@ class _StepLoads:
         loads = np.array([np.concatenate(pair) for pair in state.meshes.loads()])
         self.total += loads
         self.count += 1
-        self.magnitude += float(np.linalg.norm(loads[:, :3].sum(axis=0)))
+        force = loads[:, :3].sum(axis=0)  # the whole roller's force this step [N]
+        self.magnitude += float(np.linalg.norm(force))
         p = -self.omega * float(loads[:, 4].sum())
         self.power += p
-        self.traction -= float(loads[:, :3].sum(axis=0) @ self.axis_velocity)
+        self.traction -= float(force @ self.axis_velocity)
         self.energy += p * self.dt
         if self.first_contact is None and np.any(loads[:, :3] != 0.0):
             self.first_contact = float(state.time)
