@@ -298,6 +298,13 @@ def check_sph(steps: int) -> bool:
                                       "ledger_plastic_work", "ledger_blade_work"))
 
 
+def _rate_columns(row: dict) -> str:
+    """The columns every printed row shares: net (gross) rate, wall and host+transfer
+    time."""
+    return (f"{row['particle_steps_per_s']:.3g} ({row['particle_steps_per_s_gross']:.3g}) "
+            f"{row['wall_s']:.2f} {row['host_transfer_s']:.3g}")
+
+
 def _against_cpu(case, size, steps: int, cpu_steps: int) -> dict:
     """Run ``case(size, steps, "cuda")`` and, for the ratio, ``cpu_steps`` steps of it on
     the CPU (0: none); the row gets ``cpu_particle_steps_per_s`` (net, as the GPU's) and
@@ -421,24 +428,21 @@ def main(argv=None) -> int:
     for nx in args.sizes:
         row = run_case(nx, args.steps)
         record(row, f"settling {row['particles']} {row['steps']} "
-                    f"{row['particle_steps_per_s']:.3g} ({row['particle_steps_per_s_gross']:.3g}) "
-                    f"{row['wall_s']:.2f} {row['host_transfer_s']:.3g} {row['neighbor_builds']} "
+                    f"{_rate_columns(row)} {row['neighbor_builds']} "
                     f"{row['slots']} {row['zcm']:.5f} {row['coordination']:.3f}")
     print("case particles triangles steps particle_steps_per_s (gross) wall_s "
           "host+transfer_s mesh_contacts cpu_particle_steps_per_s gpu/cpu", flush=True)
     for nx in args.blade_sizes:
         row = _against_cpu(run_blade_case, nx, args.blade_steps, args.blade_cpu_steps)
         record(row, f"soilbin_blade {row['particles']} {row['triangles']} {row['steps']} "
-                    f"{row['particle_steps_per_s']:.3g} ({row['particle_steps_per_s_gross']:.3g}) "
-                    f"{row['wall_s']:.2f} {row['host_transfer_s']:.3g} {row['mesh_contacts']} "
+                    f"{_rate_columns(row)} {row['mesh_contacts']} "
                     f"{row['cpu_columns']}")
     print("case spacing_mm particles steps particle_steps_per_s (gross) wall_s "
           "host+transfer_s builds cpu_particle_steps_per_s gpu/cpu", flush=True)
     for spacing in args.sph_spacings:
         row = _against_cpu(run_sph_case, spacing, args.sph_steps, args.sph_cpu_steps)
         record(row, f"sph_cut {spacing:g} {row['particles']} {row['steps']} "
-                    f"{row['particle_steps_per_s']:.3g} ({row['particle_steps_per_s_gross']:.3g}) "
-                    f"{row['wall_s']:.2f} {row['host_transfer_s']:.3g} "
+                    f"{_rate_columns(row)} "
                     f"{row['neighbor_builds']} {row['cpu_columns']}")
     header["complete"] = True
     write_rows(args.json, header, rows)
