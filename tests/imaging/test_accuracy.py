@@ -123,14 +123,15 @@ def test_adaptive_threshold_survives_lighting_that_defeats_otsu():
 
 
 def test_large_photo_is_reduced_without_changing_the_angle():
-    # A 2400 x 1800 photo is measured at a third of its size (max_size_px = 1600); the angle
+    # A photo wider than max_size_px = 1600 is measured at half its size (2400 x 1800 in
+    # full, 1700 x 1275 reduced: both still over 1600 px, so both are reduced); the angle
     # is scale invariant, heights come back in photo pixels.
-    size = (1200, 900) if REDUCED else (2400, 1800)
+    size = (1700, 1275) if REDUCED else (2400, 1800)
     spec = SyntheticHeap(width_px=size[0], height_px=size[1], left_angle_deg=36.0,
                          right_angle_deg=36.0, blur_sigma_px=2.5, seed=5)
     photo = render_heap_photo(spec)
     result = measure_repose_angle(photo.image)
-    assert result.frame.scale == math.ceil(max(size) / 1600)
+    assert result.frame.scale == math.ceil(max(size) / 1600) >= 2
     assert abs(result.mean_deg - 36.0) <= TOL_DEG
     # height within two working pixels (edge placement of a blurred, thresholded outline)
     assert abs(result.height_px - photo.height_px) <= 2 * result.frame.scale
