@@ -141,3 +141,30 @@ def test_a_checkpoint_of_another_device_is_refused(tmp_path):
                        r"or start afresh with --restart"):
         run_cut(setup, scene=scene(), out_dir=out)
     assert (out / CHECKPOINT_NAME).is_file()  # kept for the right device
+
+
+@pytest.mark.parametrize("cut", ["truncated", "empty"])
+def test_an_unreadable_checkpoint_is_discarded_with_a_note(tmp_path, cut):
+    from soilbin.sph.checkpoint import load
+
+    path = tmp_path / CHECKPOINT_NAME
+    with open(path, "wb") as fh:
+        np.savez(fh, key=np.array("abc"), a=np.zeros(10_000))
+    data = path.read_bytes()
+    # a zip cut short (a BadZipFile) or an empty file (an EOFError): no traceback
+    path.write_bytes(data[: len(data) // 2] if cut == "truncated" else b"")
+    saved, note = load(path, key="abc")
+    assert saved is None
+    assert note.startswith(f"{path}: unreadable checkpoint (") and note.endswith(
+        "); starting afresh")
+
+
+def test_the_scene_key_leaves_out_the_thread_count():
+    from soilbin.sph.checkpoint import scene_key
+
+    base = scene()
+    threads = base.model_copy(update={"run": base.run.model_copy(update={"threads": 1})})
+    longer = scene(duration=0.04)
+    keys = [scene_key(s, build_cut(s)) for s in (base, threads, longer)]
+    assert keys[0] == keys[1]  # another run.threads resumes (docs/sph.md, Resuming)
+    assert keys[0] != keys[2]

@@ -14,6 +14,8 @@ as run (:func:`scene_key`): a checkpoint of another scene is never resumed.
 from __future__ import annotations
 
 import hashlib
+import zipfile
+import zlib
 from dataclasses import fields
 from pathlib import Path
 
@@ -34,11 +36,16 @@ _STATE_ARRAYS = ("x", "v", "rho", "stress", "plastic_strain")
 
 def scene_key(scene, setup) -> str:
     """SHA-256 of the scene as run (after ``--scale``) and of the built particles and
-    blade mesh (which also catch a changed mesh file behind an unchanged scene)."""
+    blade mesh (which also catch a changed mesh file behind an unchanged scene).
+
+    ``run.threads`` is left out: a resume at another thread count is allowed (it
+    changes the results at round-off only)."""
     from soilbin.strict_json import json_text
 
+    dump = scene.model_dump(mode="json")
+    dump["run"].pop("threads", None)
     h = hashlib.sha256(f"sph-cut checkpoint {FORMAT}\n".encode())
-    h.update(json_text(scene.model_dump(mode="json"), sort_keys=True).encode())
+    h.update(json_text(dump, sort_keys=True).encode())
     for a in (setup.state.x, setup.state.v, setup.state.stress, setup.model.mass,
               setup.model.kind, setup.blade.vertices, setup.blade.faces):
         a = np.ascontiguousarray(a)
@@ -105,7 +112,8 @@ def load(path: Path, *, key: str) -> tuple[dict | None, str]:
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {name: z[name] for name in z.files}
-    except (OSError, ValueError, KeyError) as exc:
+    # a truncated file is a BadZipFile, an empty one an EOFError
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
         return None, f"{path}: unreadable checkpoint ({exc}); starting afresh"
     if str(data.get("key", "")) != key:
         return None, (f"{path}: the checkpoint is of another scene (or another build of "
