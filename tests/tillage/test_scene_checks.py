@@ -538,7 +538,17 @@ def test_the_sample_interval_keeps_each_revolution_window_within_5_percent():
         assert len(windows) >= 8
         for w in windows:
             assert abs((w.stop - w.start) * interval - period) <= 0.05 * period + 1e-12
-    # the rule follows the rotation speed: the default 5 ms is too coarse at 1000 r/min
+    # the rule follows the rotation speed: 5 ms is too coarse at 1000 r/min, refused when
+    # given, and left out the interval is period / 20 there (the default 5 ms below 600)
     with pytest.raises(InputError, match=r"run.sample_interval_s = 0.005 s: must be at most "
                        r"period/20 = 0.003 s at 1000 r/min \(kinematics.rotation_rpm\)"):
-        validate(TillageScene, {"kinematics": {"rotation_rpm": 1000.0}})
+        validate(TillageScene, {"kinematics": {"rotation_rpm": 1000.0},
+                                "run": {"sample_interval_s": 0.005}})
+    fast = validate(TillageScene, {"kinematics": {"rotation_rpm": 1000.0},
+                                   "run": {"revolutions": 3}})
+    assert fast.run.sample_interval_s == pytest.approx(0.06 / 20, rel=1e-12)
+    assert fast.run.revolutions == 3
+    assert validate(TillageScene, {"kinematics": {"rotation_rpm": 600.0}}
+                    ).run.sample_interval_s == 0.005
+    from soilbin.tillage.scene import scaled_scene
+    assert scaled_scene(fast, scale="tiny").run.sample_interval_s == pytest.approx(0.003)

@@ -90,7 +90,8 @@ class RunSection(ConfigModel):
                              description="whole revolutions averaged")
     sample_interval_s: float = field(0.005, unit="s", gt=0, le=1,
                                      description="time-series interval (loads averaged over "
-                                     "each interval, step by step); at most period / 20")
+                                     "each interval, step by step); at most period / 20, "
+                                     "which is the default above 600 r/min")
     vtk: bool = field(True, description="write a VTK series (ParaView)")
     vtk_interval_s: float = field(0.05, unit="s", gt=0, le=10,
                                   description="VTK output interval")
@@ -154,7 +155,7 @@ class TillageScene(ConfigModel):
             if "forward_speed_m_per_h" not in given and "forward_speed_km_per_h" not in given:
                 filled["forward_speed_m_per_h"] = FIELD_KINEMATICS.forward_speed_m_per_h
             data = {**data, "kinematics": {**filled, **given}}
-        return data
+        return _default_sample_interval(data)
 
     @model_validator(mode="after")
     def _check(self) -> TillageScene:
@@ -173,6 +174,27 @@ class TillageScene(ConfigModel):
                 "each averaged revolution covers its period to within "
                 f"{100 / SAMPLES_PER_REVOLUTION_MIN:g} %")
         return self
+
+
+def _default_sample_interval(data):
+    """Scene ``data`` with ``run.sample_interval_s`` set to period / 20 where it is left
+    out and the default 5 ms would be too coarse (above 600 r/min); else unchanged."""
+    if not isinstance(data, dict):
+        return data
+    kin = data.get("kinematics", FIELD_KINEMATICS)
+    rpm = kin.get("rotation_rpm") if isinstance(kin, dict) else getattr(kin, "rotation_rpm",
+                                                                          None)
+    if type(rpm) not in (int, float) or not 0 < rpm < math.inf:
+        return data  # a bad speed is refused, with its field, by TillerKinematics
+    most = 60.0 / rpm / SAMPLES_PER_REVOLUTION_MIN
+    run = data.get("run", {})
+    if most >= RunSection.model_fields["sample_interval_s"].default:
+        return data
+    if isinstance(run, dict) and "sample_interval_s" not in run:
+        return {**data, "run": {**run, "sample_interval_s": most}}
+    if isinstance(run, RunSection) and "sample_interval_s" not in run.model_fields_set:
+        return {**data, "run": run.model_copy(update={"sample_interval_s": most})}
+    return data
 
 
 def load_scene(path: str | Path) -> tuple[TillageScene, Path]:
@@ -205,7 +227,7 @@ def scaled_scene(scene: TillageScene, *, scale: str) -> TillageScene:
       of soil, 60 mm depth, a 0.1 s entry, no transient and one revolution averaged;
       the scene's ``run.vtk`` is kept (the VTK series is written when it is true, as in
       the field example), with frames at least 0.1 s apart and samples at least 5 ms
-      apart.
+      apart (or period / 20 where that is shorter).
     * ``full``: the study's configuration: the whole roller (``layout = "full"``) in a
       1200 mm long trough of the study's 1.2 m scale, widened to 1300 mm so that the
       1.25 m roller works in soil over its whole width (the study's 600 mm trough cannot
@@ -227,8 +249,9 @@ def scaled_scene(scene: TillageScene, *, scale: str) -> TillageScene:
         placement = scene.placement.model_copy(update={"entry_time_s": 0.1,
                                                        "axis_start_x_mm": None})
         run = scene.run.model_copy(update={"transient_revolutions": 0.0, "revolutions": 1,
-                                           "sample_interval_s": max(
+                                           "sample_interval_s": min(max(
                                                scene.run.sample_interval_s, 0.005),
+                                               kin.period / SAMPLES_PER_REVOLUTION_MIN),
                                            "vtk_interval_s": max(scene.run.vtk_interval_s,
                                                                  0.1)})
     else:
