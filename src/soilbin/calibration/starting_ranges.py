@@ -96,10 +96,13 @@ def suggest_repose_ranges(*, target_deg: float, particle_radius: float,
 def suggest_slip_ranges(*, target_deg: float) -> dict[str, tuple[float, float]]:
     """Starting ranges (low, high) for a tilting-plate slip design (Coulomb slope).
 
+    ``target_deg`` is the slip angle in degrees; static friction spans 0.7 to 1.3 times
+    tan(target_deg) (tan 26.98 deg = 0.50909), rounded to 4 decimals.
+
     Examples
     --------
     >>> suggest_slip_ranges(target_deg=26.98)["static_friction"]
-    (0.3569, 0.6629)
+    (0.3564, 0.6618)
     """
     mu = math.tan(math.radians(target_deg))
     return {"restitution": (0.28, 0.6), "rolling_friction": (0.04, 0.2),
