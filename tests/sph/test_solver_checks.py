@@ -128,3 +128,32 @@ def test_soil_that_leaves_the_bin_is_frozen_and_its_energy_booked():
     assert e1.lost_energy > 0.1 * (e1.gravity_work - e0.gravity_work)
     assert e1.balance_residual(initial=e0) < 1e-3
     assert replace(e1, lost_energy=0.0).balance_residual(initial=e0) > 0.1
+
+
+@pytest.mark.parametrize("dt", [0.0, -1e-4, float("nan")])
+def test_a_step_of_zero_negative_or_nan_dt_is_refused(dt):
+    # dt = 0 would loop for ever in a `while time < duration` loop
+    model, state = _column()
+    solver = SolverSPH(model=model)
+    solver.start(state)
+    with pytest.raises(InputError, match=rf"^dt = {dt:g} s: must be > 0 \(None takes "
+                       r"the stable step "):
+        solver.step(state, dt=dt)
+    assert state.time == 0.0 and state.step == 0
+
+
+@pytest.mark.parametrize(("field", "value", "rule"), [
+    ("cfl", 0.0, "> 0"), ("cfl", -0.2, "> 0"), ("cfl", float("nan"), "> 0"),
+    ("smoothing_ratio", 0.0, "> 0"), ("damping", -50.0, ">= 0 (1/s)"),
+    ("viscosity_alpha", -1.0, ">= 0"), ("viscosity_beta", float("nan"), ">= 0"),
+    ("artificial_stress", -0.5, ">= 0"), ("artificial_stress_exponent", 0.0, "> 0")])
+def test_numerical_parameters_out_of_range_are_refused(field, value, rule):
+    with pytest.raises(InputError) as exc:
+        NumericalParameters(**{field: value})
+    assert str(exc.value) == f"numerics.{field} = {value:g}: must be finite and {rule}"
+
+
+def test_an_unknown_kernel_id_is_refused():
+    with pytest.raises(InputError, match=r"numerics.kernel_id = 7: must be 0 \(cubic "
+                       r"spline\) or 1 \(Wendland C2\)"):
+        NumericalParameters(kernel_id=7)

@@ -24,7 +24,7 @@ import numpy as np
 
 from soilbin.errors import InputError
 from soilbin.sph.constitutive import LODE_MOHR_COULOMB, MODEL_DRUCKER_PRAGER, MODEL_MAT147
-from soilbin.sph.kernels import KERNEL_CUBIC_SPLINE
+from soilbin.sph.kernels import KERNEL_CUBIC_SPLINE, KERNEL_WENDLAND_C2
 
 KIND_SOIL = 0
 KIND_WALL = 1
@@ -194,6 +194,12 @@ class NumericalParameters:
         Exponent n of ``f = (W(r)/W(dx))^n`` [-].
     damping : float
         Background velocity damping ``a = -damping v`` for quasi-static settling [1/s].
+
+    Raises
+    ------
+    InputError
+        A value out of range or not finite (``smoothing_ratio``, ``cfl`` and the
+        exponent > 0; the others >= 0), or an unknown ``kernel_id``.
     """
 
     kernel_id: int = KERNEL_CUBIC_SPLINE
@@ -204,6 +210,25 @@ class NumericalParameters:
     artificial_stress: float = 0.5
     artificial_stress_exponent: float = 4.0
     damping: float = 0.0
+
+    def __post_init__(self) -> None:
+        # named as a scene's [numerics] keys; "not ok" refuses NaN too
+        checks = (("smoothing_ratio", self.smoothing_ratio, self.smoothing_ratio > 0, "> 0"),
+                  ("cfl", self.cfl, self.cfl > 0, "> 0"),
+                  ("viscosity_alpha", self.viscosity_alpha, self.viscosity_alpha >= 0, ">= 0"),
+                  ("viscosity_beta", self.viscosity_beta, self.viscosity_beta >= 0, ">= 0"),
+                  ("artificial_stress", self.artificial_stress, self.artificial_stress >= 0,
+                   ">= 0"),
+                  ("artificial_stress_exponent", self.artificial_stress_exponent,
+                   self.artificial_stress_exponent > 0, "> 0"),
+                  ("damping", self.damping, self.damping >= 0, ">= 0 (1/s)"))
+        for name, value, ok, rule in checks:
+            if not ok or not math.isfinite(value):
+                raise InputError(f"numerics.{name} = {value:g}: must be finite and {rule}")
+        if self.kernel_id not in (KERNEL_CUBIC_SPLINE, KERNEL_WENDLAND_C2):
+            raise InputError(f"numerics.kernel_id = {self.kernel_id!r}: must be "
+                             f"{KERNEL_CUBIC_SPLINE} (cubic spline) or {KERNEL_WENDLAND_C2} "
+                             "(Wendland C2)")
 
 
 @dataclass(frozen=True)

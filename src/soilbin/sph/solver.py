@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from soilbin.errors import SimulationError
+from soilbin.errors import InputError, SimulationError
 from soilbin.sph import kernels_cpu
 from soilbin.sph.kernels import SUPPORT_RADIUS_FACTOR, kernel_value
 from soilbin.sph.model import KIND_LOST, KIND_SOIL, SphModel
@@ -124,6 +124,9 @@ class SolverSPH:
         limit = self.stable_time_step(state)
         if dt is None:
             return limit
+        if not dt > 0:  # NaN too: dt = 0 would never reach the end time
+            raise InputError(f"dt = {dt:g} s: must be > 0 (None takes the stable step "
+                             f"{limit:.3g} s)")
         if dt > limit * (1.0 + 1e-9):
             raise SimulationError(
                 f"time step {dt:.3g} s exceeds the stable limit {limit:.3g} s at t = "
@@ -191,7 +194,8 @@ class SolverSPH:
             The state to advance.
         dt : float or None
             Time step [s]; None takes :meth:`stable_time_step`. A larger value than the
-            stable one is refused.
+            stable one is refused (:class:`~soilbin.errors.SimulationError`), and so
+            is ``dt <= 0`` or NaN (:class:`~soilbin.errors.InputError`).
 
         Returns
         -------
