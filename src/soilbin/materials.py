@@ -8,6 +8,11 @@ ratio (0 <= nu < 0.5); and values in the wrong unit are refused with the unit me
 
 - a Young's or shear modulus below :data:`MIN_MODULUS` (1e4 Pa; the softest DEM soil
   used is 5e6 Pa), as ``youngs_modulus = 210`` or ``shear_modulus = 79.0`` (GPa meant);
+- a metal's (density above :data:`METAL_DENSITY`, 5000 kg/m^3) modulus below
+  :data:`MIN_METAL_MODULUS` (1e6 Pa), as ``youngs_modulus = 210000`` or
+  ``shear_modulus = 79000`` (a handbook's MPa meant);
+- a yield strength below :data:`MIN_YIELD_STRENGTH` (1e4 Pa), as
+  ``yield_strength = 2.14`` (MPa meant);
 - a density outside :data:`MIN_DENSITY` to :data:`MAX_DENSITY` (100 to 30,000 kg/m^3),
   as ``density = 7.85`` (g/cm^3 meant).
 
@@ -18,7 +23,7 @@ from __future__ import annotations
 
 from typing import Literal, Self
 
-from pydantic import field_validator, model_validator
+from pydantic import ValidationInfo, field_validator, model_validator
 
 from soilbin.config import ConfigModel, field
 
@@ -29,6 +34,23 @@ RollingModelName = Literal["none", "constant_torque", "epsd", "liggghts_cdt"]
 MIN_MODULUS = 1.0e4
 """Least Young's or shear modulus of a :class:`Material` [Pa]: below it a value in GPa or
 MPa typed as Pa (soft DEM soils are ~1e6-1e8 Pa, steel 2.1e11 Pa)."""
+METAL_DENSITY = 5000.0
+"""Density above which a :class:`Material` is a metal (steel 7850, cast iron 7200, copper
+8960 kg/m^3; aluminium, 2700, and titanium, 4500, are not caught) [kg/m^3]."""
+MIN_METAL_MODULUS = 1.0e6
+"""Least Young's or shear modulus of a metal (density above :data:`METAL_DENSITY`) [Pa].
+
+Every metal that dense has E of 8e9 Pa or more (steel 2.1e11; the softest, lead 1.6e10
+and thallium 8e9), and a handbook's moduli in MPa (steel E = 210000, G = 79000; the
+stiffest, osmium, E = 5.5e5) all lie below 1e6. Not higher: DEM scenes
+soften steel walls to the soil's modulus for the time step (the shear box and the wedge
+check give their 7850 kg/m^3 walls E = 5e6 Pa)."""
+MIN_YIELD_STRENGTH = 1.0e4
+"""Least yield strength of a :class:`Material` [Pa].
+
+Below it a value in MPa typed as Pa: every yield strength in use is 2e6 Pa or more (soil
+2.14e6, 65Mn 4.3e8), the weakest soils' cone index ~1e5 Pa, and the strongest steels'
+yield in MPa (spring steel ~1500, maraging ~2500) still lies below 1e4."""
 MIN_DENSITY = 100.0
 """Least solid density of a :class:`Material` [kg/m^3]: below it a value in g/cm^3."""
 MAX_DENSITY = 30000.0
@@ -63,12 +85,14 @@ class Material(ConfigModel):
     density: float = field(..., unit="kg/m^3", ge=MIN_DENSITY, le=MAX_DENSITY,
                            description="solid (particle) density, 100 to 30,000")
     poisson_ratio: float = field(..., unit="-", ge=0.0, lt=0.5, description="Poisson's ratio")
-    youngs_modulus: float | None = field(None, unit="Pa", ge=MIN_MODULUS,
-                                         description="Young's modulus, at least 1e4")
-    shear_modulus: float | None = field(None, unit="Pa", ge=MIN_MODULUS,
-                                        description="shear modulus, at least 1e4")
+    youngs_modulus: float | None = field(
+        None, unit="Pa", ge=MIN_MODULUS,
+        description="Young's modulus, at least 1e4 (1e6 above 5000 kg/m^3: a metal)")
+    shear_modulus: float | None = field(
+        None, unit="Pa", ge=MIN_MODULUS,
+        description="shear modulus, at least 1e4 (1e6 above 5000 kg/m^3: a metal)")
     yield_strength: float | None = field(
-        None, unit="Pa", gt=0.0,
+        None, unit="Pa", ge=MIN_YIELD_STRENGTH,
         description="yield strength Y for the hysteretic spring model (K1 = 5 R* min(Y1, Y2)); "
         "optional here, required by that model (the lab-test configs check it at load)")
 
@@ -84,9 +108,25 @@ class Material(ConfigModel):
 
     @field_validator("youngs_modulus", "shear_modulus", mode="before")
     @classmethod
-    def _modulus_in_pa(cls, value):
+    def _modulus_in_pa(cls, value, info: ValidationInfo):
         if _positive_number(value) and value < MIN_MODULUS:
             raise ValueError(_modulus_hint(value))
+        # density is declared first, so it is in info.data once it has passed its checks
+        density = info.data.get("density")
+        if (_positive_number(value) and value < MIN_METAL_MODULUS and density is not None
+                and density > METAL_DENSITY):
+            raise ValueError(
+                f"below {_pa(MIN_METAL_MODULUS)} Pa, the least for a metal (density "
+                f"{density:g} kg/m^3 > {METAL_DENSITY:g}): did you mean {value:g} MPa = "
+                f"{_pa(value * 1e6)} Pa?")
+        return value
+
+    @field_validator("yield_strength", mode="before")
+    @classmethod
+    def _yield_strength_in_pa(cls, value):
+        if _positive_number(value) and value < MIN_YIELD_STRENGTH:
+            raise ValueError(f"below {_pa(MIN_YIELD_STRENGTH)} Pa, the least allowed: did you "
+                             f"mean {value:g} MPa = {_pa(value * 1e6)} Pa?")
         return value
 
     @model_validator(mode="after")

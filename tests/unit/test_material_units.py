@@ -4,9 +4,17 @@ import pytest
 
 from soilbin.errors import InputError
 from soilbin.labtests.config import load_slip_config
-from soilbin.materials import MIN_DENSITY, MIN_MODULUS, Material
+from soilbin.materials import (
+    METAL_DENSITY,
+    MIN_DENSITY,
+    MIN_METAL_MODULUS,
+    MIN_MODULUS,
+    MIN_YIELD_STRENGTH,
+    Material,
+)
 
 STEEL = {"name": "steel", "density": 7850.0, "poisson_ratio": 0.3}
+SOIL = {"name": "soil", "density": 2600.0, "poisson_ratio": 0.36}
 
 
 @pytest.mark.parametrize("change, line", [
@@ -16,6 +24,14 @@ STEEL = {"name": "steel", "density": 7850.0, "poisson_ratio": 0.3}
      "allowed: did you mean 210 GPa = 2.1e11 Pa, or 210 MPa = 2.1e8 Pa?"),
     ({"youngs_modulus": 2.1e11, "density": 7.85}, "field 'density' = 7.85 kg/m^3: below "
      "100 kg/m^3, the least allowed: did you mean 7.85 g/cm^3 = 7850 kg/m^3?"),
+    # a handbook's MPa for steel: accepted before, a plate softer than the soil
+    ({"youngs_modulus": 210000}, "field 'youngs_modulus' = 210000 Pa: below 1e6 Pa, the "
+     "least for a metal (density 7850 kg/m^3 > 5000): did you mean 210000 MPa = 2.1e11 Pa?"),
+    ({"shear_modulus": 79000.0}, "field 'shear_modulus' = 79000.0 Pa: below 1e6 Pa, the "
+     "least for a metal (density 7850 kg/m^3 > 5000): did you mean 79000 MPa = 7.9e10 Pa?"),
+    # MPa for Pa: accepted before, a soil a million times too soft
+    ({"youngs_modulus": 2.1e11, "yield_strength": 2.14}, "field 'yield_strength' = 2.14 Pa: "
+     "below 1e4 Pa, the least allowed: did you mean 2.14 MPa = 2.14e6 Pa?"),
 ])
 def test_a_value_in_the_wrong_unit_is_refused_with_the_unit_meant(change, line):
     with pytest.raises(InputError) as info:
@@ -25,10 +41,19 @@ def test_a_value_in_the_wrong_unit_is_refused_with_the_unit_meant(change, line):
 
 def test_the_smallest_values_in_use_pass():
     # the softest DEM soil (5e6 Pa), a rigid wall (1e30 Pa), the bounds themselves
-    for modulus in (MIN_MODULUS, 5e6, 1e30):
+    for modulus in (MIN_MODULUS, 1e6, 5e6, 1e30):
+        assert Material(**SOIL, youngs_modulus=modulus).youngs == modulus
+        assert Material(**SOIL, shear_modulus=modulus).shear == modulus
+    # steel walls softened to the soil's 5e6 Pa (shear box, wedge check), rigid, the bound
+    for modulus in (MIN_METAL_MODULUS, 5e6, 2.1e11, 1e30):
         assert Material(**STEEL, youngs_modulus=modulus).youngs == modulus
-        assert Material(**STEEL, shear_modulus=modulus).shear == modulus
+    # the metal rule starts above METAL_DENSITY (titanium, 4500 kg/m^3, is not caught)
+    assert Material(**{**SOIL, "density": METAL_DENSITY}, youngs_modulus=1e5).youngs == 1e5
     assert Material(**{**STEEL, "density": MIN_DENSITY}, youngs_modulus=5e6).density == 100
+    # the yield strengths in use (soil 2e6, 2.14e6; steel 3.5e8, 4.3e8) and the bound
+    for strength in (MIN_YIELD_STRENGTH, 2e6, 2.14e6, 3.5e8, 4.3e8):
+        assert Material(**SOIL, shear_modulus=1e7,
+                        yield_strength=strength).yield_strength == strength
 
 
 def test_a_toml_material_in_gpa_names_its_table(tmp_path):
