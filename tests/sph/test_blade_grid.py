@@ -66,3 +66,21 @@ def test_a_blade_in_the_wrong_unit_is_refused_not_built():
     mesh.apply_scale(1000.0)
     with pytest.raises(InputError, match="length unit"):
         _contact(mesh, 0.02)
+
+
+@pytest.mark.parametrize(("kw", "message"), [
+    ({"penalty_factor": math.nan}, "penalty_factor = nan: must be > 0"),
+    ({"friction_decay": -10.0}, "friction_decay = -10.0 s/m: must be >= 0"),
+    ({"friction_decay": math.nan}, "friction_decay = nan s/m: must be >= 0"),
+    ({"mass": -1.0}, "mass = -1.0 kg: must be > 0"),  # was a math domain error
+    ({"spacing": 0.0}, "spacing = 0.0 m: must be > 0"),  # was a contact grid of 3e14 cells
+    ({"bulk_modulus": math.nan}, "bulk_modulus = nan Pa: must be > 0"),
+    ({"dim": 1}, "dim = 1: must be 2 or 3")])
+def test_blade_contact_parameters_out_of_range_are_refused(kw, message):
+    mesh = flat_blade(width=0.2, length=0.2, thickness=0.008, rake_angle=math.pi / 2)
+    base = dict(vertices=mesh.vertices, faces=mesh.faces, centre=(0, 0, 0),
+                velocity=(1, 0, 0), axis=(0, 1, 0), angular_speed=0.0, initial_angle=0.0,
+                spacing=0.02, mass=0.01, bulk_modulus=0.83e6, dim=3, time_step=1.5e-4)
+    with pytest.raises(InputError) as exc:
+        BladeContact(**(base | kw))
+    assert str(exc.value).startswith(message)

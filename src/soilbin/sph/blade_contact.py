@@ -349,6 +349,13 @@ class BladeContact:
     damping_ratio : float
         Normal contact damping ratio zeta [-]; default :data:`DAMPING_RATIO` (critical,
         so soil struck by the blade does not rebound off it).
+
+    Raises
+    ------
+    InputError
+        A value out of range or NaN (``spacing``, ``mass``, ``bulk_modulus``,
+        ``penalty_factor``, ``time_step`` > 0; ``friction_decay`` >= 0; ...), or a blade
+        far larger than the spacing (see :meth:`_build_grid`).
     """
 
     def __init__(self, *, vertices: np.ndarray, faces: np.ndarray, centre, velocity, axis,
@@ -357,8 +364,17 @@ class BladeContact:
                  penalty_factor: float = 0.2, soft_scale: float = 0.1,
                  mu_static: float = 0.2, mu_dynamic: float = 0.18,
                  friction_decay: float = 10.0, damping_ratio: float = DAMPING_RATIO) -> None:
-        if penalty_factor <= 0:
-            raise InputError(f"penalty_factor = {penalty_factor}: must be > 0")
+        # "not x > 0" refuses NaN too
+        for name, value, unit in (("spacing", spacing, " m"), ("mass", mass, " kg"),
+                                  ("bulk_modulus", bulk_modulus, " Pa"),
+                                  ("penalty_factor", penalty_factor, "")):
+            if not value > 0:
+                raise InputError(f"{name} = {value}{unit}: must be > 0")
+        if not friction_decay >= 0:
+            raise InputError(f"friction_decay = {friction_decay} s/m: must be >= 0 (0: the "
+                             "static friction throughout)")
+        if dim not in (2, 3):
+            raise InputError(f"dim = {dim}: must be 2 or 3")
         if not 0 <= soft_scale <= 1:
             raise InputError(f"soft_scale = {soft_scale}: must be in [0, 1] (LS-DYNA's "
                              "SOFSCL; 0.1 is its default)")
