@@ -205,9 +205,14 @@ def test_soil_messages_use_the_scene_keys():
     with pytest.raises(InputError, match=r"soil.friction_angle_deg = 100 deg: allowed: "):
         SoilParameters(density=1000.0, youngs_modulus=1e6, poisson_ratio=0.3,
                        friction_angle=math.radians(100.0))
-    with pytest.raises(InputError, match=r"soil.ahyp = 6000 Pa: must be smaller than "
-                       r"soil.cohesion / tan\(soil.friction_angle_deg\)"):
+    with pytest.raises(InputError, match=r"soil.ahyp = 6000 Pa: must be 0 or smaller "
+                       r"than soil.cohesion / tan\(soil.friction_angle_deg\)"):
         check_cut(scene_of(soil={"ahyp": 6000.0}))
+    # cohesionless with the default ahyp: "smaller than 0 Pa" would be impossible
+    with pytest.raises(InputError, match=r"^soil.ahyp = 500 Pa: set soil.ahyp = 0 for a "
+                       r"cohesionless soil \(soil.cohesion = 0 Pa\)"):
+        check_cut(scene_of(soil={"cohesion": 0.0}))
+    assert check_cut(scene_of(soil={"cohesion": 0.0, "ahyp": 0.0})) is not None
 
 
 # --- outputs and the example ----------------------------------------------------------

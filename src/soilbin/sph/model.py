@@ -136,12 +136,17 @@ class SoilParameters:
                                  "(soil.yield_model = \"mat147\") needs phi > 0; use "
                                  "soil.yield_model = \"drucker_prager\" for phi = 0")
             apex = self.cohesion / math.tan(self.friction_angle)
+            if self.ahyp > 0 and apex == 0:  # no positive ahyp is below the bound
+                raise InputError(
+                    f"soil.ahyp = {self.ahyp:g} Pa: set soil.ahyp = 0 for a cohesionless "
+                    "soil (soil.cohesion = 0 Pa), else the MAT 147 surface excludes the "
+                    "stress-free state")
             if self.ahyp > 0 and self.ahyp >= apex:
                 raise InputError(
-                    f"soil.ahyp = {self.ahyp:g} Pa: must be smaller than soil.cohesion / "
-                    f"tan(soil.friction_angle_deg) = {self.cohesion:g} Pa / tan({phi_deg:g} "
-                    f"deg) = {apex:g} Pa, else the MAT 147 surface excludes the stress-free "
-                    "state")
+                    f"soil.ahyp = {self.ahyp:g} Pa: must be 0 or smaller than soil.cohesion "
+                    f"/ tan(soil.friction_angle_deg) = {self.cohesion:g} Pa / tan("
+                    f"{phi_deg:g} deg) = {apex:g} Pa, else the MAT 147 surface excludes the "
+                    "stress-free state")
         drucker_prager_constants(friction_angle=self.friction_angle, cohesion=self.cohesion,
                                  match=self.dp_match)
 
