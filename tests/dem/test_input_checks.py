@@ -56,6 +56,11 @@ def test_bad_gravity_domain_and_tolerance_are_refused():
         b.finalize()
     with pytest.raises(InputError, match=r"domain lo = \[nan, 0.0, 0.0\]"):
         _one_sphere().set_domain((np.nan, 0, 0), (1, 1, 1))
+    outside = _one_sphere()  # the sphere is at z = 0.01 m
+    outside.set_domain((-1, -1, 0.02), (1, 1, 1))
+    with pytest.raises(InputError, match=r"particle 0 at \[0.0, 0.0, 0.01\] m lies outside "
+                       r"the domain \[-1.0, -1.0, 0.02\] to \[1.0, 1.0, 1.0\] m"):
+        outside.finalize()
     for value in (np.nan, -1.0):
         with pytest.raises(InputError, match=rf"overlap_tolerance = {value!r}: must be"):
             _one_sphere().finalize(overlap_tolerance=value)

@@ -427,7 +427,8 @@ class DemModelBuilder:
         return len(self._meshes) - 1
 
     def set_domain(self, lo, hi) -> None:
-        """Set the domain bounds [m]; particles leaving them stop the run."""
+        """Set the domain bounds [m]; particles leaving them stop the run, and a particle
+        outside them when the model is finalized is refused."""
         lo, hi = _vector3("domain lo", lo, "m"), _vector3("domain hi", hi, "m")
         if not np.all(hi > lo):
             raise InputError(f"domain: hi {hi.tolist()} must exceed lo {lo.tolist()} [m]")
@@ -555,6 +556,15 @@ class DemModelBuilder:
             domain = (lo - margin, hi + margin)
         else:
             domain = self._domain
+            outside = np.flatnonzero(np.any((position < domain[0]) | (position > domain[1]),
+                                            axis=1))
+            if outside.size:
+                # else the first step reports it as a blow-up, "a particle escaped"
+                i = int(outside[0])
+                raise InputError(
+                    f"particle {i} at {np.round(position[i], 6).tolist()} m lies outside the "
+                    f"domain {domain[0].tolist()} to {domain[1].tolist()} m (set_domain; "
+                    f"{outside.size} particle(s) outside): move them in or widen the domain")
         model = DemModel(
             radius=readonly_view(radius), mass=readonly_view(mass),
             inertia=readonly_view(inertia), inv_mass=readonly_view(inv_mass),
