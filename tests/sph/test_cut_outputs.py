@@ -94,7 +94,9 @@ def test_a_stopped_run_keeps_its_samples_and_frames(tmp_path, error):
     if isinstance(error, KeyboardInterrupt):
         assert text.startswith(f"interrupted at t = {t:.4g} s (step 59); ")
     else:
-        assert text.startswith("it blew up; ")
+        # a fresh run that blows up keeps no checkpoint and does not claim one
+        assert text.startswith("it blew up; ") and "checkpoint" not in text
+        assert not (out / "run_checkpoint.npz").exists()
 
 
 def test_cli_warns_when_the_blade_never_touched_the_soil(tmp_path):

@@ -105,7 +105,10 @@ def test_a_periodic_checkpoint_survives_a_blow_up_and_resumes(tmp_path, whole, c
     monkeypatch.setattr(cutting, "CHECKPOINT_COST_FACTOR", 0.0)
     out = tmp_path / "out"
     _, text = stopped(scene(), out, steps=30, error=SimulationError("it blew up"))
-    assert (out / CHECKPOINT_NAME).is_file() and "a checkpoint at t = " in text
+    # resumed, a real blow-up comes back bit for bit: the message must not offer it
+    assert (out / CHECKPOINT_NAME).is_file() and "an earlier checkpoint at t = " in text
+    assert ("(resuming from it repeats the blow-up: change the scene or use --restart)"
+            in text and "the same command resumes" not in text)
     capsys.readouterr()
     run_cut(build_cut(scene()), scene=scene(), out_dir=out)
     assert "resuming from t = " in capsys.readouterr().err

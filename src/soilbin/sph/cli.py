@@ -13,8 +13,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ": IT245 blade, 10 mm spacing, 100 mm depth, 800 m/h, 110 r/min). Writes "
         "timeseries.csv, summary.json, scene.json, sph_cut.png and a VTK series (ParaView) to "
         "--out, after clearing an earlier run's outputs there; a run stopped by Ctrl-C or a "
-        "blow-up keeps its samples and frames so far, without summary.json, and a "
-        "checkpoint (run_checkpoint.npz) from which the same command resumes.")
+        "blow-up keeps its samples and frames so far, without summary.json. Ctrl-C also "
+        "leaves a checkpoint (run_checkpoint.npz) from which the same command resumes; a "
+        "blow-up writes none (resumed, it would blow up again).")
     p.add_argument("scene", nargs="?", default=None, metavar="SCENE.toml",
                    help="scene file (see docs/sph.md); default: the built-in scene")
     p.add_argument("--scale", choices=("tiny", "default"), default="default",

@@ -270,7 +270,8 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: str | Path | None,
             # not on a blow-up: a resumed run would only blow up again
             save_checkpoint()
         kept = _write_partial(out, series=series, vtk_dir=vtk_dir, pvd_p=pvd_p, pvd_b=pvd_b,
-                              resumable=last_save["time"])
+                              checkpoint_time=last_save["time"],
+                              blow_up=isinstance(exc, SimulationError))
         if isinstance(exc, SimulationError):
             raise SimulationError(f"{exc}; {kept}") from exc
         raise CutInterrupted(f"interrupted at t = {state.time:.4g} s (step {state.step}); "
@@ -348,9 +349,11 @@ def _drop_later_outputs(out: Path, *, vtk_dir: Path | None, pvd_p: list,
 
 
 def _write_partial(out: Path | None, *, series: CutTimeSeries, vtk_dir: Path | None,
-                   pvd_p: list, pvd_b: list, resumable: float | None = None) -> str:
+                   pvd_p: list, pvd_b: list, checkpoint_time: float | None = None,
+                   blow_up: bool = False) -> str:
     """Write the time series and the VTK collections of a stopped run; say what was kept
-    (for the message)."""
+    (for the message): with the time of the checkpoint on disk (None: none), which the
+    same command resumes, except after a blow-up (``blow_up``), which it would repeat."""
     from soilbin.sph import io
 
     if out is None:
@@ -365,7 +368,13 @@ def _write_partial(out: Path | None, *, series: CutTimeSeries, vtk_dir: Path | N
         kept.append(f"the {len(pvd_p)} VTK frames in {vtk_dir / 'particles.pvd'} and "
                     "blade.pvd")
     kept.append(f"the scene in {out / 'scene.json'}")
-    if resumable is not None:
-        kept.append(f"a checkpoint at t = {resumable:.4g} s in "
-                    f"{out / checkpoint.CHECKPOINT_NAME} (the same command resumes from it)")
+    path = out / checkpoint.CHECKPOINT_NAME
+    if checkpoint_time is not None and blow_up:
+        # the run from it is the same, bit for bit: it would blow up again
+        kept.append(f"an earlier checkpoint at t = {checkpoint_time:.4g} s in {path} "
+                    "(resuming from it repeats the blow-up: change the scene or use "
+                    "--restart)")
+    elif checkpoint_time is not None:
+        kept.append(f"a checkpoint at t = {checkpoint_time:.4g} s in {path} (the same "
+                    "command resumes from it)")
     return (", ".join(kept) + "; no summary.json: the run is incomplete")
