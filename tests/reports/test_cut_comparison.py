@@ -740,3 +740,74 @@ def test_run_with_folders_on_the_command_line(folders, tmp_path):
     proc = _cli(*folders, "--run", "--out", tmp_path / "o")
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "is a folder: with --run both arguments are scene .toml files" in proc.stderr
+
+
+# -- --interval before the runs, the earlier comparison kept, damaged cells (audit 2) -----
+
+@pytest.mark.parametrize("interval", [-1.0, 0.0, math.nan, math.inf])
+def test_run_refuses_a_bad_interval_before_either_scene_runs(monkeypatch, tmp_path, no_runs,
+                                                            interval):
+    import argparse
+
+    from soilbin.reports import cli as reports_cli
+
+    monkeypatch.setattr(reports_cli, "_check_scenes", lambda args: None)
+    args = argparse.Namespace(dem="d.toml", sph="s.toml", out=str(tmp_path / "o"), json=False,
+                              interval=interval, no_plot=True, run=True)
+    with pytest.raises(InputError, match="must be a positive, finite number of seconds"):
+        reports_cli._run(args)
+    assert no_runs == []  # not after the two runs' minutes
+
+
+def test_a_refused_comparison_keeps_the_earlier_one(folders, tmp_path):
+    out = tmp_path / "o"
+    cc.compare_cut_folders(*folders, out_dir=out, figure=False)
+    before = (out / "cut_comparison.json").read_text()
+    # longer than the shared span: refused once the runs are read
+    with pytest.raises(InputError, match="longer than the span the runs share"):
+        cc.compare_cut_folders(*folders, out_dir=out, interval=1.0, figure=False)
+    assert (out / "cut_comparison.json").read_text() == before
+    assert all((out / name).is_file() for name in cc.OUTPUT_FILES if not name.endswith(".png"))
+    proc = _cli(*folders, "--out", out, "--interval", "0", "--no-plot")
+    assert proc.returncode == 2 and (out / "cut_comparison.json").read_text() == before
+
+
+@pytest.mark.parametrize("which", ["dem", "sph"])
+@pytest.mark.parametrize("text", ["", "\n"])
+def test_empty_timeseries_is_refused_saying_it_is_empty(folders, tmp_path, which, text):
+    folder = _copy(folders[0 if which == "dem" else 1], tmp_path, which)
+    (folder / "timeseries.csv").write_text(text)
+    read = cc.read_dem_run if which == "dem" else cc.read_sph_run
+    command = "till" if which == "dem" else "sph-cut"
+    with pytest.raises(InputError) as exc:
+        read(folder)
+    assert f"{which}/timeseries.csv' is empty (no header line): it is not a `soilbin " \
+           f"{command}` table" in str(exc.value)
+
+
+@pytest.mark.parametrize("which, column, text", [
+    ("dem", "cutting_resistance_N", ""),
+    ("sph", "blade_force_z_N", "abc"),
+])
+def test_cell_that_is_not_a_number_is_refused_naming_line_and_column(folders, tmp_path,
+                                                                     which, column, text):
+    folder = _copy(folders[0 if which == "dem" else 1], tmp_path, which)
+    _set_cell(folder / "timeseries.csv", 6, column, text)
+    read = cc.read_dem_run if which == "dem" else cc.read_sph_run
+    with pytest.raises(InputError) as exc:
+        read(folder)
+    assert f"{which}/timeseries.csv' line 6 (sample 5), column {column!r}: {text!r} is " \
+           "not a number" in str(exc.value)
+
+
+def test_row_of_the_wrong_length_is_refused_naming_the_line(folders, tmp_path):
+    dem = _copy(folders[0], tmp_path, "dem")
+    path = dem / "soil_motion.csv"
+    lines = path.read_text().splitlines()
+    width = len(lines[0].split(","))
+    lines[3] = ",".join(lines[3].split(",")[:-1])  # line 4 lost its last cell
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputError) as exc:
+        cc.read_dem_run(dem)
+    assert f"soil_motion.csv' line 4 (sample 3) has {width - 1} values, the header {width} " \
+           "columns" in str(exc.value)

@@ -126,10 +126,13 @@ def _run(args: argparse.Namespace) -> int:
     import sys
 
     from soilbin.outdir import prepare_output_dir
-    from soilbin.reports.cut_comparison import compare_cut_folders
+    from soilbin.reports.cut_comparison import check_interval, compare_cut_folders
     from soilbin.strict_json import json_text
 
-    # before the runs (--run) and the reading: a folder that cannot take the results
+    # before the runs (--run) and the reading: a bad --interval, a folder that cannot
+    # take the results
+    if args.interval is not None:
+        check_interval(args.interval)
     prepare_output_dir(args.out, what="--out")
     dem_dir, sph_dir = (args.dem, args.sph) if not args.run else _run_scenes(args)
     result = compare_cut_folders(dem_dir, sph_dir, out_dir=args.out, interval=args.interval,

@@ -134,15 +134,10 @@ def _read_table(path: Path, *, command: str, required: tuple[str, ...]
     The ``required`` columns must all be finite and ``time_s`` must increase: the first
     value that is not is refused, naming the file, its line (the header is line 1) and
     the column."""
-    from soilbin.tables import read_columns_csv
-
     if not path.is_file():
         raise InputError(f"{str(path)!r} is missing: the folder is not the output of a "
                          f"finished `soilbin {command}` run")
-    try:
-        columns = read_columns_csv(path)
-    except (ValueError, StopIteration, IndexError) as exc:
-        raise InputError(f"{str(path)!r} is not a `soilbin {command}` table: {exc}") from None
+    columns = _read_columns(path, command=command)
     missing = [name for name in required if name not in columns]
     if missing:
         raise InputError(f"{str(path)!r} has no column {missing[0]!r}"
@@ -173,6 +168,40 @@ def _read_table(path: Path, *, command: str, required: tuple[str, ...]
             f"after the {t[k - 1]:.9g} s of line {k + 1}: the sample times of a "
             f"`soilbin {command}` table must increase (two runs written into one file?)")
     return columns
+
+
+def _read_columns(path: Path, *, command: str) -> dict[str, np.ndarray]:
+    """:func:`soilbin.tables.read_columns_csv`, refusing a damaged file with its line
+    (the header is line 1) and column: empty, a row of the wrong length, a cell that is
+    not a number (a blank one included)."""
+    import csv
+
+    table = f"a `soilbin {command}` table"
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise InputError(f"{str(path)!r} is not {table}: {exc}") from None
+    if not rows or not any(cell.strip() for cell in rows[0]):
+        raise InputError(f"{str(path)!r} is empty (no header line): it is not {table} "
+                         "(a run stopped before writing it?)")
+    names = rows[0]
+    data = np.empty((len(rows) - 1, len(names)))
+    for i, row in enumerate(rows[1:]):
+        line = i + 2
+        if len(row) != len(names):
+            raise InputError(f"{str(path)!r} line {line} (sample {i + 1}) has {len(row)} "
+                             f"values, the header {len(names)} columns: it is not {table} "
+                             "(a truncated or hand-edited file?)")
+        for j, cell in enumerate(row):
+            try:
+                data[i, j] = float(cell)
+            except ValueError:
+                raise InputError(f"{str(path)!r} line {line} (sample {i + 1}), column "
+                                 f"{names[j]!r}: {cell!r} is not a number: every cell of "
+                                 f"{table} is a number (a damaged or hand-edited "
+                                 "file?)") from None
+    return {name: data[:, j] for j, name in enumerate(names)}
 
 
 def _read_summary(path: Path, *, command: str) -> dict:
@@ -299,6 +328,15 @@ MAX_SAMPLES = 1_000_000
 memory: the runs' own samples are far coarser) [-]."""
 
 
+def check_interval(interval: float) -> None:
+    """Refuse an ``interval`` (``--interval``, [s]) that is not a positive, finite number:
+    checked before any run or file is touched (its limits from the runs are checked by
+    :func:`common_time_base`)."""
+    if not (math.isfinite(interval) and interval > 0):
+        raise InputError(f"--interval = {interval} s: must be a positive, finite number "
+                         "of seconds")
+
+
 def common_time_base(runs: list[CutRun], *, interval: float | None = None) -> np.ndarray:
     """A uniform time base inside every run's load and soil sample times.
 
@@ -330,9 +368,7 @@ def common_time_base(runs: list[CutRun], *, interval: float | None = None) -> np
                          "of the same scene")
     span = t1 - t0
     if interval is not None:
-        if not (math.isfinite(interval) and interval > 0):
-            raise InputError(f"--interval = {interval} s: must be a positive, finite number "
-                             "of seconds")
+        check_interval(interval)
         if interval > span:
             raise InputError(f"--interval = {interval:g} s: longer than the span the runs "
                              f"share ({t0:.4g} .. {t1:.4g} s, {span:.4g} s); give at most "
@@ -729,8 +765,9 @@ def compare_runs(dem: CutRun, sph: CutRun, *, interval: float | None = None,
     out_dir : path-like or None
         Folder for ``cut_comparison.png``, ``cut_comparison.csv`` (table),
         ``cut_comparison.md``, ``cut_comparison_timeseries.csv`` and
-        ``cut_comparison.json`` (all atomic; :data:`OUTPUT_FILES`), checked writable and
-        cleared of an earlier comparison's files first; None writes nothing.
+        ``cut_comparison.json`` (all atomic; :data:`OUTPUT_FILES`), checked writable first
+        and cleared of an earlier comparison's files once the new one is computed (a
+        refused comparison leaves them); None writes nothing.
     figure : bool
         Write the PNG (matplotlib, Agg).
 
@@ -742,7 +779,6 @@ def compare_runs(dem: CutRun, sph: CutRun, *, interval: float | None = None,
         from soilbin.outdir import prepare_output_dir, remove_previous_outputs
 
         out = prepare_output_dir(out_dir, what="--out")
-        remove_previous_outputs(out, names=OUTPUT_FILES)
     base = common_time_base([dem, sph], interval=interval)
     series = {"DEM": resampled_columns(dem, base), "SPH": resampled_columns(sph, base)}
     figures = {m: run_figures(base, series[m]) for m in METHODS}
@@ -769,6 +805,9 @@ def compare_runs(dem: CutRun, sph: CutRun, *, interval: float | None = None,
     if out_dir is None:
         return result
     from soilbin.atomic import write_text_atomic
+
+    # only now that the new comparison exists: a refused one leaves the earlier files
+    remove_previous_outputs(out, names=OUTPUT_FILES)
 
     paths["table_csv"] = str(write_text_atomic(out / "cut_comparison.csv",
                                                table_csv(result)))
