@@ -91,3 +91,18 @@ def test_demo_writes_the_initial_frame_every_nth_step_and_the_last(
     assert _pvd_files(out / "particles.pvd") == [f"particles_{k:08d}.vtu" for k in written]
     assert sorted(p.name for p in out.glob("particles_*.vtu")) == _pvd_files(
         out / "particles.pvd")
+
+
+@pytest.mark.parametrize("threads", ["0", "-2", "100000"])
+def test_bad_threads_is_refused_before_the_earlier_demo_is_removed(tmp_path, stub_solver,
+                                                                   capsys, threads):
+    out = tmp_path / "demo"
+    common = ["demo", "--skip-verify", "--particles", "14", "--out", str(out), "--json",
+              "--steps", "2", "--frames", "1"]
+    assert main(common) == 0
+    before = sorted(p.name for p in out.iterdir())
+    capsys.readouterr()
+    assert main([*common, "--threads", threads]) == 2
+    err = capsys.readouterr().err
+    assert f"--threads {threads}: must lie in 1.." in err and "Traceback" not in err
+    assert sorted(p.name for p in out.iterdir()) == before  # the earlier demo kept

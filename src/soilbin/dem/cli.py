@@ -26,7 +26,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    "(STEPS // FRAMES)-th step (every step when FRAMES > STEPS), and at the "
                    "last step when it is not one of those (default 20: with STEPS 4000, "
                    "steps 0, 200, ..., 4000)")
-    p.add_argument("--threads", type=int, default=None, help="CPU threads (default: all)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="CPU threads, 1 to the number of cores Numba sees (default: all)")
     p.add_argument("--skip-verify", action="store_true", help="skip the verification table")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_demo)
@@ -48,6 +49,13 @@ def _demo(args: argparse.Namespace) -> int:
                                ("--steps", args.steps, 1), ("--frames", args.frames, 1)):
         if value < least:
             raise InputError(f"{flag} {value}: must be at least {least}")
+    if args.threads is not None:  # before the table and the removal of the earlier demo
+        import numba
+
+        most = numba.config.NUMBA_NUM_THREADS
+        if not 1 <= args.threads <= most:
+            raise InputError(f"--threads {args.threads}: must lie in 1..{most} (the number "
+                             "of cores Numba sees)")
     # before the verification table: a folder that cannot take the bed is said at once
     out = prepare_output_dir(args.out, what="--out")
     summary: dict = {}
