@@ -51,7 +51,18 @@ def build_parser() -> argparse.ArgumentParser:
             found = False
         if found:
             importlib.import_module(name).register(subparsers)
+    _require_subcommands(parser)
     return parser
+
+
+def _require_subcommands(parser: argparse.ArgumentParser, *, top: bool = True) -> None:
+    """Make a command's sub-command required (``soilbin doe`` alone: its usage and a
+    one-line error, exit status 2, as ``soilbin bench``); plain ``soilbin`` prints help."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            action.required = action.required or not top
+            for sub in set(action.choices.values()):
+                _require_subcommands(sub, top=False)
 
 
 def main(argv: list[str] | None = None) -> int:
