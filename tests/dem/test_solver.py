@@ -109,8 +109,15 @@ def test_mirror_slots_point_back():
     assert checked > 300  # 350 spheres settling: 365 lower-index pairs at step 300
 
 
+def _angular_momentum(model, state):
+    """Total angular momentum about the origin, sum of x × m v + I omega [kg m^2/s]."""
+    orbital = np.cross(state.position, model.mass[:, None] * state.velocity).sum(axis=0)
+    return orbital + (model.inertia[:, None] * state.angular_velocity).sum(axis=0)
+
+
 def test_momentum_is_conserved_between_particles():
-    """Without gravity and walls, contact forces cancel in pairs: total momentum is constant."""
+    """Without gravity and walls, contact forces and torques cancel in pairs: total linear
+    and angular momentum are constant."""
     b = DemModelBuilder(gravity=(0.0, 0.0, 0.0), rolling_model="constant_torque")
     b.add_material(Material(name="m", density=2500.0, youngs_modulus=1e7, poisson_ratio=0.3))
     b.set_contact_pair("m", "m", ContactPair(restitution=0.5, static_friction=0.5,
@@ -120,12 +127,25 @@ def test_momentum_is_conserved_between_particles():
     b.add_spheres(positions=grid, radii=0.005, material="m",
                   velocities=rng.normal(size=grid.shape) * 0.3)
     model, state = b.finalize()
+    v0 = state.velocity.copy()
     p0 = (model.mass[:, None] * state.velocity).sum(axis=0)
+    l0 = _angular_momentum(model, state)
+    energy0 = state.kinetic_energy(model)
     SolverDEM(model).run(state, steps=2000)
+    # the spheres did collide: most velocities changed, friction spun them up and the
+    # collisions (restitution 0.5) took energy (2026-12: 120 of 125 changed, 0.0188 -> 0.0087 J)
+    changed = int(np.sum(np.any(np.abs(state.velocity - v0) > 1e-9, axis=1)))
+    assert changed >= 100, f"only {changed} of 125 spheres collided"
+    assert np.abs(state.angular_velocity).max() > 1.0
+    assert state.kinetic_energy(model) < 0.8 * energy0
     p1 = (model.mass[:, None] * state.velocity).sum(axis=0)
     # round-off only: each pair force enters both particles with opposite sign
     np.testing.assert_allclose(p1, p0, atol=1e-12)
-    assert state.contact_count(model) >= 0
+    # and so do the pair's torques about the origin (force on the centre line's contact
+    # point, rolling torque opposite): seen 2e-14 of |L| = 3e-4; the spins' own sum of
+    # |I omega| is 2e-5 per axis, so a torque lost or of the wrong sign shows at once
+    np.testing.assert_allclose(_angular_momentum(model, state), l0, rtol=0,
+                               atol=1e-10 * np.abs(l0).max())
 
 
 def _one_sphere_builder(**kwargs):
@@ -140,8 +160,16 @@ def test_time_step_above_stable_limit_is_refused_with_the_limit():
     b = _one_sphere_builder()
     b.add_spheres(positions=[[0, 0, 0.01]], radii=0.005, material="soil")
     model, _ = b.finalize()
+    # Hertz-Mindlin: the Rayleigh time by hand, G = E / (2 (1 + nu))
+    shear = 1e7 / (2 * (1 + 0.3))
+    t_r = np.pi * 0.005 * np.sqrt(1250.0 / shear) / (0.1631 * 0.3 + 0.8766)
+    solver = SolverDEM(model)
+    assert solver.critical_dt.law == "rayleigh"
+    assert solver.critical_dt.seconds == pytest.approx(t_r, rel=1e-12)
+    # the refusal is at the limit itself, not some multiple of it
+    assert SolverDEM(model, dt=0.99 * t_r).dt == 0.99 * t_r
     with pytest.raises(InputError, match=r"exceeds the stable limit .* s \(Rayleigh"):
-        SolverDEM(model, dt=1.0)
+        SolverDEM(model, dt=1.01 * t_r)
 
 
 def test_hscm_time_step_respects_the_unloading_stiffness():
