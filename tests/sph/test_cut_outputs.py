@@ -133,3 +133,27 @@ def test_console_summary_says_what_the_means_are_over(capsys):
     assert "energy balance error  0.14 % of the blade work (1.182 J)\n" in out
     assert "soil speed            largest sampled by layer: top 2.78, middle 2.68, deep " \
         "2.78 m/s (the blade's fastest point 3.06 m/s)\n" in out
+
+
+def test_an_empty_depth_layer_tracks_no_particle_and_reports_zero():
+    from soilbin.sph.scene import check_cut
+
+    # 30 mm at 20 mm spacing: one particle row (10 mm down, the middle layer)
+    scene = validate(CutScene, {"bin": {"spacing_mm": 20.0, "height_mm": 160.0},
+                                "kinematics": {"depth_mm": 30.0},
+                                "run": {"duration": 0.004, "sample_interval": 0.002,
+                                        "vtk": False}})
+    text = " ".join(check_cut(scene).warnings)
+    assert "the top layer" in text and "the deep layer" in text
+    assert "the middle layer" not in text and "speeds are reported as 0" in text
+    setup = build_cut(scene)
+    # no particle of a neighbour layer stands in for an empty one (all three tracked
+    # the middle one before)
+    assert setup.tracked["top"] == setup.tracked["deep"] == -1
+    assert setup.layer_masks["middle"][setup.tracked["middle"]]
+    _, series = run_cut(setup, scene=scene, out_dir=None)
+    for name in ("top", "deep"):
+        assert not setup.layer_masks[name].any()
+        assert series.tracked_speed[name] == [0.0] * len(series.time)
+        assert series.layer_max_speed[name] == [0.0] * len(series.time)
+    assert max(series.tracked_speed["middle"]) > 0

@@ -195,7 +195,8 @@ def run_cut(setup: CutSetup, *, scene: CutScene, out_dir: str | Path | None,
         layers = {}
         for k in LAYERS:
             m = setup.layer_masks[k] & (solver.kind == KIND_SOIL)  # not the lost
-            layers[k] = (float(speed[setup.tracked[k]]),
+            i = setup.tracked[k]  # -1: an empty layer
+            layers[k] = (float(speed[i]) if i >= 0 else 0.0,
                          float(speed[m].mean()) if m.any() else 0.0,
                          float(speed[m].max()) if m.any() else 0.0)
         # computed first, appended together: a Ctrl-C leaves no half-appended sample

@@ -572,7 +572,8 @@ class CutSetup:
     mesh_faces : ndarray of shape (t, 3)
         Blade triangles (for VTK output).
     tracked : dict of str -> int
-        Index of the tracked particle of each layer.
+        Index of the tracked particle of each layer (one of that layer; -1 for a layer
+        that holds no particle row, whose speeds are reported as 0).
     layer_masks : dict of str -> ndarray of bool
         Soil particles of each layer (by initial depth).
     depth, surface : float
@@ -707,7 +708,10 @@ def build_cut(scene: CutScene, *, base: Path | None = None,
         masks[name] = mask
         score = (np.abs(xs[:, 0] - x_target) + np.abs(depth_of - targets[name])
                  + np.abs(xs[:, 1] - 0.5 * (y_lo + y_hi)) + np.where(in_path, 0, 1e3))
-        tracked[name] = int(soil_idx[int(np.argmin(score))])
+        # of this layer only: an empty layer tracks none (-1, speed reported as 0), not
+        # a particle of its neighbour
+        score = np.where(layer == k, score, np.inf)
+        tracked[name] = int(soil_idx[int(np.argmin(score))]) if (layer == k).any() else -1
     return CutSetup(model=model, state=state, solver=solver, blade=blade,
                     mesh_faces=np.asarray(mesh.faces), tracked=tracked, layer_masks=masks,
                     depth=depth, surface=height, warnings=plan.warnings)
