@@ -139,6 +139,25 @@ def test_dp_closed_form_return_and_apex():
     assert max(abs(v) for v in out[:6]) < 1e-9
 
 
+@pytest.mark.parametrize("model,lode,ahyp", [(MODEL_DRUCKER_PRAGER, 0, 0.0),
+                                             (MODEL_MAT147, LODE_MOHR_COULOMB, 2000.0),
+                                             (MODEL_MAT147, LODE_WILLAM_WARNKE, 2000.0)])
+@pytest.mark.parametrize("psi_deg", [0.0, 10.0])
+def test_tension_beyond_the_apex_returns_to_the_apex(model, lode, ahyp, psi_deg):
+    # a cut-off above the apex (not 0): the apex itself must come back, not a capped p
+    # that would hide a wrong apex value
+    args = _args(model, lode, ahyp=ahyp, psi=math.radians(psi_deg), cutoff=2.0e4)
+    apex = C / math.tan(PHI) - ahyp  # F(p, 0) = 0 (DP plane-strain fit: k / (3 alpha))
+    out = return_map(1e4, 1e4, 1e4, 1e3, 0.0, 0.0, *args)
+    p, q, th = stress_invariants(*out[:6])
+    assert q == 0.0 and out[3:6] == (0.0, 0.0, 0.0)
+    assert out[:3] == pytest.approx((apex, apex, apex), rel=1e-12)
+    assert p == pytest.approx(apex, rel=1e-12)
+    f = yield_function(model, lode, p, 0.0, th, args[4], args[5], C, ahyp, args[9], args[10])
+    assert abs(f) < 1e-9 * C
+    assert out[6] > 0  # the return dissipates
+
+
 def test_tension_cutoff_caps_mean_stress():
     args = _args(MODEL_MAT147, LODE_WILLAM_WARNKE, ahyp=1000.0, cutoff=500.0)
     out = return_map(3000.0, 2500.0, 2000.0, 100.0, 0.0, 0.0, *args)
