@@ -1,10 +1,14 @@
 """Atomic file writes: a crash while writing never leaves a half-written file.
 
 The data goes to a temporary file in the same folder, is flushed to disk, and then
-replaces the target in one ``os.replace`` (atomic on POSIX and Windows).
+replaces the target in one ``os.replace`` (atomic on POSIX and Windows); the folder is
+flushed too, so that the new name survives a power cut. A file rewritten keeps its
+permissions. A symbolic link at the target is replaced by the new file (the file it
+pointed to is left as it was).
 """
 
 import os
+import stat
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -27,7 +31,8 @@ def write_atomic(path: str | os.PathLike, writer: Callable[[Path], None]) -> Pat
     path : path-like
         Final location of the file. Its folder is created if needed.
     writer : callable
-        Writes the complete file at the temporary path it is given.
+        Writes the complete file at the temporary path it is given, at that path exactly
+        (``np.save`` and ``np.savez`` append a suffix to a name: give them a file object).
 
     Returns
     -------
@@ -53,12 +58,35 @@ def write_atomic(path: str | os.PathLike, writer: Callable[[Path], None]) -> Pat
         writer(tmp_path)
         with open(tmp_path, "rb+") as f:
             os.fsync(f.fileno())
-        os.chmod(tmp_path, FILE_MODE)
+        os.chmod(tmp_path, _mode_of(path))
         os.replace(tmp_path, path)
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
+    _fsync_folder(path.parent)
     return path
+
+
+def _mode_of(path: Path) -> int:
+    """The permissions ``path`` has (a file rewritten keeps them), else :data:`FILE_MODE`."""
+    try:
+        return stat.S_IMODE(os.stat(path).st_mode)
+    except OSError:  # no file yet (or a broken link)
+        return FILE_MODE
+
+
+def _fsync_folder(folder: Path) -> None:
+    """Flush ``folder``'s entries to disk: the replaced name is durable only then."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # Windows cannot open a folder; nothing to flush there
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # some file systems cannot fsync a folder
+        pass
+    finally:
+        os.close(fd)
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:

@@ -62,3 +62,43 @@ def test_the_command_line_reports_a_refused_path_in_one_line(capsys, monkeypatch
     monkeypatch.setattr(calibration_cli, "_report", defect)
     with pytest.raises(OSError, match="device lost"):
         main(["report", "somewhere"])
+
+
+def test_a_failing_writer_leaves_the_old_file_and_no_temporary(tmp_path):
+    target = write_text_atomic(tmp_path / "summary.json", "old")
+
+    def half_then_fail(path):
+        path.write_text("half")
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError, match="disk full"):
+        write_atomic(target, half_then_fail)
+    assert target.read_text() == "old"
+    assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]
+
+
+@pytest.mark.skipif(os.name != "posix", reason="POSIX permissions")
+def test_a_rewritten_file_keeps_its_permissions(tmp_path):
+    # a private 0600 file used to come back world-readable (FILE_MODE) after a rewrite
+    target = tmp_path / "private.txt"
+    target.write_text("old")
+    target.chmod(0o600)
+    write_text_atomic(target, "new")
+    assert stat.S_IMODE(target.stat().st_mode) == 0o600 and target.read_text() == "new"
+
+
+@pytest.mark.skipif(os.name != "posix", reason="folders can be fsynced on POSIX")
+def test_the_folder_is_flushed_after_the_replace(tmp_path, monkeypatch):
+    import soilbin.atomic as atomic
+
+    synced = []
+    real_fsync = os.fsync
+
+    def spy(fd):
+        synced.append((stat.S_ISDIR(os.fstat(fd).st_mode), (tmp_path / "t.txt").exists()))
+        real_fsync(fd)
+
+    monkeypatch.setattr(atomic.os, "fsync", spy)
+    write_text_atomic(tmp_path / "t.txt", "x")
+    # the file's data before the replace, then its folder once the new name is in place
+    assert synced == [(False, False), (True, True)]
