@@ -32,8 +32,10 @@ def prepare_output_dir(path: str | Path, *, what: str,
     Raises
     ------
     InputError
-        ``path`` is a file, or the folder cannot be created or written to.
+        ``path`` is empty, is a file, or the folder cannot be created or written to.
     """
+    if str(path) == "":  # Path("") is ".": --out "" would write (and clear) the cwd
+        raise InputError(f"{what}: empty path; give a folder (\".\" for the current one)")
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise InputError(f"{what} {path}: is a file, not a folder; give a folder path")

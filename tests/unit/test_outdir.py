@@ -1,6 +1,7 @@
 """Output folders checked before the work (:mod:`soilbin.outdir`)."""
 
 import os
+from pathlib import Path
 
 import pytest
 
@@ -38,6 +39,34 @@ def test_a_read_only_folder_is_refused_before_any_work(tmp_path):
             pytest.skip("running with permission to write anywhere (root)")
     finally:
         locked.chmod(0o755)
+
+
+def test_an_unwritable_folder_is_refused_even_as_root(tmp_path, monkeypatch):
+    # the test above skips as root (who writes anywhere): the refusal itself, everywhere
+    import soilbin.outdir as outdir
+
+    def refused(**kwargs):
+        raise PermissionError(13, "Permission denied", kwargs.get("dir"))
+
+    monkeypatch.setattr(outdir.tempfile, "mkstemp", refused)
+    with pytest.raises(InputError) as info:
+        prepare_output_dir(tmp_path / "ro", what="campaign folder", hint="pick another")
+    assert str(info.value) == (f"campaign folder {tmp_path / 'ro'}: cannot write there "
+                               "(Permission denied); pick another")
+
+
+def test_an_empty_path_is_refused_not_taken_for_the_current_folder(tmp_path, monkeypatch,
+                                                                    capsys):
+    # Path("") is "."; `soilbin demo --out ""` wrote, and cleared, files in the cwd
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(InputError, match=r'^--out: empty path; give a folder \("\." for '):
+        prepare_output_dir("", what="--out")
+    from soilbin.cli import main
+    assert main(["demo", "--out", ""]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        'soilbin demo: error: --out: empty path; give a folder ("." for the current one)']
+    assert list(tmp_path.iterdir()) == []
+    assert prepare_output_dir(".", what="--out") == Path(".")  # "." written out still is
 
 
 def test_remove_previous_outputs_takes_only_the_run_files(tmp_path):
