@@ -94,9 +94,11 @@ def test_soil_motion_layers_tracked_particles_and_disturbance(tiny_run):
         assert setup.layer_masks[k].sum() > 0, k
         speed = np.array(series.layer_max_speed[k])
         assert speed.max() > 0.0
-    # the top layer is thrown harder than the deep one
-    top = max(series.layer_max_speed["top"])
-    assert top > 0.1
+    # on average over the run the top layer moves faster than the deep one, which the
+    # tips only graze (2026-12 tiny run: mean speed top 0.285, middle 0.380, deep 0.224
+    # m/s). The single fastest particle is no guide: top 2.73, middle 3.37, deep 3.06 m/s.
+    mean = {k: float(np.nanmean(series.layer_mean_speed[k])) for k in LAYER_NAMES}
+    assert mean["top"] > 1.1 * mean["deep"], f"time-averaged layer mean speeds {mean} m/s"
     # each tracked particle started in its layer (its centre in the settled bin, not at
     # the end of the first sample)
     from soilbin.labtests.scene import particle_centres
