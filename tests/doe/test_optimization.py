@@ -129,7 +129,17 @@ def test_reference_study_target_is_not_unique():
                        factor_names=reference.AOR_FACTOR_NAMES, response_name="Y1",
                        factors=factors).surface
     ts = target_set(s, target=reference.AOR_TARGET_DEG, samples=500, seed=0)
-    np.testing.assert_allclose(ts.predicted, 34.98, atol=ts.tolerance)
+    # Newton reaches the target from (nearly) every start: 500 of 500 kept in 2026-12
+    assert ts.size >= 450
+    # every kept point is on the paper's Eq. 6 iso-surface, the polynomial evaluated here
+    # by hand (the fit of Table 3 and Eq. 6's rounded coefficients differ by 0.002 deg
+    # there; a point off the surface misses by far more than 0.02 deg)
+    c = reference.AOR_COEFFICIENTS_CODED
+    a, b, d = ts.coded.T
+    eq6 = (c["Intercept"] + c["X1"] * a + c["X2"] * b + c["X3"] * d + c["X1*X2"] * a * b
+           + c["X1*X3"] * a * d + c["X2*X3"] * b * d + c["X1^2"] * a * a + c["X2^2"] * b * b
+           + c["X3^2"] * d * d)
+    assert np.abs(eq6 - 34.98).max() < 0.02
     ranges = ts.ranges()
     # One angle leaves restitution free over its whole range 0.35..0.75.
     assert ranges["X1"][0] == pytest.approx(0.35, abs=0.01)
