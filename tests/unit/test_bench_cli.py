@@ -27,3 +27,32 @@ def test_a_missing_reference_is_refused_before_soilbins_run(monkeypatch, capsys,
                  "--compare-liggghts"]) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+
+
+def test_the_rate_counts_the_timed_steps_and_the_json_says_which(monkeypatch, capsys):
+    # "steps" sat beside a wall_s of steps - 1 steps: the first step runs untimed
+    import json
+    from types import SimpleNamespace
+
+    import soilbin.dem.solver as solver_module
+    from soilbin.dem.state import DemState
+
+    class Stub:
+        threads = 1
+        runs: list = []
+
+        def step(self, state):
+            self.runs.append(("step", 1))
+            state.neighbors = SimpleNamespace(builds=1)  # what a real first step leaves
+
+        def run(self, state, *, steps, **kwargs):
+            self.runs.append(("run", steps))
+
+    monkeypatch.setattr(solver_module, "make_solver", lambda *a, **k: Stub())
+    monkeypatch.setattr(settling, "warm_up", lambda *a, **k: None)
+    monkeypatch.setattr(DemState, "coordination_number", lambda self, model: 0.0)
+    assert main(["bench", "settle", "--particles", "14", "--steps", "5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert Stub.runs == [("step", 1), ("run", 4)]
+    assert out["steps"] == 5 and out["timed_steps"] == 4
+    assert out["particle_steps_per_s"] == out["particles"] * 4 / out["wall_s"]

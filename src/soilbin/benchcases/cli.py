@@ -12,8 +12,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "dt = 1.25e-4 s).")
     sub = p.add_subparsers(dest="bench_case", metavar="CASE", required=True)
     s = sub.add_parser("settle", help="the LIGGGHTS/Yade settling case",
-                       description="Run the settling case and print particle-steps per second, "
-                       "wall time and the final bed (centre-of-mass height, coordination). "
+                       description="Run the settling case and print particle-steps per second "
+                       "and wall time (of all steps but the first, which runs untimed as "
+                       "LIGGGHTS' setup does: JSON 'timed_steps'), the final bed "
+                       "(centre-of-mass height, coordination) and the bytes per particle of "
+                       "the host (NumPy) arrays (on --device cuda the device copies are not "
+                       "counted). "
                        "The case is the project's LIGGGHTS/Yade settling benchmark, rebuilt "
                        "by soilbin.benchcases.settling; the measured figures, soilbin's "
                        "beside LIGGGHTS', are in benchmarks/RESULTS.md of the repository.")
@@ -59,10 +63,11 @@ def _settle(args: argparse.Namespace) -> int:
     if args.json:
         print(json_text(out, indent=2))
         return 0
-    print(f"soilbin  {ours.particles} particles x {ours.steps} steps, {ours.threads} threads: "
-          f"{ours.particle_steps_per_s:.3g} particle-steps/s ({ours.wall_s:.2f} s), "
-          f"zcm {ours.zcm:.5f} m, coordination {ours.coordination:.3f}, "
-          f"{ours.memory_bytes_per_particle:.0f} B/particle")
+    on = f"{ours.threads} threads" if args.device == "cpu" else "GPU"
+    print(f"soilbin  {ours.particles} particles x {ours.steps} steps, {on}: "
+          f"{ours.particle_steps_per_s:.3g} particle-steps/s ({ours.wall_s:.2f} s for the last "
+          f"{ours.timed_steps}), zcm {ours.zcm:.5f} m, coordination {ours.coordination:.3f}, "
+          f"{ours.memory_bytes_per_particle:.0f} B/particle in host arrays")
     if args.compare_liggghts:
         ref = out["liggghts"]
         print(f"LIGGGHTS {ref['particles']} particles x {ref['steps']} steps, {ref['ranks']} "

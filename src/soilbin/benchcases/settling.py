@@ -99,10 +99,16 @@ class SettlingResult:
     Attributes
     ----------
     particles, steps, threads : int
+        ``steps`` run in all; ``threads`` 0 on the GPU.
+    timed_steps : int
+        Steps inside ``wall_s``: ``steps - 1``. The first step (the first neighbour list
+        and forces) runs untimed, as LIGGGHTS' setup before its "Loop time", which then
+        covers all of its own ``steps``: the two rates count the same work.
     wall_s : float
-        Wall time of the time-stepping loop [s] (compilation excluded).
+        Wall time of the ``timed_steps`` steps [s] (compilation and the first step
+        excluded).
     particle_steps_per_s : float
-        particles * steps / wall_s [1/s].
+        particles * timed_steps / wall_s [1/s].
     zcm : float
         Centre-of-mass height at the end [m].
     zmax : float
@@ -114,11 +120,13 @@ class SettlingResult:
     neighbor_builds : int
         Verlet list builds during the run.
     memory_bytes_per_particle : float
-        Bytes of the model, state and solver arrays per particle (:func:`memory_bytes`).
+        Bytes of the model, state and solver host (NumPy) arrays per particle
+        (:func:`memory_bytes`); on ``device="cuda"`` the device copies are not in it.
     """
 
     particles: int
     steps: int
+    timed_steps: int
     threads: int
     wall_s: float
     particle_steps_per_s: float
@@ -152,10 +160,11 @@ def _owners(obj, depth: int, found: dict) -> None:
 
 
 def memory_bytes(model, state, solver=None) -> int:
-    """Bytes of the distinct arrays of the model, the state (its neighbour list and mesh
-    contacts included) and, when given, the solver's scratch (its spare neighbour list,
-    the force pass's own sums, late buffers and block arrays). A buffer that several of
-    them view counts once; the kernels' short-lived temporaries are not counted."""
+    """Bytes of the distinct host (NumPy) arrays of the model, the state (its neighbour
+    list and mesh contacts included) and, when given, the solver's scratch (its spare
+    neighbour list, the force pass's own sums, late buffers and block arrays). A buffer
+    that several of them view counts once; the kernels' short-lived temporaries are not
+    counted, nor are a CUDA solver's device arrays (it holds them only during a run)."""
     found: dict = {}
     for obj in (model, state) if solver is None else (model, state, solver):
         _owners(obj, 2, found)
@@ -173,7 +182,8 @@ def warm_up(threads: int | None = None, device: str = "cpu") -> None:
 
 def run_settling(nx: int, steps: int = 4000, *, threads: int | None = None,
                  progress: bool = False, device: str = "cpu") -> SettlingResult:
-    """Run the settling case with an nx x nx x 14 lattice on ``device`` and time it."""
+    """Run the settling case with an nx x nx x 14 lattice on ``device`` and time it
+    (``steps`` in all, the last ``steps - 1`` timed: see :class:`SettlingResult`)."""
     from soilbin.dem.solver import make_solver
 
     warm_up(threads, device)
@@ -181,14 +191,15 @@ def run_settling(nx: int, steps: int = 4000, *, threads: int | None = None,
     solver = make_solver(model, device=device, dt=TIME_STEP, skin=SKIN,
                          threads=threads if device == "cpu" else None)
     solver.step(state)  # first build and forces outside the timed loop, as LIGGGHTS' setup
+    timed = steps - 1
     start = time.perf_counter()
-    solver.run(state, steps=steps - 1, progress=progress, description="settling")
+    solver.run(state, steps=timed, progress=progress, description="settling")
     wall = time.perf_counter() - start
     n = model.particle_count
     memory = memory_bytes(model, state, solver)
     return SettlingResult(
-        particles=n, steps=steps, threads=getattr(solver, "threads", 0), wall_s=wall,
-        particle_steps_per_s=n * (steps - 1) / wall,
+        particles=n, steps=steps, timed_steps=timed, threads=getattr(solver, "threads", 0),
+        wall_s=wall, particle_steps_per_s=n * timed / wall,
         zcm=float(np.average(state.position[:, 2], weights=model.mass)),
         zmax=float(state.position[:, 2].max()), coordination=state.coordination_number(model),
         kinetic_energy=state.kinetic_energy(model), neighbor_builds=state.neighbors.builds,
