@@ -7,21 +7,27 @@ per second of both, their ratio, memory per particle, and the final bed of both
 run (Linux ``/proc/stat``; a shared VM loses 0-30 % in bursts). Because the machine is
 shared and noisy, only the ratio measured in the same run means much; ``--repeats R``
 alternates the two programs R times per case and adds a line with the median ratio and
-its range. Usage:
+its range. LIGGGHTS (and mpirun for more than one thread) must be installed: without it
+the script stops at once, before soilbin's first run. ``--json FILE`` is rewritten
+(atomically, strict JSON: an unknown stolen time is null) after every row, so a run cut
+off keeps the rows it finished. Usage:
 
     python benchmarks/run_settling.py [--sizes 27 60] [--threads 1 2] [--steps 4000]
                                       [--repeats 1] [--json FILE]
 """
 
 import argparse
-import json
 import os
 import platform
 import statistics
+import sys
 import time
 
-from soilbin.benchcases.liggghts import liggghts_available, run_liggghts
+from soilbin.atomic import write_text_atomic
+from soilbin.benchcases.liggghts import require_liggghts, run_liggghts
 from soilbin.benchcases.settling import run_settling
+from soilbin.errors import SoilbinError
+from soilbin.strict_json import json_text
 
 
 def stolen_seconds() -> float:
@@ -40,7 +46,13 @@ def timed(run, *args, **kwargs):
     return result, stolen_seconds() - before
 
 
-def main() -> None:
+def write_rows(path: str | None, rows: list) -> None:
+    """Write the rows so far to ``path`` (if given): atomically, strict JSON."""
+    if path:
+        write_text_atomic(path, json_text(rows, indent=2))
+
+
+def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sizes", type=int, nargs="+", default=[27, 60],
                    help="lattice sides NX (particles = NX*NX*14): 27 -> 10,206; 60 -> 50,400")
@@ -48,11 +60,18 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=4000)
     p.add_argument("--repeats", type=int, default=1,
                    help="runs of each program per case, alternated (default 1)")
-    p.add_argument("--json", default=None, help="also write the rows to this JSON file")
-    args = p.parse_args()
+    p.add_argument("--json", default=None,
+                   help="also write the rows to this JSON file (after each row)")
+    args = p.parse_args(argv)
     if args.repeats < 1:
         p.error(f"--repeats {args.repeats}: must be at least 1")
-    rows = []
+    rows: list = []
+    try:  # a missing reference or an unwritable --json is said now, not after a run
+        require_liggghts(ranks=max(args.threads))
+        write_rows(args.json, rows)
+    except SoilbinError as err:
+        print(f"run_settling.py: {err}", file=sys.stderr)
+        return 2
     print(f"# {time.strftime('%Y-%m-%d %H:%M')} {platform.node()} {platform.processor()}")
     print("particles threads soilbin_pps liggghts_pps ratio bytes_per_particle "
           "zcm_soilbin zcm_liggghts coord_soilbin coord_liggghts stolen_soilbin_s "
@@ -62,29 +81,24 @@ def main() -> None:
             ratios = []
             for _ in range(args.repeats):
                 ours, ours_stolen = timed(run_settling, nx, args.steps, threads=threads)
-                ref, ref_stolen = (timed(run_liggghts, nx, args.steps, ranks=threads)
-                                   if liggghts_available() else (None, float("nan")))
-                row = {"soilbin": ours.as_dict(), "liggghts": ref.as_dict() if ref else None,
-                       "stolen_soilbin_s": ours_stolen, "stolen_liggghts_s": ref_stolen}
-                ratio = (ours.particle_steps_per_s / ref.particle_steps_per_s if ref
-                         else float("nan"))
-                row["ratio"] = ratio
-                rows.append(row)
+                ref, ref_stolen = timed(run_liggghts, nx, args.steps, ranks=threads)
+                ratio = ours.particle_steps_per_s / ref.particle_steps_per_s
+                rows.append({"soilbin": ours.as_dict(), "liggghts": ref.as_dict(),
+                             "stolen_soilbin_s": ours_stolen, "stolen_liggghts_s": ref_stolen,
+                             "ratio": ratio})
+                write_rows(args.json, rows)
                 ratios.append(ratio)
                 print(f"{ours.particles} {threads} {ours.particle_steps_per_s:.3g} "
-                      f"{ref.particle_steps_per_s if ref else float('nan'):.3g} {ratio:.2f} "
-                      f"{ours.memory_bytes_per_particle:.0f} {ours.zcm:.5f} "
-                      f"{ref.zcm if ref else float('nan'):.5f} {ours.coordination:.3f} "
-                      f"{ref.coordination if ref else float('nan'):.3f} {ours_stolen:.1f} "
+                      f"{ref.particle_steps_per_s:.3g} {ratio:.2f} "
+                      f"{ours.memory_bytes_per_particle:.0f} {ours.zcm:.5f} {ref.zcm:.5f} "
+                      f"{ours.coordination:.3f} {ref.coordination:.3f} {ours_stolen:.1f} "
                       f"{ref_stolen:.1f}", flush=True)
             if args.repeats > 1:
                 print(f"# {ours.particles} particles, {threads} threads: median ratio "
                       f"{statistics.median(ratios):.2f} (range {min(ratios):.2f}-"
                       f"{max(ratios):.2f}, {args.repeats} alternations)", flush=True)
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(rows, f, indent=2)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -4,7 +4,8 @@
 Prints one line per case: particles, threads, steps, particle-steps per second (time-stepping
 loop, compilation and the first step excluded), memory per particle (model, state and
 neighbour-list arrays), neighbour builds. No LIGGGHTS run: for the same-run comparison use
-``run_settling.py``. Usage:
+``run_settling.py``. ``--json FILE`` is rewritten (atomically, strict JSON) after every
+row, so a run cut off keeps the rows it finished. Usage:
 
     python benchmarks/scaling.py [--sizes 27 85 267] [--threads 1 2] [--steps 600]
                                  [--json FILE] [--settled [--warmup 100]]
@@ -21,11 +22,12 @@ histories build up again: the tiles start with an empty list), then times ``--st
 """
 
 import argparse
-import json
+import sys
 import time
 
 import numpy as np
 
+from soilbin.atomic import write_text_atomic
 from soilbin.benchcases.settling import (
     SKIN,
     SPACING,
@@ -35,6 +37,8 @@ from soilbin.benchcases.settling import (
     run_settling,
     warm_up,
 )
+from soilbin.errors import InputError
+from soilbin.strict_json import json_text
 
 SETTLED_SIDE = 27
 """Lattice side of the settled bed that ``--settled`` tiles (10,206 particles)."""
@@ -75,23 +79,35 @@ def run_tiled(bed, tiles: int, steps: int, threads: int, warmup: int) -> dict:
             "coordination": state.coordination_number(model)}
 
 
-def main() -> None:
+def write_rows(path: str | None, rows: list) -> None:
+    """Write the rows so far to ``path`` (if given): atomically, strict JSON."""
+    if path:
+        write_text_atomic(path, json_text(rows, indent=2))
+
+
+def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sizes", type=int, nargs="+", default=None,
                    help="lattice sides (default 27 85 267), or with --settled tile counts "
                         "(default 1 3 10)")
     p.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     p.add_argument("--steps", type=int, default=600)
-    p.add_argument("--json", default=None, help="also write the rows to this JSON file")
+    p.add_argument("--json", default=None,
+                   help="also write the rows to this JSON file (after each row)")
     p.add_argument("--settled", action="store_true",
                    help="tile the settled 10k bed (--sizes are tile counts) instead of "
                         "timing the first steps of a lattice")
     p.add_argument("--warmup", type=int, default=100,
                    help="--settled: steps before the timed ones [-]")
-    args = p.parse_args()
+    args = p.parse_args(argv)
     if args.sizes is None:
         args.sizes = [1, 3, 10] if args.settled else [27, 85, 267]
-    rows = []
+    rows: list = []
+    try:  # an unwritable --json is said now, not after the first case's minutes
+        write_rows(args.json, rows)
+    except InputError as err:
+        print(f"scaling.py: --json {err}", file=sys.stderr)
+        return 2
     print(f"# {time.strftime('%Y-%m-%d %H:%M')}")
     print("particles threads steps particle_steps_per_s bytes_per_particle neighbor_builds")
     if args.settled:
@@ -100,6 +116,7 @@ def main() -> None:
             for threads in args.threads:
                 r = run_tiled(bed, tiles, args.steps, threads, args.warmup)
                 rows.append(r)
+                write_rows(args.json, rows)
                 print(f"{r['particles']} {r['threads']} {r['steps']} "
                       f"{r['particle_steps_per_s']:.3g} {r['memory_bytes_per_particle']:.0f} "
                       f"{r['neighbor_builds']}", flush=True)
@@ -108,12 +125,11 @@ def main() -> None:
         for threads in args.threads:
             r = run_settling(nx, args.steps, threads=threads)
             rows.append(r.as_dict())
+            write_rows(args.json, rows)
             print(f"{r.particles} {r.threads} {r.steps} {r.particle_steps_per_s:.3g} "
                   f"{r.memory_bytes_per_particle:.0f} {r.neighbor_builds}", flush=True)
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(rows, f, indent=2)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -29,3 +29,86 @@ def test_mesh_cost_refuses_a_bad_count_in_one_line():
     done = _run("mesh_cost.py", "0")
     assert done.returncode == 2
     assert done.stderr.splitlines()[-1] == "mesh_cost.py: error: argument NX: 0: must be at least 1"
+
+
+def _script(name: str):
+    """The benchmark script ``name`` as a module (its ``main`` callable in process)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name.removesuffix(".py"), BENCHMARKS / name)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _never(*args, **kwargs):
+    raise AssertionError("a benchmark run started")
+
+
+def test_run_settling_refuses_a_missing_liggghts_before_any_run(monkeypatch, capsys, tmp_path):
+    # it ran soilbin for minutes, then wrote "ratio": NaN rows (bare NaN, invalid JSON)
+    import soilbin.benchcases.liggghts as liggghts
+
+    script = _script("run_settling.py")
+    monkeypatch.setattr(liggghts.shutil, "which", lambda name: None)
+    monkeypatch.setattr(script, "run_settling", _never)
+    out = tmp_path / "rows.json"
+    assert script.main(["--sizes", "2", "--threads", "1", "--json", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("run_settling.py: LIGGGHTS is not installed") and len(
+        err.splitlines()) == 1
+    assert not out.exists()
+
+
+def _fake(kind: str, **fields):
+    from types import SimpleNamespace
+
+    values = {"particles": 56, "particle_steps_per_s": 2.0, "zcm": 0.05, "coordination": 4.0,
+              "memory_bytes_per_particle": 700.0, "threads": 1, "steps": 3,
+              "neighbor_builds": 1, **fields}
+    return SimpleNamespace(**values, as_dict=lambda: {"kind": kind, **values})
+
+
+def test_run_settling_writes_strict_json_after_every_row(monkeypatch, tmp_path):
+    import json
+
+    import soilbin.benchcases.liggghts as liggghts
+
+    script = _script("run_settling.py")
+    out = tmp_path / "rows.json"
+    seen = []
+
+    def ours(*args, **kwargs):
+        seen.append(json.loads(out.read_text()))  # the rows before this run, on disk
+        return _fake("soilbin")
+
+    monkeypatch.setattr(liggghts.shutil, "which", lambda name: f"/usr/bin/{name}")
+    monkeypatch.setattr(script, "run_settling", ours)
+    monkeypatch.setattr(script, "run_liggghts", lambda *a, **k: _fake("liggghts"))
+    monkeypatch.setattr(script, "stolen_seconds", lambda: float("nan"))  # unknown: null
+    assert script.main(["--sizes", "2", "--threads", "1", "--repeats", "2",
+                        "--json", str(out)]) == 0
+    assert [len(rows) for rows in seen] == [0, 1]
+    rows = json.loads(out.read_text(), parse_constant=_never)  # no bare NaN
+    assert len(rows) == 2 and rows[1]["ratio"] == 1.0 and rows[1]["stolen_soilbin_s"] is None
+
+
+def test_scaling_writes_strict_json_after_every_row(monkeypatch, tmp_path):
+    import json
+
+    script = _script("scaling.py")
+    out = tmp_path / "rows.json"
+    seen = []
+
+    def ours(*args, **kwargs):
+        seen.append(json.loads(out.read_text()))
+        return _fake("soilbin", kinetic_energy=float("nan"))
+
+    monkeypatch.setattr(script, "run_settling", ours)
+    assert script.main(["--sizes", "2", "--threads", "1", "2", "--json", str(out)]) == 0
+    assert [len(rows) for rows in seen] == [0, 1]
+    rows = json.loads(out.read_text(), parse_constant=_never)
+    assert len(rows) == 2 and rows[0]["kinetic_energy"] is None
+    (tmp_path / "folder").mkdir()
+    assert script.main(["--sizes", "2", "--json", str(tmp_path / "folder")]) == 2
+    assert len(seen) == 2  # refused before a run
