@@ -1,14 +1,32 @@
-"""Every ``soilbin verify`` check passes: the check a user runs is the check CI runs."""
+"""Every ``soilbin verify`` check passes (the checks with a size run here at the scale
+``SOILBIN_TEST_SCALE`` asks for; CI: reduced), and ``--only`` selects the names it prints."""
+
+import math
 
 import pytest
 
-from soilbin.verification import all_checks, run_checks
+from soilbin.verification import all_checks, check_name, run_checks
 
 
 @pytest.mark.parametrize("check", all_checks(), ids=lambda c: c.__name__)
 def test_check_passes(check):
+    from soilbin.verification.cli import select_checks
+
     (result,) = run_checks([check])
     assert result.passed, result.describe()
+    # the name printed in the 'check' column selects the check with --only
+    assert result.name == check_name(check)
+    assert check in select_checks(all_checks(), result.name)
+
+
+def test_every_check_has_its_own_name():
+    names = [check_name(c) for c in all_checks()]
+    assert len(set(names)) == len(names)
+    # the checks of soilbin.verification advertise the name they print (not the function's)
+    from soilbin.verification import dem_checks, geometry_checks
+
+    for check in (*dem_checks.CHECKS, *geometry_checks.CHECKS):
+        assert getattr(check, "check_name", None), check.__name__
 
 
 def test_verify_cli_json_lists_every_check(capsys):
@@ -30,17 +48,91 @@ def test_verify_only_matching_nothing_is_an_error_naming_the_prefixes(capsys):
     assert main(["verify", "--only", "NOPE"]) == 2
     err = capsys.readouterr().err
     assert "--only 'NOPE': no check name starts with it" in err
-    for prefix in ("hscm", "chung", "mesh", "clump", "image", "doe", "sph", "mckyes"):
-        assert prefix in err, prefix
+    listed = err.split("names start with: ")[1].split(" (the full names")[0].split(", ")
+    assert listed == ["hscm", "chung", "hertz", "sliding", "rolling", "mesh", "clump",
+                      "image", "doe", "labtest", "sph", "mckyes"]
     assert "Traceback" not in err
 
 
+def test_verify_runs_one_check_from_every_module():
+    from soilbin.verification import CHECK_MODULES
+
+    modules = [c.__module__ for c in all_checks()]
+    assert set(modules) == set(CHECK_MODULES)
+
+
+def test_a_missing_check_module_is_an_error_not_a_silent_skip(monkeypatch):
+    import soilbin.verification as v
+
+    monkeypatch.setattr(v, "CHECK_MODULES", (*v.CHECK_MODULES, "soilbin.verification.nope"))
+    with pytest.raises(ModuleNotFoundError, match="soilbin.verification.nope"):
+        v.all_checks()
+
+
 def test_verify_only_matches_the_reported_names():
+    from soilbin.errors import InputError
     from soilbin.verification.cli import select_checks
 
     checks = all_checks()
-    # the name in the table ('-'), the function name ('_'), a leading underscore dropped
+    # the name in the table, '_' read as '-'
     assert [c.__name__ for c in select_checks(checks, "chung-ooi-1-peak")] == \
         ["chung_ooi_1_peak_force"]
-    assert [c.__name__ for c in select_checks(checks, "hscm-pair")] == ["_hscm_pair_restitution"]
+    assert [c.__name__ for c in select_checks(checks, "hscm_restitution_pair")] == \
+        ["_hscm_pair_restitution"]
+    assert [c.__name__ for c in select_checks(checks, "sliding-stick")] == \
+        ["sticking_below_onset"]
     assert len(select_checks(checks, "sph-")) == 7
+    # function names that are not printed select nothing ('check' matched ~30 checks)
+    for internal in ("check", "sticking", "hscm-pair"):
+        with pytest.raises(InputError):
+            select_checks(checks, internal)
+
+
+def _boom():
+    raise TypeError("unsupported operand")
+
+
+def test_a_check_that_raises_is_one_failed_row_and_the_others_run():
+    from soilbin.errors import InputError
+    from soilbin.verification import dem_checks, named
+
+    def soilbin_error():
+        raise InputError("bad scene")
+
+    broken = named("broken-check")(lambda: _boom())
+    failing = named("failing-check")(soilbin_error)
+    results = run_checks([broken, failing, dem_checks.hertz_no_pull_restitution])
+    assert [r.name for r in results] == ["broken-check", "failing-check",
+                                        "hertz-no-pull-restitution-e0.4"]
+    assert not results[0].passed and math.isnan(results[0].measured)
+    assert results[0].source == "error: TypeError: unsupported operand"
+    assert results[1].source == "error: InputError: bad scene"
+    assert results[2].passed
+
+
+def test_verify_exits_1_when_a_check_raises(monkeypatch, capsys):
+    import json
+
+    import soilbin.verification as v
+    from soilbin.cli import main
+
+    monkeypatch.setattr(v, "all_checks", lambda: [v.named("hscm-broken")(lambda: _boom())])
+    assert main(["verify", "--json", "--only", "hscm"]) == 1
+    (row,) = json.loads(capsys.readouterr().out)
+    assert row["name"] == "hscm-broken" and row["passed"] is False
+
+
+def test_residual_overlap_without_a_zero_crossing_fails_with_nan(monkeypatch):
+    import soilbin.dem.contact.hysteretic as hysteretic
+    from soilbin.verification import dem_checks
+
+    real = hysteretic.hscm_normal
+
+    def never_unloads(d, d0, r, y, k):
+        force, d0_new, extra = real(d, d0, r, y, k)
+        return max(force, 1e-9), d0_new, extra  # the force never reaches zero
+
+    monkeypatch.setattr(hysteretic, "hscm_normal", never_unloads)
+    result = dem_checks._hscm_residual_overlap()
+    assert math.isnan(result.measured) and not result.passed
+    assert result.unit == "m"

@@ -2,15 +2,18 @@
 
 A check is a function without arguments that runs a small simulation or computation
 and returns a :class:`CheckResult`. Each room that has checks lists them in a module
-named in :data:`CHECK_MODULES`, as a module-level sequence ``CHECKS`` of such functions.
-``soilbin verify`` runs them all and the test suite asserts every one passes, so the
-check a user runs is the check CI runs.
+named in :data:`CHECK_MODULES`, as a module-level sequence ``CHECKS`` of such functions,
+each carrying the name of the row it reports as ``check_name`` (:func:`named`; ``soilbin
+verify --only`` selects on it). ``soilbin verify`` runs them all and the test suite asserts
+every one passes. CI runs the test suite at ``SOILBIN_TEST_SCALE=reduced``, so for the
+checks with a size (the McKyes wedge check, the long SPH checks) CI runs their
+reduced-scale variant and plain ``soilbin verify`` their default scale; the other checks
+are the same in both.
 """
 
 from __future__ import annotations
 
 import importlib
-import importlib.util
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass
@@ -83,33 +86,50 @@ def compare(name: str, measured: float, expected: float, tolerance: float, *,
                        relative=relative, source=source)
 
 
+def named(name: str) -> Callable[[Callable[[], CheckResult]], Callable[[], CheckResult]]:
+    """Decorator: attach ``name``, the name of the row the check reports, as ``check_name``."""
+
+    def mark(check: Callable[[], CheckResult]) -> Callable[[], CheckResult]:
+        check.check_name = name
+        return check
+
+    return mark
+
+
+def check_name(check: Callable[[], CheckResult]) -> str:
+    """The name of the row ``check`` reports: its ``check_name``, else its function name
+    without leading underscores, '_' written '-'."""
+    name = getattr(check, "check_name", None)
+    return name or check.__name__.lstrip("_").replace("_", "-")
+
+
 def all_checks() -> list[Callable[[], CheckResult]]:
-    """Every registered check function, in order."""
+    """Every registered check function, in order.
+
+    Raises
+    ------
+    ModuleNotFoundError
+        A module of :data:`CHECK_MODULES` is missing (its checks must not vanish silently).
+    """
     checks: list[Callable[[], CheckResult]] = []
     for name in CHECK_MODULES:
-        try:
-            found = importlib.util.find_spec(name) is not None
-        except ModuleNotFoundError:
-            found = False
-        if found:
-            checks.extend(importlib.import_module(name).CHECKS)
+        checks.extend(importlib.import_module(name).CHECKS)
     return checks
 
 
 def run_checks(checks: Iterable[Callable[[], CheckResult]]) -> list[CheckResult]:
     """Run the given checks and return their results.
 
-    A check whose simulation stops with a :class:`~soilbin.errors.SoilbinError` is
-    reported as failed (measured NaN, the error in ``source``) and the others still run.
+    A check that raises (a :class:`~soilbin.errors.SoilbinError` from its simulation or
+    any other exception, a bug included) is reported as failed under its
+    :func:`check_name` (measured NaN, the error in ``source``) and the others still run.
     """
-    from soilbin.errors import SoilbinError
-
     results = []
     for check in checks:
         try:
             results.append(check())
-        except SoilbinError as exc:
-            name = check.__name__.strip("_").replace("_", "-")
-            results.append(CheckResult(name=name, measured=math.nan, expected=math.nan,
-                                       tolerance=0.0, passed=False, source=f"error: {exc}"))
+        except Exception as exc:  # one broken check must not hide the others' results
+            results.append(CheckResult(name=check_name(check), measured=math.nan,
+                                       expected=math.nan, tolerance=0.0, passed=False,
+                                       source=f"error: {type(exc).__name__}: {exc}"))
     return results

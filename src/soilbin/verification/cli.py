@@ -12,8 +12,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "if any check fails.")
     p.add_argument("--json", action="store_true", help="print a JSON list of results")
     p.add_argument("--only", metavar="PREFIX", default=None,
-                   help="run only the checks whose name starts with PREFIX ('-' and '_' "
-                   "alike; e.g. hscm, chung-ooi, mesh, clump, image, doe, sph)")
+                   help="run only the checks whose name (the 'check' column) starts with "
+                   "PREFIX ('-' and '_' alike; e.g. hscm, chung-ooi, mesh, clump, image, doe, "
+                   "sph, mckyes)")
     p.set_defaults(func=_run)
 
 
@@ -32,15 +33,9 @@ def _run(args: argparse.Namespace) -> int:
     return 0 if all(r.passed for r in results) else 1
 
 
-def _names(check) -> list[str]:
-    """The names ``--only`` matches: the advertised ``check_name`` and the function name,
-    without leading underscores, '_' written '-'."""
-    names = [getattr(check, "check_name", None), check.__name__.lstrip("_")]
-    return [n.replace("_", "-") for n in names if n]
-
-
 def select_checks(checks: list, prefix: str) -> list:
-    """The checks with a name (:func:`_names`) starting with ``prefix``.
+    """The checks whose reported name (:func:`~soilbin.verification.check_name`, the
+    'check' column) starts with ``prefix``, '_' read as '-'.
 
     Raises
     ------
@@ -49,11 +44,12 @@ def select_checks(checks: list, prefix: str) -> list:
         message lists the prefixes the check names start with.
     """
     from soilbin.errors import InputError
+    from soilbin.verification import check_name
 
     wanted = prefix.replace("_", "-")
-    chosen = [c for c in checks if any(n.startswith(wanted) for n in _names(c))]
+    chosen = [c for c in checks if check_name(c).startswith(wanted)]
     if not chosen:
-        starts = dict.fromkeys(_names(c)[0].split("-")[0] for c in checks)
+        starts = dict.fromkeys(check_name(c).split("-")[0] for c in checks)
         raise InputError(f"--only {prefix!r}: no check name starts with it; the "
                          f"{len(checks)} checks' names start with: {', '.join(starts)} "
                          "(the full names are in the 'check' column of soilbin verify)")

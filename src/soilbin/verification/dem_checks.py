@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from soilbin.verification import CheckResult, compare
+from soilbin.verification import CheckResult, compare, named
 
 RIGID = 1e30  # Young's modulus standing in for a rigid wall [Pa]
 
@@ -107,6 +107,7 @@ def _hscm_wall_restitution(e: float) -> CheckResult:
                    source="Walton & Braun (1986): e = sqrt(K1/K2); sphere dropped on a wall")
 
 
+@named("hscm-restitution-pair-e0.4")
 def _hscm_pair_restitution() -> CheckResult:
     e, r, v = 0.4, 0.006, 1.0
     model, state = _scene(normal_model="hscm", particle=SOIL, wall=None, restitution=e,
@@ -121,6 +122,7 @@ def _hscm_pair_restitution() -> CheckResult:
                    source="Walton & Braun (1986): head-on impact of two equal spheres")
 
 
+@named("hscm-damped-sphere-rests-zeta0.05")
 def hscm_damped_sphere_comes_to_rest() -> CheckResult:
     """With a small normal damping ratio a sphere dropped on a wall stops ringing.
 
@@ -151,6 +153,7 @@ def hscm_damped_sphere_comes_to_rest() -> CheckResult:
                    0.01, unit="N", source="a damped contact at rest carries the weight")
 
 
+@named("hscm-residual-overlap-e0.4")
 def _hscm_residual_overlap() -> CheckResult:
     """Quasi-static load to delta_max and unload: the force vanishes at delta_max (1 - e^2)."""
     from soilbin.dem.contact.hysteretic import hscm_normal
@@ -160,7 +163,7 @@ def _hscm_residual_overlap() -> CheckResult:
     path = np.linspace(0.0, delta_max, 2001)[1:]
     for d in path:
         _, delta0, _ = hscm_normal(d, delta0, r_eff, y, 1.0 / e**2)
-    residual = None
+    residual = math.nan  # no zero crossing: the check fails (compare fails a NaN)
     for d in path[::-1]:
         force, delta0, _ = hscm_normal(d, delta0, r_eff, y, 1.0 / e**2)
         if force <= 0.0:
@@ -168,7 +171,7 @@ def _hscm_residual_overlap() -> CheckResult:
             break
     # the unloading path is sampled every delta_max/2000: allow one sample (5e-4 relative)
     return compare("hscm-residual-overlap-e0.4", residual, delta_max * (1 - e**2), 1e-3,
-                   source="Walton & Braun (1986): delta0 = delta_max (1 - K1/K2)")
+                   unit="m", source="Walton & Braun (1986): delta0 = delta_max (1 - K1/K2)")
 
 
 # -- Chung & Ooi (2011) -------------------------------------------------------------------
@@ -202,6 +205,7 @@ def _chung_ooi_2():
     return peak, force, contact, duration
 
 
+@named("chung-ooi-1-peak-force")
 def chung_ooi_1_peak_force() -> CheckResult:
     peak, force, _, _ = _chung_ooi_1()
     # 2 %: the issue's tolerance; with 2000 steps per contact the sampling error is < 1e-5
@@ -210,6 +214,7 @@ def chung_ooi_1_peak_force() -> CheckResult:
                    "Hertz F_max (10.7 kN)")
 
 
+@named("chung-ooi-1-contact-time")
 def chung_ooi_1_contact_time() -> CheckResult:
     _, _, contact, duration = _chung_ooi_1()
     # 2 %: contact time is resolved to one step (5e-4 of it)
@@ -218,6 +223,7 @@ def chung_ooi_1_contact_time() -> CheckResult:
                    "(40.3 us)")
 
 
+@named("chung-ooi-2-peak-force")
 def chung_ooi_2_peak_force() -> CheckResult:
     peak, force, _, _ = _chung_ooi_2()
     return compare("chung-ooi-2-peak-force", peak, force, 0.02, unit="N",
@@ -225,6 +231,7 @@ def chung_ooi_2_peak_force() -> CheckResult:
                    "rigid plane; Hertz F_max")
 
 
+@named("chung-ooi-2-contact-time")
 def chung_ooi_2_contact_time() -> CheckResult:
     _, _, contact, duration = _chung_ooi_2()
     return compare("chung-ooi-2-contact-time", contact, duration, 0.02, unit="s",
@@ -246,6 +253,7 @@ def _hertz_wall_restitution(e: float, no_pull: bool) -> float:
     return state.velocity[0, 2] / v
 
 
+@named("chung-ooi-3-restitution-e0.5")
 def chung_ooi_3_restitution() -> CheckResult:
     e = 0.5
     # 1 %: the issue's tolerance; the damped Hertz oscillator with this beta(e) restitutes
@@ -254,6 +262,7 @@ def chung_ooi_3_restitution() -> CheckResult:
                    source="Chung & Ooi (2011) test 3: normal impact with damping; e input 0.5")
 
 
+@named("hertz-no-pull-restitution-e0.4")
 def hertz_no_pull_restitution() -> CheckResult:
     # 1 %: the shared LIGGGHTS/Yade benchmark notes that with the no-pull clip a head-on
     # impact rebounds at 0.472 for e = 0.4 (both engines); an ODE solution gives 0.47201
@@ -296,6 +305,7 @@ def _chung_ooi_4_spin(angle: float):
                        unit="rad/s", source="Chung & Ooi (2011) test 4: |w'| = 2.5 mu (1+e) vn/R, "
                        f"Al oxide sphere at 3.9 m/s, {angle:g} deg from the normal")
     check.__name__ = f"chung_ooi_4_rebound_spin_{angle:g}deg"
+    check.check_name = f"chung-ooi-4-rebound-spin-{angle:g}deg"
     return check
 
 
@@ -306,6 +316,7 @@ def _chung_ooi_4_tangential(angle: float):
                        source="Chung & Ooi (2011) test 4: contact-point tangential restitution "
                        "1 - 3.5 mu (1+e) vn/vt")
     check.__name__ = f"chung_ooi_4_tangential_restitution_{angle:g}deg"
+    check.check_name = f"chung-ooi-4-tangential-restitution-{angle:g}deg"
     return check
 
 
@@ -354,6 +365,7 @@ def _measured_onset(wall_mesh=None) -> float:
     return math.degrees(math.atan(mu_measured))
 
 
+@named("mesh-plate-sliding-onset-angle-mu0.5")
 def mesh_plate_sliding_onset() -> CheckResult:
     """The sliding test on a plate of 800 triangles: the block crosses many triangle edges."""
     from soilbin.dem.meshes import mesh_plate
@@ -367,6 +379,7 @@ def mesh_plate_sliding_onset() -> CheckResult:
                    source="Coulomb on a triangle-mesh plate: slides once tan(theta) > mu")
 
 
+@named("mesh-box-vs-plane-walls-zcm")
 def mesh_box_matches_plane_walls() -> CheckResult:
     """The settling bed in an open mesh box lands where it lands between plane walls."""
     from soilbin.benchcases.settling import SKIN, TIME_STEP, build_settling
@@ -382,6 +395,7 @@ def mesh_box_matches_plane_walls() -> CheckResult:
                    source="384 spheres settled 0.375 s in a 10-triangle open box vs 5 planes")
 
 
+@named("mesh-paddle-torque-balances-angular-momentum")
 def mesh_paddle_torque_balance() -> CheckResult:
     """A paddle turning in a bed: its torque balances the particles' angular momentum change.
 
@@ -481,6 +495,7 @@ def _clump_drop():
     return np.array(kinetic), np.array(total), start
 
 
+@named("clump-drop-comes-to-rest")
 def clump_drop_comes_to_rest() -> CheckResult:
     kinetic, _, start = _clump_drop()
     # 1e-6 of the drop energy: a clump still rocking or rolling keeps > 1e-3 of it
@@ -489,6 +504,7 @@ def clump_drop_comes_to_rest() -> CheckResult:
                    "rolling friction dissipates its energy and stops")
 
 
+@named("clump-drop-energy-never-increases")
 def clump_drop_energy_never_increases() -> CheckResult:
     _, total, start = _clump_drop()
     rise = float(np.max(np.diff(np.concatenate([[start], total]))) / start)
@@ -499,6 +515,7 @@ def clump_drop_energy_never_increases() -> CheckResult:
                    relative=False, source="energy of a dissipative system cannot rise")
 
 
+@named("sliding-onset-angle-mu0.5")
 def sliding_friction_incline() -> CheckResult:
     """A non-rotating sphere (a block) slides down a 35 deg incline with a = g (sin - mu cos)."""
     mu, angle = 0.5, math.radians(35.0)
@@ -513,6 +530,7 @@ def sliding_friction_incline() -> CheckResult:
                    source="Coulomb: a block on an incline slides once tan(theta) > mu")
 
 
+@named("sliding-stick-1deg-below-onset")
 def sticking_below_onset() -> CheckResult:
     """Below the friction angle the block stays: it does not move once the contact settled."""
     mu = 0.5
@@ -545,6 +563,7 @@ def _rolling_deceleration(model_name: str, label: str):
                        source=f"rolling resistance type {label.upper()} (Ai et al. 2011): a "
                        "rolling sphere decelerates at 5/7 mu_r g")
     check.__name__ = f"rolling_{label}_deceleration"
+    check.check_name = f"rolling-{label}-deceleration-mur0.1"
     return check
 
 
@@ -552,6 +571,7 @@ def hscm_restitution(e: float):
     def check() -> CheckResult:
         return _hscm_wall_restitution(e)
     check.__name__ = f"hscm_restitution_e{e:g}"
+    check.check_name = f"hscm-restitution-e{e:g}"
     return check
 
 

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from soilbin.verification import CheckResult, compare
+from soilbin.verification import CheckResult, compare, named
 
 _R = 0.006     # sphere radius of reference template (b) [m]
 _D = 0.004     # its centre distance [m]
@@ -39,6 +39,7 @@ def _two_sphere_exact() -> tuple[float, float, float]:
     return v, ixx, iyy
 
 
+@named("clump-two-sphere-mass")
 def clump_two_sphere_mass() -> CheckResult:
     """Mass of reference template (b) from the union integral vs the sphere-cap formula."""
     from soilbin.dem.clumps import clump_mass_properties, template_two_sphere
@@ -49,6 +50,7 @@ def clump_two_sphere_mass() -> CheckResult:
                    source="issue 3: two-sphere union within 0.5 %; sphere-cap closed form")
 
 
+@named("clump-two-sphere-inertia")
 def clump_two_sphere_inertia() -> CheckResult:
     """Largest principal moment of template (b) vs the sphere-cap closed form."""
     from soilbin.dem.clumps import clump_mass_properties, template_two_sphere
@@ -59,6 +61,7 @@ def clump_two_sphere_inertia() -> CheckResult:
                    unit="kg m^2", source="issue 3: within 0.5 %; disc integration of the union")
 
 
+@named("clump-single-sphere-inertia")
 def clump_single_sphere_inertia() -> CheckResult:
     """Moment of inertia of template (a) vs 2/5 m r^2."""
     from soilbin.dem.clumps import clump_mass_properties, template_single_sphere
@@ -69,6 +72,7 @@ def clump_single_sphere_inertia() -> CheckResult:
                    1e-4, unit="kg m^2", source="solid sphere: I = 2/5 m r^2")
 
 
+@named("clump-symmetric-top-precession")
 def clump_symmetric_top_precession() -> CheckResult:
     """Torque-free symmetric top: space precession rate of the symmetry axis is |L| / I1."""
     from soilbin.dem.clumps import quat_rotate, rigid_free_rotation
@@ -94,6 +98,7 @@ def clump_symmetric_top_precession() -> CheckResult:
                    source="Euler's equations, torque-free symmetric top (Goldstein 5.6)")
 
 
+@named("mesh-flat-plate-single-contact-force")
 def mesh_flat_plate_single_contact_force() -> CheckResult:
     """A weighted sphere over a vertex of a 200-triangle plate: one contact, force = weight.
 
@@ -112,6 +117,7 @@ def mesh_flat_plate_single_contact_force() -> CheckResult:
                    source="issue 3: normal force on a many-triangle plate equals the weight to 1 %")
 
 
+@named("mesh-flat-plate-edge-contact-force")
 def mesh_flat_plate_edge_contact_force() -> CheckResult:
     """As the vertex check, with the sphere over an interior edge shared by two triangles."""
     from soilbin.dem.meshes import mesh_plate, sphere_mesh_contacts
@@ -126,6 +132,7 @@ def mesh_flat_plate_edge_contact_force() -> CheckResult:
                    source="issue 3: normal force on a many-triangle plate equals the weight to 1 %")
 
 
+@named("mesh-tiller-trochoid")
 def mesh_tiller_trochoid() -> CheckResult:
     """A blade tip of a tiller moving at v and spinning at w: x(t) = v t + R cos(w t)."""
     from soilbin.dem.kinematics import KinematicsTranslationRotation, pose_at
