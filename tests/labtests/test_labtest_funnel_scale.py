@@ -211,5 +211,8 @@ def test_tiny_funnel_forms_a_measurable_heap():
     print(record)
     assert result.settled, result.message
     assert record["particle_count"] == 300
-    assert 10.0 < record["angle_deg"] < 40.0  # a pipeline check, not a value to trust
+    # a pipeline check, not a value to trust, but a heap like the others: seeds 0-4 gave
+    # 17.3-22.8 deg (seed 1: 19.6 on 2026-12-24 and 12-25), so seed 1 outside 16-24 deg
+    # is a different heap, not seed-to-seed scatter
+    assert 16.0 < record["angle_deg"] < 24.0, record["angle_deg"]
     assert record["heap_height_mm"] > 36.0  # 3 diameters; the floor at tiny is 2 (24 mm)

@@ -1,7 +1,8 @@
 """Scene runners of the virtual lab tests: slip verification, a small repose run, the CLI.
 
 Sizes: the repose run is the example with 500 particles (a 105 mm cylinder lifted at
-50 mm/s, ``repose_sweep_config``; measured 2026-12-12: 23.5 deg, heap 57 mm, 52 s wall).
+50 mm/s, ``repose_sweep_config``; measured 2026-12-25: 25.1 deg, heap 55 mm, 35 s wall
+with one Numba thread, the same angle with two; 23.5 deg, heap 57 mm on 2026-12-12).
 These sizes are kept under ``SOILBIN_TEST_SCALE=reduced``: they give a heap at the
 measurement's 3-diameter floor (the tiny scale, 300 particles, lowers the floor to 2
 diameters to form one; tests/labtests/test_labtest_funnel_scale.py runs the tiny funnel).
@@ -51,8 +52,10 @@ def test_repose_small_lifting_cylinder(tmp_path):
     record = result.as_json()
     print(record)
     assert result.settled, result.message
-    # a physical range for Table-6 soil (the study: 35.7 deg); a small heap is noisy
-    assert 15.0 < record["angle_deg"] < 50.0
+    # deterministic (25.09 deg with 1 and 2 threads), but a 500-particle heap moves with
+    # any change of the physics: 23.5 deg on 2026-12-12. Its 8 sectors spread 4.9 deg (the
+    # mean known to ~1.7), so 25 +- 3 deg; the study's 35.7 deg needs a full-size heap.
+    assert 22.0 < record["angle_deg"] < 28.0, record["angle_deg"]
     assert record["heap_height_mm"] > 30.0
     assert (tmp_path / "heap_profile.csv").exists()
     assert (tmp_path / "heap.vtu").exists()
@@ -97,11 +100,18 @@ def test_cli_slip_json(tmp_path, capsys):
                     '[settle]\nhold_time = 0.2\nmax_time = 3.0\n')
     status = main(["labtest", "slip", str(path), "--json", "--out", str(tmp_path / "out")])
     record = json.loads(capsys.readouterr().out)
-    assert status in (0, 1)
+    print({k: v for k, v in record.items() if k != "fraction_curve"})
+    # the run is deterministic: 3 of the 10 spheres slid by 13.91 deg (2026-12, 1 and 2
+    # threads alike), 7 of 10 by 40 deg. The 0.5 deg band (two 0.25 deg frames) allows
+    # round-off of another thread count or CPU, not a change of the physics or the measure.
+    assert status == 0
+    assert record["reached"] is True
+    assert record["angle_deg"] == pytest.approx(13.91, abs=0.5)
+    assert record["max_fraction"] == pytest.approx(0.7)
+    assert record["friction_coefficient"] == pytest.approx(
+        math.tan(math.radians(record["angle_deg"])), rel=1e-12)
     assert set(record["fraction_curve"]) == {"plate_angle_deg", "fraction"}
     assert record["particle_count"] == 10
-    assert record["angle_deg"] is None or 0.0 < record["angle_deg"] < 40.0
-    assert not record["reached"] or math.isfinite(record["angle_deg"])
     assert (tmp_path / "out" / "slip_fraction_curve.csv").exists()
 
 
