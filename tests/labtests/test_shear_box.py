@@ -42,8 +42,10 @@ def test_bed_shear_sanity():
     print(report)
     assert phi_p >= phi_r, report
     # mu = 0.5 and rolling 0.1 spheres: DEM studies put the critical-state angle near
-    # 25-32 deg; a loose poured bed has a small peak; a broad sanity range only
-    assert 20.0 < phi_r <= phi_p < 40.0, report
+    # 25-32 deg, here widened by the 2.5 deg spread over stress and seed recorded in
+    # docs/validation.md (residual 27.5-31.6 deg there, 30.89 at 2026-12-25); a loose
+    # poured bed has a small peak: recorded 28.8-34.6 deg (34.66 now), plus the spread
+    assert 22.5 < phi_r <= phi_p < 37.0, report
     # the shear force is balanced by the lower half's: quasi-static (inertia < 5 %)
     assert abs(r.force_balance) < 0.05, report
     # sigma from the masses above the plane = the dead load plus the settled soil's weight
@@ -56,7 +58,9 @@ def test_bed_shear_sanity():
 def test_frictionless_spheres_shear_far_weaker():
     # Peyneau & Roux (2008, Phys. Rev. E 78:011307): frictionless sphere packings in
     # steady quasi-static shear have a macroscopic friction coefficient of about 0.1
-    # (phi ~ 6 deg); the small box with rigid walls shears noisily: band 0.02-0.2
+    # (phi ~ 6 deg); the small box with rigid walls shears noisily and a little above it
+    # (0.135 in docs/validation.md, 0.163 at 2026-12-25): band 0.08-0.2, under the
+    # frictional bed's tan(22.5 deg) = 0.41 by far
     from soilbin.tillage.wedge_check import shear_box_config
 
     cfg = shear_box_config(radius=0.003).model_copy(update={"static_friction": 0.0,
@@ -66,7 +70,7 @@ def test_frictionless_spheres_shear_far_weaker():
               f"(phi {math.degrees(r.friction_angle_residual):.1f} deg), packing "
               f"{r.packing_fraction:.3f}, {r.wall_s:.0f} s")
     print(report)
-    assert 0.02 < r.residual_ratio < 0.2, report
+    assert 0.08 < r.residual_ratio < 0.2, report
 
 
 def test_a_surcharge_too_light_for_one_dead_load_layer_is_refused_before_the_pour():
