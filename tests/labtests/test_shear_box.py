@@ -45,7 +45,7 @@ def test_bed_shear_sanity():
     # 25-32 deg, here widened by the 2.5 deg spread over stress and seed recorded in
     # docs/validation.md (residual 27.5-31.6 deg there, 30.89 at 2026-12-25); a loose
     # poured bed has a small peak: recorded 28.8-34.6 deg (34.66 now), plus the spread
-    assert 22.5 < phi_r <= phi_p < 37.0, report
+    assert 22.5 < phi_r < 34.5 and phi_r <= phi_p < 37.0, report
     # the shear force is balanced by the lower half's: quasi-static (inertia < 5 %)
     assert abs(r.force_balance) < 0.05, report
     # sigma from the masses above the plane = the dead load plus the settled soil's weight
