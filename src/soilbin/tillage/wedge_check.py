@@ -52,8 +52,11 @@ The band
   angle between ``phi_ds`` (dilatancy ``psi = phi``) and ``asin(tan phi_ds)`` (``psi =
   0``); this loose bed contracts rather than dilates in the box, so by that relation
   ``phi_ps`` could lie up to ~8 deg above ``phi_ds`` (41.8 deg for 33.7 deg). The check
-  uses ``phi_ds`` as measured, as the issue asks; the draft back-calculates to a ``phi``
-  slightly below ``phi_ds``, not above it. That possible bias is not in the band.
+  uses ``phi_ds`` as measured, as the issue asks. The draft back-calculates to a ``phi``
+  below ``phi_ds`` at the reduced scale (32.4 against 34.7 deg, draft 157.2 against 172.0
+  N/m, 0.91 times the theory) and above it at the default scale (30.9 against 25.8 deg,
+  draft 169.7 against 137.7 N/m, 1.23 times the theory; measured 2026-12-25,
+  ``docs/validation.md``). That possible bias is not in the band.
 
 Inertia is neglected by the theory; the blade speed 0.2 m/s gives ``v^2 / (g d)`` of
 about 0.08. Depth resolution: ``d / (2 r) = 10`` spheres at the default scale, 7.5 at
