@@ -44,8 +44,40 @@ def test_flat_blade_draft_within_the_band_of_the_wedge_theory(cut):
     assert 0.5 < cut.bulk_density / 2600.0 < 0.65, report
     # the shear box was prepared like the bed: bulk densities within 5 %
     assert s.bulk_density == pytest.approx(cut.bulk_density, rel=0.05), report
-    # the band: 25 % for the theory + the measured spread of phi (module doc)
+    # the band: 25 % for the theory + the measured spread of phi (module doc), recomputed
+    # here from the theory at phi -+ 2.5 deg; docs/validation.md records 0.357 (reduced)
+    # and 0.358 (default), 0.3596 at phi = 34.66 deg (2026-12-25): it must not grow
+    s_phi = max(abs(v / cut.expected_draft - 1.0) for v in cut.draft_at_phi_limits)
+    assert cut.tolerance == pytest.approx(0.25 + s_phi, rel=1e-12), report
+    assert cut.tolerance <= 0.37, report
+    assert abs(cut.mean_draft / cut.expected_draft - 1.0) <= min(cut.tolerance, 0.36), report
     assert cut.passed, report
+
+
+@pytest.mark.slow
+def test_the_band_rejects_the_theory_at_the_frictionless_angle(cut):
+    """Negative control, on the same run: the theory at the angle of frictionless spheres
+    (residual T/N at most 0.2 in tests/labtests/test_shear_box.py, 11.3 deg) must fail the
+    band, or the band would accept a bed without friction."""
+    from soilbin.sph.wedge_theory import wedge_force
+    from soilbin.units import GRAVITY
+
+    def theory(phi, surcharge):
+        return wedge_force(unit_weight=cut.bulk_density * GRAVITY, depth=cut.depth,
+                           rake_angle=math.pi / 2, friction_angle=phi,
+                           soil_metal_friction_angle=cut.blade_friction_angle,
+                           surcharge=surcharge).draft
+
+    # the draft is linear in the surcharge q: the heap's mean q from the check's theory
+    assert theory(cut.friction_angle, 0.0) == pytest.approx(cut.bare_wedge_draft, rel=1e-12)
+    n_q = theory(cut.friction_angle, 1.0) - theory(cut.friction_angle, 0.0)
+    q = (cut.expected_draft - cut.bare_wedge_draft) / n_q  # 352 Pa on 2026-12-25
+    # twice that heap, to be generous: 90.5 N/m against 157.2 measured, error 0.74
+    frictionless = theory(math.atan(0.2), 2.0 * q)
+    error = cut.mean_draft / frictionless - 1.0
+    assert abs(error) > cut.tolerance, (
+        f"theory {frictionless:.1f} N/m at 11.3 deg, measured {cut.mean_draft:.1f} N/m: error "
+        f"{error:.3f} inside the band {cut.tolerance:.3f}")
 
 
 def test_check_is_registered():
