@@ -54,30 +54,54 @@ class ConfigModel(BaseModel):
         ``"yes"`` or 1 for a switch: a quoted value or a wrong type in a TOML file is a
         mistake to be named, not guessed at. Whole numbers still count as floats, and
         TOML arrays still fill tuple fields (``strict=True`` on the model would refuse
-        both). A model validator, not a field one: pydantic allows no ``before`` field
-        validator on the ``kind`` key of a tagged union.
+        both). The items of array fields are checked too (``velocity = ["0.1", 0, 0]``,
+        nested ``centres = [[true, 0, 0]]``), each named ``field.N``. A model validator,
+        not a field one: pydantic allows no ``before`` field validator on the ``kind`` key
+        of a tagged union.
         """
         if not isinstance(data, dict):
             return data
-        problems = {}
+        problems: list[tuple[tuple, Any, str]] = []
         for name, value in data.items():
             info = cls.model_fields.get(name)
-            if info is None:
-                continue
-            kinds = set(typing.get_args(info.annotation)) - {type(None)} or {info.annotation}
-            if kinds == {bool}:
-                if isinstance(value, str | int | float) and not isinstance(value, bool):
-                    problems[name] = "must be true or false"
-            elif kinds and kinds <= {float, int} and isinstance(value, bool | str):
+            if info is not None:
                 unit = (info.json_schema_extra or {}).get("unit", "-")
-                problems[name] = ("must be a number" + (f" in {unit}" if unit != "-" else "")
-                                  + ", without quotes or unit")
+                problems += _loose_values(info.annotation, value, (name,), unit)
         if problems:
             raise ValidationError.from_exception_data(cls.__name__, [
-                {"type": "value_error", "loc": (name,), "input": data[name],
+                {"type": "value_error", "loc": loc, "input": value,
                  "ctx": {"error": ValueError(message)}}
-                for name, message in problems.items()])
+                for loc, value, message in problems])
         return data
+
+
+def _loose_values(annotation: Any, value: Any, loc: tuple, unit: str) -> list:
+    """``(loc, value, message)`` for each text or switch given for a number, or number or
+    text for a switch, in ``value`` of type ``annotation``, array items included."""
+    if typing.get_origin(annotation) is typing.Annotated:
+        annotation = typing.get_args(annotation)[0]
+    origin = typing.get_origin(annotation)
+    if origin in (list, tuple) and isinstance(value, list | tuple):
+        args = typing.get_args(annotation)
+        if origin is tuple and not (len(args) == 2 and args[1] is Ellipsis):
+            items = zip(args, value, strict=False)  # tuple[float, float, float]: by place
+        else:
+            items = ((args[0] if args else Any, item) for item in value)
+        return [problem for i, (item_type, item) in enumerate(items)
+                for problem in _loose_values(item_type, item, loc + (i,), unit)]
+    kinds = set(typing.get_args(annotation)) - {type(None)} or {annotation}
+    if kinds == {bool}:
+        if isinstance(value, str | int | float) and not isinstance(value, bool):
+            return [(loc, value, "must be true or false")]
+    elif kinds and kinds <= {float, int} and isinstance(value, bool | str):
+        return [(loc, value, "must be a number" + (f" in {unit}" if unit != "-" else "")
+                 + ", without quotes or unit")]
+    elif isinstance(value, list | tuple):
+        # an optional array (``tuple[float, ...] | None``): the one array type in it
+        arrays = [k for k in kinds if typing.get_origin(k) in (list, tuple)]
+        if len(arrays) == 1:
+            return _loose_values(arrays[0], value, loc, unit)
+    return []
 
 
 def field(default: Any = ..., *, unit: str = "-", description: str = "", **constraints: Any):
@@ -188,6 +212,7 @@ def _error_lines(error: ValidationError, model: type[BaseModel], outer: tuple) -
     """The lines of :func:`describe_validation_error`, locations under ``outer``."""
     # Unknown keys first: a misspelt key is usually why a required field is missing.
     unknown, lines = [], []
+    short_arrays: set[str] = set()
     items = error.errors()
     for item in items:
         if _spurious_too_short(item, items):
@@ -208,6 +233,18 @@ def _error_lines(error: ValidationError, model: type[BaseModel], outer: tuple) -
         if kind == "extra_forbidden":
             unknown.append(f"unknown key '{name}' (a misspelling?"
                            f"{_did_you_mean(location)})")
+            continue
+        array = isinstance(value, list | tuple)
+        if kind == "missing" and loc and isinstance(loc[-1], int) and array:
+            # a fixed-length array too short: one length line, not "missing 'velocity.2'"
+            parent = ".".join(str(p) for p in location.path[:-1])
+            if parent not in short_arrays:
+                short_arrays.add(parent)
+                needed = 1 + max(o["loc"][-1] for o in items if o.get("type") == "missing"
+                                 and tuple(o["loc"])[:-1] == tuple(item["loc"])[:-1])
+                what = "numbers" if all(isinstance(v, int | float) for v in value) else "items"
+                lines.append(f"field '{parent}' = {list(value)!r}: needs {needed} {what}, "
+                             f"got {len(value)}")
             continue
         if kind == "missing":
             lines.append(f"missing required field '{name}'"
@@ -287,7 +324,8 @@ def load_toml(path: str | Path, model: type[M]) -> M:
     """
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        # utf-8-sig: a file saved by Windows Notepad starts with a byte-order mark
+        data = tomllib.loads(path.read_text(encoding="utf-8-sig"))
     except FileNotFoundError:
         raise InputError(f"{path}: no such configuration file") from None
     except IsADirectoryError:
