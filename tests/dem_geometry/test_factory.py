@@ -136,8 +136,11 @@ def test_cylinder_and_closed_mesh_regions():
     # inside the inscribed (faceted) cone: apothem factor cos(pi/24), slant factor for the
     # wall inclination ~ 1/cos(atan(0.5))
     assert np.all(np.hypot(x[:, 0], x[:, 1]) + r <= radius_at + 1e-9)
-    assert res.region_volume == pytest.approx(
-        np.pi * 0.1 / 3 * (0.02 ** 2 + 0.02 * 0.07 + 0.07 ** 2), rel=0.02)  # facets: -1.1 %
+    # the region is the 24-gon frustum with its vertices on the circles: the smooth cone's
+    # volume times the polygon/circle area ratio n sin(2 pi / n) / (2 pi), exactly
+    smooth = np.pi * 0.1 / 3 * (0.02 ** 2 + 0.02 * 0.07 + 0.07 ** 2)
+    assert res.region_volume == pytest.approx(smooth * n / (2 * np.pi) * np.sin(2 * np.pi / n),
+                                              rel=1e-12)  # 1.1 % under the smooth cone
 
 
 def test_obstacles_are_avoided():
