@@ -57,8 +57,10 @@ def test_uniform_release_recovers_the_angle():
 
 
 def test_single_release_angle_within_one_frame():
-    # all particles slide at atan(0.4) = 21.8 deg (a single-sphere friction law): the
-    # measured angle lies inside the frame interval that contains it
+    # all particles slide at atan(0.4) = 21.80 deg (a single-sphere friction law): the
+    # measured angle lies inside the frame interval that contains it. None has moved at
+    # 21 deg, all have gone past the threshold at 22 deg (50 m/rad x 0.2 deg = 0.17 m), so
+    # the fraction curve jumps 0 -> 1 there and the 0.3 crossing interpolates to 21.3
     mu = 0.4
     release = np.full(300, math.degrees(math.atan(mu)))
     angles = np.arange(0.0, 35.0, 1.0)
@@ -66,6 +68,7 @@ def test_single_release_angle_within_one_frame():
     result = measure_slip_angle(plate_angles=np.radians(angles), positions_plate=positions,
                                 slide_threshold=RADIUS)
     assert math.floor(release[0]) <= result.angle_deg <= math.ceil(release[0])
+    assert result.angle_deg == pytest.approx(21.3, abs=1e-9)
     assert result.friction_coefficient == pytest.approx(math.tan(result.angle))
 
 
