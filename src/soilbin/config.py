@@ -241,6 +241,7 @@ def _error_lines(error: ValidationError, model: type[BaseModel], outer: tuple) -
             if parent not in short_arrays:
                 short_arrays.add(parent)
                 needed = 1 + max(o["loc"][-1] for o in items if o.get("type") == "missing"
+                                 and isinstance(o["loc"][-1], int)
                                  and tuple(o["loc"])[:-1] == tuple(item["loc"])[:-1])
                 what = "numbers" if all(isinstance(v, int | float) for v in value) else "items"
                 lines.append(f"field '{parent}' = {list(value)!r}: needs {needed} {what}, "
