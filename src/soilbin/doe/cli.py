@@ -41,7 +41,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Design of experiments: generate designs, fit response surfaces with a "
         "Design-Expert style ANOVA, and optimise to targets.")
     sub = doe.add_subparsers(dest="doe_command", metavar="SUBCOMMAND")
-    doe.set_defaults(func=lambda args: (doe.print_help(), 0)[1])
 
     p = sub.add_parser("design", help="generate a design as CSV",
                        description="Generate an experimental design (standard order and a "

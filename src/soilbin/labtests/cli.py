@@ -53,7 +53,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                           else "before the simulation"))
         p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
         p.set_defaults(func=_run, labtest=name)
-    parser.set_defaults(func=lambda args: (parser.print_help(), 0)[1])
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 
 from soilbin.errors import InputError
-from soilbin.verification import CheckResult, compare
+from soilbin.verification import CheckResult, compare, named
 
 SLIP_MU = 0.4
 SLIP_TILT_DEG_PER_S = 5.0
@@ -116,6 +116,7 @@ def repose_sweep_config(config, *, particle_count: int, static_friction: float |
         "soil_soil": config.soil_soil.model_copy(update=contact)})
 
 
+@named("labtest-slip-single-sphere-tan-mu")
 def _labtest_slip_single_sphere_tan_mu() -> CheckResult:
     from soilbin.labtests.slip import run_slip_test
 
