@@ -22,7 +22,7 @@ def _modules_with_examples():
     found = {}
     for info in pkgutil.walk_packages(soilbin.__path__, "soilbin.", onerror=_raise):
         origin = info.module_finder.find_spec(info.name).origin
-        if ">>>" in Path(origin).read_text(encoding="utf-8"):
+        if origin.endswith(".py") and ">>>" in Path(origin).read_text(encoding="utf-8"):
             found[info.name] = Path(origin).resolve()
     return found
 
