@@ -14,7 +14,7 @@ temporary folder by default). The script asserts the physical sanity of its resu
 
 from __future__ import annotations
 
-import sys
+import argparse
 import tempfile
 import warnings
 from pathlib import Path
@@ -80,4 +80,7 @@ def main(out_dir: str | Path | None = None, *, samples: int = 500) -> dict:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else None)
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("out_dir", nargs="?", default=None,
+                        help="folder for the pictures (default: a temporary folder)")
+    main(parser.parse_args().out_dir)
