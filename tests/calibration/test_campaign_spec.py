@@ -282,3 +282,61 @@ def test_a_latin_hypercube_too_small_for_the_quadratic_is_refused(
     bare = text.split("[[test.factor]]")[0].replace(f"samples = {samples}", "samples = 10")
     msg = _refused(write_campaign, tmp_path / "bare", capsys, bare)
     assert "a latin_hypercube in 3 factors needs at least 11 runs" in msg
+
+
+def test_box_behnken_of_one_factor_names_its_own_minimum(write_campaign, tmp_path, capsys,
+                                                         campaign_text, standin_factors):
+    """One factor said "box_behnken needs at least 2 factors" though it needs 3."""
+    one = standin_factors.split("[[test.factor]]")[3]
+    text = campaign_text().replace(standin_factors, "[[test.factor]]" + one)
+    msg = _refused(write_campaign, tmp_path, capsys, text)
+    assert "test.0: factor: box_behnken needs 3 or more factors, got 1" in msg
+    assert "at least 2 factors, got" not in msg
+
+
+REPOSE_CAMPAIGN = """
+name = "yield"
+scale = "tiny"
+{materials}
+[[test]]
+id = "repose"
+test = "repose"
+[test.target]
+value_deg = 34.98
+[test.settings]
+{settings}
+""" + """
+[[test.factor]]
+name = "restitution"
+low = 0.35
+high = 0.75
+[[test.factor]]
+name = "rolling_friction"
+low = 0.05
+high = 0.15
+[[test.factor]]
+name = "static_friction"
+low = 0.3
+high = 0.7
+"""
+NO_YIELD = 'name = "{name}"\ndensity = 2600.0\npoisson_ratio = 0.36\nshear_modulus = 1.0e7\n'
+
+
+@pytest.mark.parametrize("materials, settings, table", [
+    ("[materials.soil]\n" + NO_YIELD.format(name="soil"), "", "materials.soil"),
+    ("[materials.plate]\n" + NO_YIELD.format(name="steel"), "", "materials.plate"),
+    ("", "[test.settings.soil]\n" + NO_YIELD.format(name="soil"), "test.settings.soil"),
+], ids=["materials.soil", "materials.plate", "test.settings.soil"])
+def test_a_material_without_yield_strength_names_the_campaign_table(
+        write_campaign, tmp_path, capsys, materials, settings, table):
+    """The lab test's message said 'add yield_strength to [soil]', a table a campaign file
+    does not have; [materials.*] replaces the default material whole."""
+    text = REPOSE_CAMPAIGN.format(materials=materials, settings=settings)
+    msg = _refused(write_campaign, tmp_path, capsys, text)
+    assert f"{table}.yield_strength" in msg and f"add yield_strength to [{table}]" in msg
+    assert "[soil]" not in msg and "not merged with it" in msg
+    # the Hertz-Mindlin law needs no yield strength
+    text = REPOSE_CAMPAIGN.format(materials=materials, settings=settings.replace(
+        "[test.settings.soil]", 'normal_model = "hertz_mindlin"\n[test.settings.soil]')
+        or 'normal_model = "hertz_mindlin"')
+    assert load_campaign(write_campaign(text, "ok.toml")).test[0].test == "repose"

@@ -201,13 +201,15 @@ class VirtualTestSpec(ConfigModel):
             names = [f.name for f in self.factor]
             if len(set(names)) != len(names):
                 raise ValueError(f"factor names {names}: each parameter at most once")
+            if len(names) < 3 and self.design == "box_behnken":
+                hint = "for 2, use central_composite" if len(names) == 2 else \
+                    "every design needs at least 2"
+                raise ValueError(f"factor: box_behnken needs 3 or more factors, got "
+                                 f"{len(names)} ({hint})")
             if len(names) < 2:
                 # the analysis plots and samples factor pairs: one factor fails after the runs
                 raise ValueError(f"factor: {self.design} needs at least 2 factors, got "
                                  f"{len(names)}")
-            if len(names) < 3 and self.design == "box_behnken":
-                raise ValueError(f"factor: box_behnken needs 3 or more factors, got "
-                                 f"{len(names)} (for 2, use central_composite)")
         if self.design == "latin_hypercube":
             needed = quadratic_runs_needed(count)
             if self.samples is None:
@@ -281,6 +283,7 @@ def _check_settings(campaign: CampaignSpec, test: VirtualTestSpec) -> None:
     model = resolve_object(vt.settings_model)
     if vt.kind == "physics":
         data = lab_test_config_data(run_config_base(campaign, test))
+        _check_yield_strengths(campaign, test, model, data)
     else:
         data = dict(test.settings)
     settings = validate(model, data, source=f"test '{test.key}' settings")
@@ -288,6 +291,35 @@ def _check_settings(campaign: CampaignSpec, test: VirtualTestSpec) -> None:
         from soilbin.dem.solver_cuda import require_cuda
 
         require_cuda()  # before any run: without a GPU every run would fail
+
+
+def _check_yield_strengths(campaign: CampaignSpec, test: VirtualTestSpec, model,
+                           data: dict) -> None:
+    """Refuse an HSCM test whose soil or plate material lacks ``yield_strength``.
+
+    The lab-test model refuses it too, but names its own tables ([soil]); here the
+    material comes from [materials.*] or [test.settings.*], and the message names that.
+    """
+    if "normal_model" not in model.model_fields:
+        return
+    normal_model = data.get("normal_model", model.model_fields["normal_model"].default)
+    if normal_model != "hscm":
+        return
+    for key, campaign_key in (("soil", "soil"), ("plate_material", "plate")):
+        material = data.get(key)
+        if not isinstance(material, dict) or material.get("yield_strength") is not None:
+            continue  # the default material (it has one), or left to the model's checks
+        from_campaign = (campaign.materials is not None
+                         and getattr(campaign.materials, campaign_key) is not None)
+        table = f"materials.{campaign_key}" if from_campaign else f"test.settings.{key}"
+        named = f" (material '{material['name']}')" if material.get("name") else ""
+        raise ValueError(
+            f"{table}.yield_strength{named} is missing: "
+            f"test '{test.key}' uses normal_model = \"hscm\", which needs the yield "
+            "strength [Pa] of both materials (K1 = 5 R* min(Y1, Y2)); add yield_strength "
+            f"to [{table}] (a material table replaces the default material whole, it is "
+            "not merged with it), or set normal_model = \"hertz_mindlin\" in "
+            "[test.settings]")
 
 
 def run_config_base(campaign: CampaignSpec, test: VirtualTestSpec) -> dict:
