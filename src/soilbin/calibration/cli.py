@@ -145,7 +145,11 @@ def _calibrate(args: argparse.Namespace) -> int:
             print(f"warning: {key}: optimum on the {side} bound of {name} (extrapolation "
                   "risk; widen the range)", file=sys.stderr)
     print(f"calibrated parameters: {summary['exported']['toml']}")
-    print(f"report: {summary['report']}")
+    if summary["report"] is None:
+        print(f"report: skipped (--no-report; write it with soilbin report "
+              f"{summary['campaign_dir']})")
+    else:
+        print(f"report: {summary['report']}")
     return 0
 
 
