@@ -195,6 +195,17 @@ class SoilBinConfig(ConfigModel):
     def _check(self) -> SoilBinConfig:
         if self.soil.name == self.tool_material.name:
             raise ValueError(f"soil and tool_material share the name '{self.soil.name}'")
+        if self.normal_model == "hscm":
+            # refused here, naming the table, rather than when the DEM model is built
+            for table, material in (("soil", self.soil), ("tool_material",
+                                                          self.tool_material)):
+                if material.yield_strength is None:
+                    raise ValueError(
+                        f"{table}.yield_strength (material '{material.name}') is missing: "
+                        "normal_model = \"hscm\" needs the yield strength [Pa] of both "
+                        f"materials; add bin.{table}.yield_strength (a [bin.{table}] table "
+                        "replaces the default material whole), or choose bin."
+                        "normal_model = \"hertz_mindlin\"")
         if self.soil_height_mm > self.height_mm:
             raise ValueError(f"soil_height_mm = {self.soil_height_mm} mm: must not exceed "
                              f"the trough's height_mm = {self.height_mm} mm")
