@@ -145,12 +145,34 @@ def test_damaged_or_foreign_checkpoint_is_refused(tmp_path):
         checkpoint_load(other)
     junk = tmp_path / "junk.npz"
     junk.write_bytes(b"nonsense")
-    with pytest.raises(InputError, match="not a readable"):
+    with pytest.raises(InputError, match="not a soilbin checkpoint"):
         checkpoint_load(junk)
     with pytest.raises(InputError, match="no such"):
         checkpoint_load(tmp_path / "missing.npz")
     with pytest.raises(InputError, match="JSON"):
         checkpoint_save(tmp_path / "m.npz", arrays={}, metadata={"f": object()})
+
+
+@pytest.mark.parametrize(("content", "says"), [
+    (b"hello world, this is a text file\n", "not an .npz archive, or a damaged one"),
+    (bytes(range(256)) * 4, "not an .npz archive, or a damaged one"),
+    (b"", "empty file"),
+    ("truncated", "not an .npz archive, or a damaged one"),
+])
+def test_a_file_that_is_no_npz_archive_is_refused_without_numpy_advice(tmp_path, content,
+                                                                        says):
+    """A text file or random bytes said "not a readable checkpoint (This file contains
+    pickled (object) data. If you trust the file you can load it unsafely using the
+    allow_pickle= keyword ...)": wrong, and a push towards unsafe loading."""
+    path = tmp_path / "ck.npz"
+    if content == "truncated":
+        checkpoint_save(path, arrays=state(3), metadata={"step": 3})
+        content = path.read_bytes()[:200]
+    path.write_bytes(content)
+    with pytest.raises(InputError) as info:
+        checkpoint_load(path)
+    assert str(info.value) == f"{path}: not a soilbin checkpoint ({says})"
+    assert "pickle" not in str(info.value)
 
 
 @pytest.mark.parametrize(("record", "says"), [

@@ -99,17 +99,25 @@ def checkpoint_load(path: str | Path) -> tuple[dict[str, np.ndarray], dict]:
     Raises
     ------
     InputError
-        Missing file, not a checkpoint (no or a malformed metadata record), another format
-        version, or a checksum mismatch (arrays or metadata).
+        Missing file, not a checkpoint (an empty file, not an .npz archive, no or a
+        malformed metadata record), another format version, or a checksum mismatch
+        (arrays or metadata).
     """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such checkpoint file")
+    if path.stat().st_size == 0:
+        raise InputError(f"{path}: not a soilbin checkpoint (empty file)")
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise InputError(f"{path}: not a readable checkpoint ({exc})") from None
+    except (ValueError, zipfile.BadZipFile, EOFError):
+        # numpy's own text would advise loading the file with allow_pickle (unsafe)
+        raise InputError(f"{path}: not a soilbin checkpoint (not an .npz archive, or a "
+                         "damaged one)") from None
+    except OSError as exc:  # permissions, a device
+        raise InputError(f"{path}: not a readable checkpoint "
+                         f"({exc.strerror or exc})") from None
     raw = arrays.pop(_META_KEY, None)
     if raw is None:
         raise InputError(f"{path}: not a soilbin checkpoint (no metadata record)")
