@@ -2,7 +2,8 @@
 
 Runs the default scene of ``soilbin sph-cut`` at the tiny scale (20 mm particles) and
 checks physical sanity at the end: the blade does work, plastic work only grows and stays
-below the blade work, and the energy books balance.
+below the blade work, and the energy books balance. A duration that ends before the blade
+reaches the soil (about 0.03 s) is refused.
 
     python examples/sph/single_blade_cut.py [DURATION_S]
 """
@@ -38,10 +39,31 @@ def tiny_scene(duration: float | str = 0.25) -> CutScene:
     return scene
 
 
+def blade_entry_time(scene: CutScene, setup) -> float:
+    """First time [s] at which the blade's lowest point reaches the centres of the soil's
+    top particle row, half a spacing below the surface (sampled every 0.1 ms over one
+    turn; inf if never). Before it the blade touches no particle and does no work."""
+    top_row = setup.surface - 0.5e-3 * scene.bin.spacing_mm
+    turn = 2.0 * np.pi / abs(setup.blade.angular_speed)
+    for time in np.arange(0.0, turn, 1e-4):
+        if setup.blade.world_vertices(time)[:, 2].min() <= top_row:
+            return float(time)
+    return float("inf")
+
+
 def main(duration: float | str = 0.25) -> dict:
-    """Run the tiny scene for ``duration`` [s]; return the summary as a dict."""
+    """Run the tiny scene for ``duration`` [s]; return the summary as a dict.
+
+    A duration that ends before the blade reaches the soil is an
+    :class:`~soilbin.errors.InputError` (the work checks would have nothing to check).
+    """
     scene = tiny_scene(duration)
     setup = build_cut(scene)
+    entry = blade_entry_time(scene, setup)
+    if scene.run.duration < entry:
+        raise InputError(f"DURATION_S = {scene.run.duration:g} s: the blade reaches the soil "
+                         f"only at {entry:.4f} s in this scene; give a longer run (default "
+                         "0.25 s)")
     with tempfile.TemporaryDirectory() as tmp:
         summary, series = run_cut(setup, scene=scene, out_dir=Path(tmp))
     wp = np.array(series.plastic_work)
