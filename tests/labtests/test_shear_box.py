@@ -83,3 +83,14 @@ def test_a_surcharge_too_light_for_one_dead_load_layer_is_refused_before_the_pou
         run_shear_box(ShearBoxConfig(surcharge=1.0))
     text = str(caught.value)
     assert "surcharge = 1 Pa" in text and "give 0 Pa (no dead load) or at least" in text
+
+
+def test_a_modulus_below_1e6_pa_is_refused_naming_the_box_key():
+    # the box walls (steel density) take this modulus: below 1e6 Pa a metal's modulus is
+    # refused as a handbook MPa value, which named the internal wall material, not the key
+    from soilbin.config import validate
+    from soilbin.errors import InputError
+
+    with pytest.raises(InputError, match=r"field 'youngs_modulus' = 500000.0 Pa: .*1000000"):
+        validate(ShearBoxConfig, {"youngs_modulus": 5.0e5})
+    assert validate(ShearBoxConfig, {"youngs_modulus": 1.0e6}).youngs_modulus == 1.0e6

@@ -811,3 +811,15 @@ def test_row_of_the_wrong_length_is_refused_naming_the_line(folders, tmp_path):
         cc.read_dem_run(dem)
     assert f"soil_motion.csv' line 4 (sample 3) has {width - 1} values, the header {width} " \
            "columns" in str(exc.value)
+
+
+def test_a_scene_file_of_comments_only_is_seen_as_empty_with_a_byte_order_mark(tmp_path):
+    # Windows editors write a UTF-8 BOM; read as plain UTF-8 it made the file undecodable
+    # TOML, taken as "sets something", so the empty-scene refusal was skipped
+    from soilbin.reports.cli import _has_settings
+
+    scene = tmp_path / "scene.toml"
+    scene.write_bytes("\ufeff# comments only\n".encode())
+    assert not _has_settings(scene)
+    scene.write_bytes("\ufeff[run]\nduration = 0.1\n".encode())
+    assert _has_settings(scene)

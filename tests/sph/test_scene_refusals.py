@@ -253,3 +253,13 @@ def test_example_refuses_a_bad_duration(arg, message):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert message in proc.stderr
+
+
+def test_an_empty_out_is_refused_not_taken_as_the_current_folder(tmp_path):
+    # Path("") is "."; the CLI passes --out as given so that the empty path is refused
+    proc = subprocess.run([sys.executable, "-m", "soilbin.cli", "sph-cut", "--scale", "tiny",
+                           "--out", "", "--no-plots"], capture_output=True, text=True,
+                          timeout=120, cwd=tmp_path)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "--out: empty path" in proc.stderr
+    assert list(tmp_path.iterdir()) == []

@@ -85,7 +85,10 @@ class ShearBoxConfig(ConfigModel):
                                  description="radii uniform in r (1 +- spread)")
     solid_density: float = field(2600.0, unit="kg/m^3", gt=0.0,
                                  description="particle density")
-    youngs_modulus: float = field(5.0e6, unit="Pa", gt=0.0, description="Young's modulus")
+    # >= 1e6 Pa: the box walls (steel density) take this modulus, and a metal's below
+    # 1e6 Pa is refused as a handbook MPa value (materials.MIN_METAL_MODULUS)
+    youngs_modulus: float = field(5.0e6, unit="Pa", ge=1.0e6,
+                                  description="Young's modulus (spheres and box walls)")
     poisson_ratio: float = field(0.3, unit="-", ge=0.0, lt=0.5, description="Poisson's ratio")
     restitution: float = field(0.3, unit="-", gt=0.0, le=1.0,
                                description="coefficient of restitution")

@@ -90,7 +90,7 @@ def _has_settings(path) -> bool:
     import tomllib
 
     try:
-        return bool(tomllib.loads(path.read_text(encoding="utf-8")))
+        return bool(tomllib.loads(path.read_text(encoding="utf-8-sig")))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError):
         return True
 

@@ -103,7 +103,7 @@ def _run(args: argparse.Namespace) -> int:
 
     # the scene and the folder first: nothing is built or run that could not finish
     plan = check_cut(scene, base=base)  # run.threads too
-    out = prepare_output_dir(Path(args.out), what="--out")
+    out = prepare_output_dir(args.out, what="--out")  # not Path: Path("") is "."
     check_output_names(out, vtk=scene.run.vtk, plots=not args.no_plots)
     if scene.run.threads is not None:
         from soilbin.numba_setup import set_thread_count
