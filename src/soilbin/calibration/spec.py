@@ -300,9 +300,10 @@ def _check_yield_strengths(campaign: CampaignSpec, test: VirtualTestSpec, model,
     The lab-test model refuses it too, but names its own tables ([soil]); here the
     material comes from [materials.*] or [test.settings.*], and the message names that.
     """
-    if "normal_model" not in model.model_fields:
+    fields = getattr(model, "model_fields", {})
+    if "normal_model" not in fields:
         return
-    normal_model = data.get("normal_model", model.model_fields["normal_model"].default)
+    normal_model = data.get("normal_model", fields["normal_model"].default)
     if normal_model != "hscm":
         return
     for key, campaign_key in (("soil", "soil"), ("plate_material", "plate")):
