@@ -246,7 +246,10 @@ def test_output_name_check(tmp_path):
 
 @pytest.mark.parametrize("arg, message", [("abc", "DURATION_S = 'abc': must be a number"),
                                           ("0", "'run.duration' = 0.0 s"),
-                                          ("-1", "'run.duration' = -1.0 s")])
+                                          ("-1", "'run.duration' = -1.0 s"),
+                                          # before the blade reaches the soil: was a bare
+                                          # AssertionError "the blade did no work"
+                                          ("0.01", "the blade reaches the soil only at")])
 def test_example_refuses_a_bad_duration(arg, message):
     proc = subprocess.run([sys.executable, str(ROOT / "examples" / "sph" /
                                                "single_blade_cut.py"), arg],
