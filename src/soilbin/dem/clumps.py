@@ -6,8 +6,8 @@ of the spheres (overlaps are counted once), by a numerical volume integral; the
 template is then re-expressed in its principal frame (centre of mass at the origin,
 principal axes along the body axes, moments in ascending order).
 
-Reference templates (``../shared/spec/reference-study.md`` section 3)
--------------------------------------------------------------------
+Reference templates (the reference study, Sci. Rep. 13, 5757 (2023))
+--------------------------------------------------------------------
 The study lists three templates. Their figures are taken as the paper gives them and
 read as follows (see ``docs/clumps.md``):
 

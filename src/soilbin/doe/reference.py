@@ -1,8 +1,7 @@
 """The reference study's design-of-experiments data (Sci. Rep. 13, 5757, 2023).
 
-Source: ``shared/spec/reference-study.md`` section 5, which transcribes the paper's
-Table 2 (factor levels), Table 3 (the angle-of-repose Box-Behnken results, coded units)
-and the paper's Design-Expert ANOVA for Table 3. These constants feed the verification
+Source: the paper's Table 2 (factor levels), Table 3 (the angle-of-repose Box-Behnken
+results, coded units) and its Design-Expert ANOVA for Table 3. These constants feed the verification
 checks (:mod:`soilbin.doe.verification`) and the examples; the acceptance test reads its
 own golden copy (``tests/doe/data/``) and checks that the two agree.
 

@@ -6,8 +6,8 @@ every one passes, and ``soilbin verify`` runs them when this module is registere
 
 Expected values and their tolerances:
 
-* The reference study's Design-Expert ANOVA of Table 3 (``shared/spec/reference-study.md``
-  section 5): sums of squares within 0.01 and F within 0.01 (the paper prints 2 decimals, so
+* The reference study's Design-Expert ANOVA of Table 3 (Sci. Rep. 13, 5757
+  (2023)): sums of squares within 0.01 and F within 0.01 (the paper prints 2 decimals, so
   its round-off is at most 0.005, or 0.00005 for the 4-decimal entries), p within 0.0005
   (the paper prints 4 decimals), R² within 0.005 (printed as 0.91).
 * Predicted R² against explicit leave-one-out refits and adequate precision against its
@@ -28,7 +28,7 @@ from soilbin.verification import CheckResult, compare
 
 __all__ = ["CHECKS"]
 
-_SOURCE = "Sci. Rep. 13, 5757 (2023), ANOVA of Table 3 (shared/spec/reference-study.md s.5)"
+_SOURCE = "Sci. Rep. 13, 5757 (2023), ANOVA of Table 3"
 
 # Tolerances (absolute) for the paper's printed values, see the module docstring.
 SS_TOL = 0.01

@@ -5,7 +5,7 @@ and :func:`load_slip_config`. Lengths are given in millimetres and angles in deg
 the edge (fields ending ``_mm``, ``_deg``, ``_mm_per_s``, ``_deg_per_s``); properties
 without the suffix give them in SI units.
 
-Defaults: the reference study's Table 6 (``../shared/spec/reference-study.md`` section 6)
+Defaults: the reference study's Table 6 (Sci. Rep. 13, 5757 (2023))
 as the preset :data:`TABLE6_SOIL_SOIL`, :data:`TABLE6_SOIL_65MN`, with the materials
 :data:`SOIL_PARTICLE` and :data:`STEEL_65MN`:
 
