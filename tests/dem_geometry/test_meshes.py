@@ -202,6 +202,37 @@ def test_load_errors(tmp_path):
         mesh_load(other, length_unit="m")
 
 
+def _ascii_stl(*triangles: str) -> str:
+    facets = "".join("facet normal 0 0 1\nouter loop\n"
+                     + "".join(f"vertex {v}\n" for v in t.split(","))
+                     + "endloop\nendfacet\n" for t in triangles)
+    return f"solid a\n{facets}endsolid a\n"
+
+
+@pytest.mark.parametrize(("triangles", "says"), [
+    (["0 0 0,1 0 0,2 0 0", "0 0 0,0 1 0,0 2 0"],
+     "all 2 triangles are degenerate (zero area)"),
+    (["0 0 0,1 0 nan,2 1 0", "0 0 0,1 0 0,0 1 0"],
+     "non-finite coordinates (NaN or inf) in 1 of 2 triangles"),
+    (["0 0 0,1 0 inf,2 1 0"], "non-finite coordinates (NaN or inf) in 1 of 1 triangles"),
+])
+def test_degenerate_or_non_finite_stl_says_so(tmp_path, triangles, says):
+    """An STL of only degenerate triangles gave "need vertices of shape (nv, 3) and at
+    least one triangle ...; got (0, 3) and (0, 3)"; a NaN coordinate gave "the file holds
+    no triangles (a point cloud, lines or an empty file?)"."""
+    path = tmp_path / "tool.stl"
+    path.write_text(_ascii_stl(*triangles))
+    with pytest.raises(InputError) as info:
+        mesh_load(path, length_unit="m")
+    assert str(info.value).startswith(f"{path}: {says}")
+
+
+def test_degenerate_triangles_beside_good_ones_are_dropped(tmp_path):
+    path = tmp_path / "tool.stl"
+    path.write_text(_ascii_stl("0 0 0,1 0 0,0 1 0", "0 0 0,1 0 0,2 0 0"))
+    assert mesh_load(path, length_unit="m").triangle_count == 1
+
+
 def test_broad_phase_equals_brute_force_and_lists_each_triangle_once():
     import trimesh
 

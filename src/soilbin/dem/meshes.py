@@ -232,7 +232,8 @@ def read_mesh_file(path: str | Path, *, length_unit: Literal["mm", "m"]):
     ------
     InputError
         Unknown unit, a missing file or a folder, another suffix, a file trimesh cannot
-        parse, or a file without triangles.
+        parse, a file without triangles, non-finite (NaN or inf) coordinates, or only
+        degenerate (zero-area) triangles.
     """
     import trimesh
 
@@ -247,7 +248,11 @@ def read_mesh_file(path: str | Path, *, length_unit: Literal["mm", "m"]):
         raise InputError(f"{path}: mesh files must be .stl or .obj, got '{path.suffix}' "
                          "(export STEP/IGES from the CAD program as STL)")
     try:
-        loaded = trimesh.load(path, force="mesh", process=True)
+        # unprocessed first: processing drops non-finite vertices and their faces, which
+        # would hide the real fault behind "no triangles"; the NaN warnings of its
+        # normals are silenced, the check below names the fault
+        with np.errstate(invalid="ignore", over="ignore"):
+            loaded = trimesh.load(path, force="mesh", process=False)
     except ImportError:
         # trimesh guessed a format whose optional reader is missing: the file is not an
         # STL/OBJ it can parse, and the module's name would not tell the user that
@@ -259,7 +264,17 @@ def read_mesh_file(path: str | Path, *, length_unit: Literal["mm", "m"]):
     if faces.ndim != 2 or faces.shape[1] != 3 or len(faces) == 0:
         raise InputError(f"{path}: the file holds no triangles (a point cloud, lines or an "
                          "empty file?); soilbin needs a triangle surface mesh")
+    corners = np.asarray(loaded.vertices)[faces]
+    if not np.isfinite(corners).all():
+        bad = int((~np.isfinite(corners).all(axis=(1, 2))).sum())
+        raise InputError(f"{path}: non-finite coordinates (NaN or inf) in {bad} of "
+                         f"{len(faces)} triangles; export the mesh again from the CAD "
+                         "program")
+    loaded.process()  # merge duplicate vertices (an STL is a triangle soup)
     keep = loaded.nondegenerate_faces()
+    if not keep.any():
+        raise InputError(f"{path}: all {len(keep)} triangles are degenerate (zero area); "
+                         "soilbin needs a triangle surface mesh")
     loaded.update_faces(keep)
     loaded.remove_unreferenced_vertices()
     if length_unit == "mm":
