@@ -206,3 +206,45 @@ def test_changed_metadata_is_refused(tmp_path):
     with open(path, "wb") as f:
         np.savez(f, **payload)
     assert checkpoint_load(path)[1] == {"step": 4}
+
+
+def test_a_new_run_in_the_same_folder_starts_a_fresh_series(tmp_path):
+    """Two runs from time 0 into one folder listed 0, 0.1, 0, 0.1 (frames of both mixed);
+    a run that goes on from a later time (next stage, resume) still appends."""
+    for _ in range(2):
+        series = VtkSeries(directory=tmp_path, name="particles")
+        for step in (0, 100):
+            series.write_particles(step=step, time=step * 1e-3, **particles(seed=step))
+    assert PvdCollection(tmp_path / "particles.pvd").entries == [
+        (0.0, "particles_00000000.vtu"), (0.1, "particles_00000100.vtu")]
+    later = VtkSeries(directory=tmp_path, name="particles")
+    later.write_particles(step=200, time=0.2, **particles(seed=2))
+    assert [e[0] for e in PvdCollection(tmp_path / "particles.pvd").entries] == [0.0, 0.1, 0.2]
+
+
+@pytest.mark.parametrize(("dataset", "says"), [
+    ('<DataSet file="a.vtu"/>', "DataSet 0 has no 'timestep' attribute"),
+    ('<DataSet timestep="0.0"/>', "DataSet 0 has no 'file' attribute"),
+    ('<DataSet timestep="soon" file="a.vtu"/>', "DataSet 0 has timestep = 'soon'"),
+])
+def test_a_pvd_with_a_broken_dataset_is_refused_by_name(tmp_path, dataset, says):
+    """A DataSet without timestep gave a raw TypeError."""
+    path = tmp_path / "x.pvd"
+    path.write_text(f"<VTKFile><Collection>{dataset}</Collection></VTKFile>")
+    with pytest.raises(InputError) as info:
+        PvdCollection(path)
+    assert str(info.value).startswith(f"{path}: {says}")
+
+
+@pytest.mark.parametrize(("change", "names"), [
+    ({"positions": np.arange(120.0) * 0.1}, "'positions': shape (120,)"),
+    ({"positions": np.zeros((40, 2))}, "'positions': shape (40, 2)"),
+    ({"velocities": np.zeros((40, 2))}, "'velocity': shape (40, 2)"),
+    ({"velocities": np.zeros(120)}, "'velocity': shape (120,)"),
+])
+def test_particle_positions_and_velocities_must_be_3_vectors(tmp_path, change, names):
+    """Positions were reshaped to (-1, 3) and a velocity of 2 components was written."""
+    with pytest.raises(InputError, match=r"allowed: \(\d+, 3\)") as info:
+        vtk_write_particles(tmp_path / "p.vtu", **{**particles(), **change})
+    assert names in str(info.value)
+    assert not (tmp_path / "p.vtu").exists()

@@ -28,8 +28,13 @@ from soilbin.errors import InputError
 from soilbin.paths import file_safe_name
 
 
-def _check_field(name: str, values: np.ndarray, count: int) -> np.ndarray:
+def _check_field(name: str, values: np.ndarray, count: int, *,
+                 vector: bool = False) -> np.ndarray:
+    """``values`` as an array of ``count`` rows (of 3 components where ``vector``)."""
     a = np.asarray(values)
+    if vector and (a.ndim != 2 or a.shape[1] != 3):
+        raise InputError(f"VTK field '{name}': shape {a.shape}; allowed: ({count}, 3), "
+                         "one 3-vector per point")
     if a.shape[:1] != (count,):
         raise InputError(f"VTK field '{name}': first dimension {a.shape[:1]} must equal the "
                          f"number of points {count}")
@@ -57,14 +62,22 @@ def vtk_write_particles(path: str | Path, *, positions: np.ndarray, radii: np.nd
     fields : dict of str to ndarray of shape (n,) or (n, c), optional
         More per-particle data, written under their names (give the unit in the name,
         for example ``"force_N"``).
+
+    Raises
+    ------
+    InputError
+        ``positions`` or ``velocities`` not of shape (n, 3), or another array whose
+        first dimension is not n (the error names the array).
     """
     import meshio
 
-    x = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
-    n = len(x)
+    x = np.asarray(positions, dtype=np.float64)
+    n = len(x) if x.ndim else 0
+    x = _check_field("positions", x, n, vector=True)
     data = {"radius": _check_field("radius", radii, n).astype(np.float64)}
     if velocities is not None:
-        data["velocity"] = _check_field("velocity", velocities, n).astype(np.float64)
+        data["velocity"] = _check_field("velocity", velocities, n,
+                                        vector=True).astype(np.float64)
     if template_ids is not None:
         data["template_id"] = _check_field("template_id", template_ids, n).astype(np.int32)
     for key, value in (fields or {}).items():
@@ -184,6 +197,18 @@ class PvdCollection:
     path : path-like
         The ``.pvd`` file. An existing file is read, so a restarted run continues it
         (see :meth:`truncate_after`).
+
+    The list stays in time order: :meth:`add` first drops the listed steps at or after
+    the added time. So a run that continues the series (a later stage, a resume from a
+    checkpoint) appends to it, and a new run that starts again at time 0 in the same
+    folder starts a fresh series (the earlier run's ``.vtu`` files stay on disk, unlisted,
+    and are overwritten where the step numbers meet).
+
+    Raises
+    ------
+    InputError
+        An existing file that is not a readable ``.pvd`` (not XML, or a ``DataSet``
+        without a numeric ``timestep`` or without a ``file``).
     """
 
     def __init__(self, path: str | Path) -> None:
@@ -194,15 +219,28 @@ class PvdCollection:
                 root = ET.parse(self.path).getroot()
             except ET.ParseError as exc:
                 raise InputError(f"{self.path}: not a readable .pvd file ({exc})") from None
-            for ds in root.iter("DataSet"):
-                self.entries.append((float(ds.get("timestep")), ds.get("file")))
+            for k, ds in enumerate(root.iter("DataSet")):
+                time, file = ds.get("timestep"), ds.get("file")
+                for key, value in (("timestep", time), ("file", file)):
+                    if value is None:
+                        raise InputError(f"{self.path}: DataSet {k} has no '{key}' "
+                                         "attribute; not a readable .pvd time series")
+                try:
+                    self.entries.append((float(time), file))
+                except ValueError:
+                    raise InputError(f"{self.path}: DataSet {k} has timestep = {time!r}; "
+                                     "allowed: a number [s]") from None
 
     def add(self, *, time: float, file: str | Path) -> None:
-        """Add a step (``time`` [s]; ``file`` relative to the ``.pvd`` folder) and save."""
+        """Add a step (``time`` [s]; ``file`` relative to the ``.pvd`` folder) and save.
+
+        The steps listed at or after ``time`` are dropped first (see the class)."""
         rel = Path(file)
         if rel.is_absolute():
             rel = rel.relative_to(self.path.parent.resolve()) \
                 if rel.is_relative_to(self.path.parent.resolve()) else rel
+        # a step at or before the last listed one is a new run (or a redone frame)
+        self.entries = [e for e in self.entries if e[0] < float(time)]
         self.entries.append((float(time), rel.as_posix()))
         self.save()
 
@@ -275,13 +313,19 @@ class StateVtkWriter:
 
     Use it as the solver's callback (``solver.run(state, steps=..., callback=writer,
     callback_every=N)``) and call it once before the run for the initial frame. Files:
-    ``particles.pvd`` (spheres with radius, velocity, angular velocity, force and the
-    template id: -1 for a free sphere, else the clump's template index), one
+    ``particles.pvd`` (spheres at their centres [m] with ``radius`` [m], ``velocity``
+    [m/s], ``angular_velocity`` [rad/s], ``force_N`` [N] and ``template_id``: -1 for a
+    free sphere, else the clump's template index), one
     ``<mesh name>.pvd`` per mesh at its pose (the name made file-safe by
     :func:`file_safe_name`, and ``mesh<k>_<name>`` where that is empty, ``particles`` or
     shared by two meshes), and ``walls.vtu`` (the plane walls' faces
     around the scene of the first frame, written once: planes do not move) when the scene
     has plane walls.
+
+    A writer pointed at a folder that already holds these series continues them by time
+    (:class:`PvdCollection`): a run that starts again at time 0 replaces the listed
+    frames (a fresh series), a run that goes on from a later time (the next stage of a
+    tillage run, a resume from a checkpoint) appends to them.
 
     Parameters
     ----------
