@@ -354,7 +354,12 @@ def factory_fill(*, region: FillRegionBox | FillRegionCylinder | TriangleMesh,
     Parameters
     ----------
     region : FillRegionBox, FillRegionCylinder or TriangleMesh (closed)
-        Where to put the particles.
+        Where to put the particles. A mesh's inside is found first on a voxel grid of
+        half the smallest sphere radius (at most 4e6 voxels over its bounding box), each
+        voxel tested against every triangle (winding number, in NumPy): the cost grows as
+        voxels x triangles, about 20 min for 320 triangles and 70 min for 1,280 at the
+        4e6-voxel cap (measured). Give the region as a coarse closed mesh (tens of
+        triangles) and keep the detailed mesh for the walls.
     templates : sequence of ClumpTemplate
         Templates in principal frame (centre of mass at the origin).
     fractions : sequence of float

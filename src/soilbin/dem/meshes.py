@@ -29,6 +29,10 @@ contact when it is one, and lets exactly one triangle report it:
 So a sphere resting on a flat mesh made of many triangles feels one contact wherever it
 sits (face, edge or vertex), with the plane's normal and overlap; a sphere on a convex
 ridge feels one edge contact; a sphere in a concave corner feels one contact per wall.
+That last holds for nearly coplanar faces too: near a concave seam of a faceted wall (the
+inside of a cylinder, a folded "flat" CAD face) a sphere gets a face contact from each
+face, up to twice the force of the smooth wall, in a band of half-width about
+``min(r*theta/2, overlap/theta)`` (``docs/meshes.md``, "concave seams").
 The method is the feature-based ("local minimum / Voronoi region") deduplication of
 Kremmer & Favier (2001) and Hu et al. (2013), made order-independent by giving every
 shared feature one owner. Each triangle decides alone (no list of already accepted
