@@ -823,3 +823,15 @@ def test_a_scene_file_of_comments_only_is_seen_as_empty_with_a_byte_order_mark(t
     assert not _has_settings(scene)
     scene.write_bytes("\ufeff[run]\nduration = 0.1\n".encode())
     assert _has_settings(scene)
+
+
+def test_a_table_saved_with_a_byte_order_mark_reads_the_same(tmp_path):
+    # a spreadsheet's "CSV UTF-8" starts with a BOM: read as plain UTF-8 the first header
+    # became '\ufefftime_s', and the folder was called "not a soilbin till time series"
+    plain, bom = tmp_path / "plain.csv", tmp_path / "bom.csv"
+    plain.write_text("time_s,force_N\n0.0,1.5\n0.1,2.5\n", encoding="utf-8")
+    bom.write_text("time_s,force_N\n0.0,1.5\n0.1,2.5\n", encoding="utf-8-sig")
+    a = cc._read_columns(plain, command="till")
+    b = cc._read_columns(bom, command="till")
+    assert list(b) == ["time_s", "force_N"] == list(a)
+    np.testing.assert_array_equal(b["force_N"], [1.5, 2.5])

@@ -73,5 +73,5 @@ def _settle(args: argparse.Namespace) -> int:
         print(f"LIGGGHTS {ref['particles']} particles x {ref['steps']} steps, {ref['ranks']} "
               f"ranks: {ref['particle_steps_per_s']:.3g} particle-steps/s ({ref['loop_s']:.2f} s),"
               f" zcm {ref['zcm']:.5f} m, coordination {ref['coordination']:.3f}")
-        print(f"ratio soilbin / LIGGGHTS: {out['ratio_to_liggghts']:.2f}")
+        print(f"ratio soilbin / LIGGGHTS: {out['ratio_to_liggghts']:.3g}")
     return 0

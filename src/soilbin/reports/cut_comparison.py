@@ -178,7 +178,8 @@ def _read_columns(path: Path, *, command: str) -> dict[str, np.ndarray]:
 
     table = f"a `soilbin {command}` table"
     try:
-        with open(path, newline="", encoding="utf-8") as f:
+        # utf-8-sig: a table saved again by a spreadsheet ("CSV UTF-8") starts with a BOM
+        with open(path, newline="", encoding="utf-8-sig") as f:
             rows = list(csv.reader(f))
     except (UnicodeDecodeError, csv.Error) as exc:
         raise InputError(f"{str(path)!r} is not {table}: {exc}") from None
