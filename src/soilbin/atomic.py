@@ -2,9 +2,9 @@
 
 The data goes to a temporary file in the same folder, is flushed to disk, and then
 replaces the target in one ``os.replace`` (atomic on POSIX and Windows); the folder is
-flushed too, so that the new name survives a power cut. A file rewritten keeps its
-permissions. A symbolic link at the target is replaced by the new file (the file it
-pointed to is left as it was).
+flushed too, so that the new name survives a power cut. A file of this user's rewritten
+keeps its read/write permissions. A symbolic link at the target is replaced by a new
+file with the default permissions (the file it pointed to is left as it was).
 """
 
 import os
@@ -68,11 +68,20 @@ def write_atomic(path: str | os.PathLike, writer: Callable[[Path], None]) -> Pat
 
 
 def _mode_of(path: Path) -> int:
-    """The permissions ``path`` has (a file rewritten keeps them), else :data:`FILE_MODE`."""
+    """The read/write/execute permissions of ``path`` when it is a plain file of this
+    user's (a file rewritten keeps them), else :data:`FILE_MODE`.
+
+    Not another user's: the new file is this user's, and their owner-only mode would
+    lock its owner out. Not a link's target's, and never setuid, setgid or sticky bits.
+    """
     try:
-        return stat.S_IMODE(os.stat(path).st_mode)
-    except OSError:  # no file yet (or a broken link)
+        st = os.lstat(path)
+    except OSError:  # no file yet
         return FILE_MODE
+    if not stat.S_ISREG(st.st_mode) or (hasattr(os, "geteuid")
+                                         and st.st_uid != os.geteuid()):
+        return FILE_MODE
+    return st.st_mode & 0o777
 
 
 def _fsync_folder(folder: Path) -> None:

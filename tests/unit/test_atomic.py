@@ -102,3 +102,33 @@ def test_the_folder_is_flushed_after_the_replace(tmp_path, monkeypatch):
     write_text_atomic(tmp_path / "t.txt", "x")
     # the file's data before the replace, then its folder once the new name is in place
     assert synced == [(False, False), (True, True)]
+
+
+def test_a_rewrite_keeps_no_special_bits_and_not_a_link_targets_mode(tmp_path):
+    # review 2026-12-25: os.stat copied setuid/setgid/sticky and followed links
+    from soilbin.atomic import FILE_MODE
+
+    target = tmp_path / "s.sh"
+    target.write_text("old")
+    os.chmod(target, 0o4755)
+    write_text_atomic(target, "new")
+    assert stat.S_IMODE(target.stat().st_mode) == 0o755
+    private = tmp_path / "private.txt"
+    private.write_text("secret")
+    os.chmod(private, 0o600)
+    link = tmp_path / "link.txt"
+    link.symlink_to(private)
+    write_text_atomic(link, "new")
+    assert not link.is_symlink() and stat.S_IMODE(link.stat().st_mode) == FILE_MODE
+    assert private.read_text() == "secret"
+
+
+def test_another_users_file_is_rewritten_with_the_default_mode(tmp_path, monkeypatch):
+    from soilbin.atomic import FILE_MODE
+
+    target = tmp_path / "theirs.txt"
+    target.write_text("old")
+    os.chmod(target, 0o600)
+    monkeypatch.setattr(os, "geteuid", lambda: os.stat(target).st_uid + 1)
+    write_text_atomic(target, "new")
+    assert stat.S_IMODE(target.stat().st_mode) == FILE_MODE
