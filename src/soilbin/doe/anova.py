@@ -224,11 +224,25 @@ def anova_table(surface: ResponseSurface) -> Anova:
     Returns
     -------
     Anova
+
+    Raises
+    ------
+    InputError
+        The response overflows the sums of squares (rescale it), or has the same value in
+        every run.
     """
     y = surface.response
     n, p = surface.run_count, surface.parameter_count
-    sst = float(np.sum((y - y.mean()) ** 2))
-    if sst <= 1e-24 * max(1.0, float(np.sum(y**2))):
+    with np.errstate(over="ignore", invalid="ignore"):
+        sst = float(np.sum((y - y.mean()) ** 2))
+        ss_raw = float(np.sum(y**2))
+    # Before the constant-response test: an inf sum (a value ~1e155 or more) would pass it.
+    if not (math.isfinite(sst) and math.isfinite(ss_raw)):
+        raise InputError(f"{surface.source}: response {surface.response_name!r} holds values "
+                         f"too large for the sums of squares (largest |y| = "
+                         f"{float(np.max(np.abs(y))):g}); rescale the response (another "
+                         "unit)")
+    if sst <= 1e-24 * max(1.0, ss_raw):
         raise InputError(f"{surface.source}: response {surface.response_name!r} has the same "
                          f"value ({y[0]:g}) in every run; R², F and p are undefined")
     def clean(ss: float) -> float:

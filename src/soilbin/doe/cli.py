@@ -76,7 +76,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--samples", type=int, default=None,
                    help="Latin hypercube: runs (required)")
     p.add_argument("--seed", type=int, default=None,
-                   help="seed of the random run order and of the Latin hypercube (default 1)")
+                   help="seed of the random run order and of the Latin hypercube, a whole "
+                   "number >= 0 (default 1)")
     p.add_argument("--standard-order", action="store_true",
                    help="do not randomise: run order = standard order (so no --seed, "
                    "Latin hypercube aside)")
@@ -124,10 +125,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--solutions", type=int, default=10, metavar="N",
                    help="most distinct solutions listed (default %(default)s)")
     p.add_argument("--starts", type=int, default=40, metavar="N",
-                   help="starting points of the search (default %(default)s)")
+                   help="starting points of the search, 1 to 10000 (default %(default)s)")
     p.add_argument("--seed", type=int, default=0,
-                   help="seed of the starting points and of the target set "
-                   "(default %(default)s)")
+                   help="seed of the starting points and of the target set, a whole number "
+                   ">= 0 (default %(default)s)")
     p.add_argument("--target-set", type=int, default=None, metavar="N",
                    help="single --target goal, two or more factors: list N well-spread "
                    f"settings that hit it (0: none; default {TARGET_SET_LISTED})")
@@ -345,6 +346,15 @@ def _check_design_options(args: argparse.Namespace) -> None:
     if args.standard_order and args.seed is not None and kind != "latin-hypercube":
         raise InputError("--seed sets the random run order, which --standard-order turns "
                          "off; give one of them")
+    _check_seed(args.seed)
+
+
+def _check_seed(seed: int | None) -> None:
+    """Refuse a negative ``--seed`` (numpy's and scipy's generators take any seed >= 0)."""
+    from soilbin.errors import InputError
+
+    if seed is not None and seed < 0:
+        raise InputError(f"--seed {seed}: must be a whole number >= 0")
 
 
 def _parse_hold(text: str | None) -> dict[str, float]:
@@ -391,7 +401,9 @@ def _check_hold_names(hold: dict[str, float], names) -> None:
 
 
 def _check_counts(args: argparse.Namespace) -> None:
-    """Refuse counts of ``optimize`` below their minimum, naming the option."""
+    """Refuse counts of ``optimize`` outside their bounds and a negative ``--seed``,
+    naming the option."""
+    from soilbin.doe.optimization import MAX_STARTS
     from soilbin.errors import InputError
 
     for option, value, minimum, meaning in (
@@ -400,6 +412,10 @@ def _check_counts(args: argparse.Namespace) -> None:
             ("--target-set", args.target_set, 0, "0 lists none")):
         if value is not None and value < minimum:
             raise InputError(f"{option} {value}: must be {minimum} or more ({meaning})")
+    if args.starts > MAX_STARTS:
+        raise InputError(f"--starts {args.starts}: at most {MAX_STARTS} (each start is one "
+                         "simplex search, ~10 ms)")
+    _check_seed(args.seed)
 
 
 # -------------------------------------------------------------------------- commands

@@ -38,6 +38,7 @@ __all__ = [
     "Design",
     "box_behnken",
     "central_composite",
+    "check_seed",
     "design_resolution",
     "fractional_factorial",
     "full_factorial",
@@ -102,8 +103,15 @@ class Design:
         Parameters
         ----------
         seed : int
-            Seed of ``numpy.random.default_rng``; the same seed gives the same order.
+            Seed of ``numpy.random.default_rng``, a whole number >= 0; the same seed gives
+            the same order.
+
+        Raises
+        ------
+        InputError
+            ``seed`` is not a whole number >= 0.
         """
+        seed = check_seed(seed)
         order = np.random.default_rng(seed).permutation(self.run_count) + 1
         return replace(self, run_order=order, seed=int(seed))
 
@@ -187,6 +195,17 @@ def _check_count(value: int, name: str, *, minimum: int = 0) -> int:
     if int(value) != value or value < minimum:
         raise InputError(f"{_label(name)} = {value!r}: must be an integer >= {minimum}")
     return int(value)
+
+
+def check_seed(seed: int, name: str = "seed") -> int:
+    """``seed`` as an int, refused (InputError naming ``name``) unless a whole number >= 0.
+
+    numpy's and scipy's generators take any whole number >= 0 (no upper bound) and fail
+    with a traceback on a negative one.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise InputError(f"{name} = {seed!r}: must be a whole number >= 0")
+    return int(seed)
 
 
 def _check_runs(runs: int, kind: str, k: int, cause: str) -> None:
@@ -653,13 +672,14 @@ def latin_hypercube(factors: Sequence[Factor], *, samples: int, seed: int,
         Number of runs n (2 to :data:`MAX_RUNS`, 100 000; with ``"maximin"`` at most
         :data:`MAX_MAXIMIN_SAMPLES`, 5000).
     seed : int
-        Seed; the same seed gives the same points.
+        Seed, a whole number >= 0; the same seed gives the same points.
     criterion : {"random", "center", "maximin", "correlation"}
         pyDOE3 space-filling criterion.
     """
     import pyDOE3
 
     _check_factors(factors, minimum=1, kind="Latin hypercube")
+    seed = check_seed(seed)
     samples = _check_count(samples, "samples", minimum=2)
     _check_runs(samples, "Latin hypercube", len(factors), f"{_label('samples')} {samples}")
     if criterion not in ("random", "center", "maximin", "correlation"):
@@ -671,6 +691,6 @@ def latin_hypercube(factors: Sequence[Factor], *, samples: int, seed: int,
                          "samples (criterion='random', 'center' or 'correlation', in "
                          f"latin_hypercube(), allow up to {MAX_RUNS})")
     unit = pyDOE3.lhs(len(factors), samples=samples,
-                      criterion=None if criterion == "random" else criterion, seed=int(seed))
+                      criterion=None if criterion == "random" else criterion, seed=seed)
     design = _make("latin-hypercube", factors, 2.0 * unit - 1.0, ["space-filling"] * samples)
-    return replace(design, seed=int(seed))
+    return replace(design, seed=seed)

@@ -60,6 +60,7 @@ from soilbin.config import ConfigModel, field, load_toml
 from soilbin.errors import InputError
 
 __all__ = [
+    "ORDER_COLUMNS",
     "Factor",
     "FactorsFile",
     "LevelSpacingWarning",
@@ -74,6 +75,13 @@ NAME_RULE = ("a factor name starts with an ASCII letter or '_' and holds only AS
              "letters, digits, '_', '.' and '-' (so no spaces, '*', '^' or ',': '*' and '^' "
              "build term names such as A*B and A^2)")
 """The rule :data:`_NAME_PATTERN` checks, in words, for messages and docs/doe.md."""
+
+# Columns that describe a run but are neither a factor nor a response (case-insensitive):
+# a design table's std_order, run_order, point_type, and what other tools write. A factor
+# may not take one of these names: its column would clash with the design's own, or be
+# skipped as bookkeeping when a results table is read.
+ORDER_COLUMNS = frozenset({"std", "std_order", "std order", "run", "run_order", "run order",
+                           "order", "block", "point_type", "id", "space type"})
 
 # Relative tolerance on "equally spaced": levels typed with a few significant digits
 # (0.1 / 0.2 / 0.3) differ from exact thirds by ~1e-16, never by 1e-9 of the range.
@@ -93,13 +101,16 @@ class Factor(ConfigModel):
         Identifier, also the column name in design and results tables. It starts with an
         ASCII letter or ``_`` and holds only ASCII letters, digits, ``_``, ``.`` and ``-``
         (:data:`NAME_RULE`); so no spaces, ``*``, ``^`` or ``,`` (``*`` and ``^`` build
-        model term names such as ``A*B`` and ``A^2``).
+        model term names such as ``A*B`` and ``A^2``). Nor, in any case, the name of a
+        run-bookkeeping column (:data:`ORDER_COLUMNS`: ``std_order``, ``run_order``,
+        ``point_type``, ``run``, ``order``, ``block``, ``std``, ``id``).
     unit : str
         Unit of the actual values (SI, or ``"-"`` for a dimensionless coefficient). Free
         text, not checked: it only labels tables, plot axes and messages; the values are
         used as given.
     low, high : float
-        Actual values at coded −1 and +1, in ``unit``; ``low < high``.
+        Actual values at coded −1 and +1, in ``unit``; ``low < high``, with ``high - low``
+        and ``high + low`` finite (below ~1.8e308).
     centre : float or None
         Actual value of the centre level, in ``unit``; ``None`` means the midpoint.
     coding : {"linear", "piecewise"}
@@ -120,9 +131,22 @@ class Factor(ConfigModel):
     def _check_levels(self) -> Factor:
         if not _NAME_PATTERN.match(self.name):
             raise ValueError(f"factor name {self.name!r} is not allowed: {NAME_RULE}")
+        if self.name.lower() in ORDER_COLUMNS:
+            raise ValueError(f"factor name {self.name!r} is not allowed: it is the name of a "
+                             "run-bookkeeping column (any case of "
+                             f"{', '.join(sorted(c for c in ORDER_COLUMNS if ' ' not in c))}); "
+                             "rename the factor")
         for label, value in (("low", self.low), ("high", self.high), ("centre", self.centre)):
             if value is not None and not math.isfinite(value):
                 raise ValueError(f"factor {self.name!r}: {label} = {value!r} is not finite")
+        # low = -1e308, high = 1e308 are finite, but the range and midpoint overflow and the
+        # design's levels would be inf / nan.
+        with np.errstate(over="ignore"):
+            span, mid = np.float64(self.high) - self.low, np.float64(self.high) + self.low
+        if not (np.isfinite(span) and np.isfinite(mid)):
+            raise ValueError(f"factor {self.name!r}: low = {self.low!r}, high = {self.high!r}: "
+                             "high - low or high + low is not a finite number; rescale the "
+                             "factor (another unit)")
         if not self.low < self.high:
             raise ValueError(f"factor {self.name!r}: low = {self._quantity(self.low)} must be "
                              f"less than high = {self._quantity(self.high)}")

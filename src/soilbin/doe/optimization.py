@@ -36,17 +36,23 @@ import numpy as np
 from pydantic import model_validator
 
 from soilbin.config import ConfigModel, field
+from soilbin.doe.designs import check_seed
 from soilbin.doe.factors import to_actual
 from soilbin.doe.rsm import ResponseSurface
 from soilbin.errors import InputError
 
-__all__ = ["Goal", "OptimizationResult", "Solution", "desirability", "optimize"]
+__all__ = ["MAX_STARTS", "Goal", "OptimizationResult", "Solution", "desirability", "optimize"]
 
 GoalKind = Literal["target", "minimize", "maximize", "in_range"]
 
 # A coordinate within this distance (coded) of a bound sits on the boundary. The simplex
 # converges to ~1e-6 coded; 1e-3 of a half-range is far below any meaningful setting.
 BOUNDARY_TOL = 1e-3
+
+# Most starting points of a search. Each start is one simplex run of ~10 ms, so 1e8 starts
+# ran for hours with no output; 10 000 (~2 min) is far more than the optima of a quadratic
+# model need (the default is 40).
+MAX_STARTS = 10_000
 
 
 class Goal(ConfigModel):
@@ -268,9 +274,10 @@ def optimize(surfaces: Sequence[ResponseSurface], goals: Sequence[Goal], *,
     fixed : mapping of factor name to float, optional
         Factors held at a coded value during the search.
     starts : int
-        Number of seeded starting points (Latin hypercube in the region, plus its centre).
+        Number of seeded starting points (Latin hypercube in the region, plus its centre),
+        1 to :data:`MAX_STARTS` (10 000).
     seed : int
-        Seed of the starting points.
+        Seed of the starting points, a whole number >= 0.
     max_solutions : int
         Most solutions returned.
     min_distance : float
@@ -284,8 +291,8 @@ def optimize(surfaces: Sequence[ResponseSurface], goals: Sequence[Goal], *,
     Raises
     ------
     InputError
-        No goal, a goal for an unknown response, two goals for one response, or surfaces
-        with different factors.
+        No goal, a goal for an unknown response, two goals for one response, surfaces
+        with different factors, ``starts`` outside 1..MAX_STARTS or a negative ``seed``.
     """
     from scipy.optimize import minimize
     from scipy.stats import qmc
@@ -314,6 +321,9 @@ def optimize(surfaces: Sequence[ResponseSurface], goals: Sequence[Goal], *,
                          "give one goal per response")
     if int(starts) < 1 or int(max_solutions) < 1:
         raise InputError(f"starts = {starts}, max_solutions = {max_solutions}: need >= 1")
+    if starts > MAX_STARTS:
+        raise InputError(f"starts = {starts}: at most {MAX_STARTS} starting points")
+    seed = check_seed(seed)
     names = first.factor_names
     box = _region(first, bounds)
     free = np.ones(len(names), dtype=bool)

@@ -20,6 +20,7 @@ source, the row and the column.
 
 from __future__ import annotations
 
+import io
 import math
 import warnings
 from collections.abc import Sequence
@@ -28,15 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
-from soilbin.doe.factors import Factor, to_coded
+from soilbin.doe.factors import ORDER_COLUMNS, Factor, to_coded
 from soilbin.errors import InputError
 
 __all__ = ["ORDER_COLUMNS", "ResultsTable", "read_results_csv", "results_from_arrays",
            "results_table"]
-
-# Columns that describe a run but are neither a factor nor a response (case-insensitive).
-ORDER_COLUMNS = frozenset({"std", "std_order", "std order", "run", "run_order", "run order",
-                           "order", "block", "point_type", "id", "space type"})
 
 # A coded value is -1, 0 or +1 to within this absolute tolerance (CSV round-off).
 _CODED_ATOL = 1e-9
@@ -87,7 +84,8 @@ def read_results_csv(path: str | Path):
     Parameters
     ----------
     path : path-like
-        CSV file with a header row.
+        CSV file (UTF-8) with a header row. A line whose first non-blank character is
+        ``#`` is a comment and skipped; a ``#`` inside a cell (``run #2``) is text.
 
     Returns
     -------
@@ -106,17 +104,24 @@ def read_results_csv(path: str | Path):
     if path.is_dir():
         raise InputError(f"{path}: is a folder; give the results table (a CSV file)")
     try:
-        frame = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True,
-                            comment="#")
+        lines = path.read_text(encoding="utf-8-sig").splitlines(keepends=True)
     except FileNotFoundError:
         raise InputError(f"{path}: no such results file") from None
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not a readable CSV table ({exc})") from None
+    # Whole-line comments only: pandas' comment='#' would also cut a row at a '#' inside a
+    # cell ('run #2'), and the row would then be blamed for a missing value.
+    text = "".join(line for line in lines if not line.strip().startswith("#"))
+    try:
+        frame = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False,
+                            skipinitialspace=True)
+        # pandas renames a repeated header ('X1' -> 'X1.1'), so read the header as written.
+        header = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False,
+                             skipinitialspace=True, header=None, nrows=1).iloc[0]
+    except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         # one line: pandas' tokenizer messages end in a newline
         raise InputError(f"{path}: not a readable CSV table ({' '.join(str(exc).split())})"
                          ) from None
-    # pandas renames a repeated header ('X1' -> 'X1.1'), so read the header row as written.
-    header = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True,
-                         comment="#", header=None, nrows=1).iloc[0]
     first: dict[str, int] = {}
     for number, name in enumerate((str(c).strip() for c in header), start=1):
         if name in first and name:  # empty names: pandas' 'Unnamed: n', never a factor
@@ -136,8 +141,10 @@ def _cell_value(text: object, *, where: str, what: str) -> float:
         value = float(text)
     else:
         stripped = str(text).strip()
-        if stripped == "" or stripped.lower() in ("nan", "na", "n/a"):
+        if stripped == "":
             raise InputError(f"{where}: {what} is missing (empty cell)")
+        if stripped.lower() in ("nan", "na", "n/a"):
+            raise InputError(f"{where}: {what} is {stripped!r} (a missing value)")
         try:
             value = float(stripped)
         except ValueError:

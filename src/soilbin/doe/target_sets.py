@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from soilbin.doe.designs import check_seed
 from soilbin.doe.factors import to_actual
 from soilbin.doe.rsm import ResponseSurface
 from soilbin.errors import InputError
@@ -121,7 +122,7 @@ def target_set(surface: ResponseSurface, *, target: float, samples: int = 2000,
     samples : int
         Number of starting points (the set holds at most this many points).
     seed : int
-        Seed of the starting points.
+        Seed of the starting points, a whole number >= 0.
     bounds : mapping of factor name to (low, high), optional
         Coded region per factor; default [−1, 1].
     tolerance : float, optional
@@ -137,6 +138,7 @@ def target_set(surface: ResponseSurface, *, target: float, samples: int = 2000,
 
     if int(samples) < 1:
         raise InputError(f"samples = {samples}: must be >= 1")
+    seed = check_seed(seed)
     k = surface.factor_count
     box = np.tile([-1.0, 1.0], (k, 1))
     for name, (lo, hi) in (bounds or {}).items():
