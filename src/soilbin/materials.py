@@ -117,8 +117,8 @@ class Material(ConfigModel):
                 and density > METAL_DENSITY):
             raise ValueError(
                 f"below {_pa(MIN_METAL_MODULUS)} Pa, the least for a metal (density "
-                f"{density:g} kg/m^3 > {METAL_DENSITY:g}): did you mean {value:g} MPa = "
-                f"{_pa(value * 1e6)} Pa?")
+                f"{density:g} kg/m^3 > {METAL_DENSITY:g}; a wall softened for the time "
+                f"step too): did you mean {value:g} MPa = {_pa(value * 1e6)} Pa?")
         return value
 
     @field_validator("yield_strength", mode="before")

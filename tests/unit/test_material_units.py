@@ -26,9 +26,11 @@ SOIL = {"name": "soil", "density": 2600.0, "poisson_ratio": 0.36}
      "100 kg/m^3, the least allowed: did you mean 7.85 g/cm^3 = 7850 kg/m^3?"),
     # a handbook's MPa for steel: accepted before, a plate softer than the soil
     ({"youngs_modulus": 210000}, "field 'youngs_modulus' = 210000 Pa: below 1e6 Pa, the "
-     "least for a metal (density 7850 kg/m^3 > 5000): did you mean 210000 MPa = 2.1e11 Pa?"),
+     "least for a metal (density 7850 kg/m^3 > 5000; a wall softened for the time step too): "
+     "did you mean 210000 MPa = 2.1e11 Pa?"),
     ({"shear_modulus": 79000.0}, "field 'shear_modulus' = 79000.0 Pa: below 1e6 Pa, the "
-     "least for a metal (density 7850 kg/m^3 > 5000): did you mean 79000 MPa = 7.9e10 Pa?"),
+     "least for a metal (density 7850 kg/m^3 > 5000; a wall softened for the time step too): "
+     "did you mean 79000 MPa = 7.9e10 Pa?"),
     # MPa for Pa: accepted before, a soil a million times too soft
     ({"youngs_modulus": 2.1e11, "yield_strength": 2.14}, "field 'yield_strength' = 2.14 Pa: "
      "below 1e4 Pa, the least allowed: did you mean 2.14 MPa = 2.14e6 Pa?"),

@@ -88,7 +88,8 @@ class ShearBoxConfig(ConfigModel):
     # >= 1e6 Pa: the box walls (steel density) take this modulus, and a metal's below
     # 1e6 Pa is refused as a handbook MPa value (materials.MIN_METAL_MODULUS)
     youngs_modulus: float = field(5.0e6, unit="Pa", ge=1.0e6,
-                                  description="Young's modulus (spheres and box walls)")
+                                  description="Young's modulus of the spheres and box walls, "
+                                  "at least 1e6 Pa (a metal's least)")
     poisson_ratio: float = field(0.3, unit="-", ge=0.0, lt=0.5, description="Poisson's ratio")
     restitution: float = field(0.3, unit="-", gt=0.0, le=1.0,
                                description="coefficient of restitution")
