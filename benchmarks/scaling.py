@@ -22,6 +22,7 @@ histories build up again: the tiles start with an empty list), then times ``--st
 """
 
 import argparse
+import os
 import sys
 import time
 
@@ -38,6 +39,7 @@ from soilbin.benchcases.settling import (
     warm_up,
 )
 from soilbin.errors import InputError
+from soilbin.outdir import check_output_file, prepare_output_dir
 from soilbin.strict_json import json_text
 
 SETTLED_SIDE = 27
@@ -104,9 +106,11 @@ def main(argv=None) -> int:
         args.sizes = [1, 3, 10] if args.settled else [27, 85, 267]
     rows: list = []
     try:  # an unwritable --json is said now, not after the first case's minutes
-        write_rows(args.json, rows)
+        if args.json:  # checked without touching an earlier file of that name
+            check_output_file(args.json, what="--json", purpose="the rows")
+            prepare_output_dir(os.path.dirname(os.path.abspath(args.json)), what="--json")
     except InputError as err:
-        print(f"scaling.py: --json {err}", file=sys.stderr)
+        print(f"scaling.py: {err}", file=sys.stderr)
         return 2
     print(f"# {time.strftime('%Y-%m-%d %H:%M')}")
     print("particles threads steps particle_steps_per_s bytes_per_particle neighbor_builds")

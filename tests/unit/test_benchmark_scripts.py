@@ -76,6 +76,7 @@ def test_run_settling_writes_strict_json_after_every_row(monkeypatch, tmp_path):
 
     script = _script("run_settling.py")
     out = tmp_path / "rows.json"
+    out.write_text('["earlier"]')  # an earlier run's file: kept until the first new row
     seen = []
 
     def ours(*args, **kwargs):
@@ -88,7 +89,7 @@ def test_run_settling_writes_strict_json_after_every_row(monkeypatch, tmp_path):
     monkeypatch.setattr(script, "stolen_seconds", lambda: float("nan"))  # unknown: null
     assert script.main(["--sizes", "2", "--threads", "1", "--repeats", "2",
                         "--json", str(out)]) == 0
-    assert [len(rows) for rows in seen] == [0, 1]
+    assert seen[0] == ["earlier"] and len(seen[1]) == 1
     rows = json.loads(out.read_text(), parse_constant=_never)  # no bare NaN
     assert len(rows) == 2 and rows[1]["ratio"] == 1.0 and rows[1]["stolen_soilbin_s"] is None
 
@@ -98,6 +99,7 @@ def test_scaling_writes_strict_json_after_every_row(monkeypatch, tmp_path):
 
     script = _script("scaling.py")
     out = tmp_path / "rows.json"
+    out.write_text('["earlier"]')  # an earlier run's file: kept until the first new row
     seen = []
 
     def ours(*args, **kwargs):
@@ -106,7 +108,7 @@ def test_scaling_writes_strict_json_after_every_row(monkeypatch, tmp_path):
 
     monkeypatch.setattr(script, "run_settling", ours)
     assert script.main(["--sizes", "2", "--threads", "1", "2", "--json", str(out)]) == 0
-    assert [len(rows) for rows in seen] == [0, 1]
+    assert seen[0] == ["earlier"] and len(seen[1]) == 1
     rows = json.loads(out.read_text(), parse_constant=_never)
     assert len(rows) == 2 and rows[0]["kinetic_energy"] is None
     (tmp_path / "folder").mkdir()
