@@ -24,7 +24,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from soilbin.verification import CheckResult, compare
+from soilbin.verification import CheckResult, compare, named
 
 __all__ = ["CHECKS"]
 
@@ -47,16 +47,6 @@ def reference_analysis():
 
     return analyze_arrays(coded=reference.AOR_CODED, response=reference.AOR_Y1_DEG,
                           factor_names=reference.AOR_FACTOR_NAMES, response_name="Y1")
-
-
-def _named(name: str) -> Callable[[Callable[[], CheckResult]], Callable[[], CheckResult]]:
-    """Attach the check's name (``soilbin verify --only`` filters on it)."""
-
-    def mark(check: Callable[[], CheckResult]) -> Callable[[], CheckResult]:
-        check.check_name = name
-        return check
-
-    return mark
 
 
 def _slug(source: str) -> str:
@@ -84,7 +74,7 @@ def _make_anova_check(source: str, column: str) -> Callable[[], CheckResult]:
     return check
 
 
-@_named("doe-reference-anova-r2")
+@named("doe-reference-anova-r2")
 def check_reference_r2() -> CheckResult:
     """R² of the reference quadratic model vs the paper's 0.91."""
     from soilbin.doe.reference import AOR_R2_PAPER
@@ -93,7 +83,7 @@ def check_reference_r2() -> CheckResult:
                    R2_TOL, relative=False, source=_SOURCE)
 
 
-@_named("doe-reference-coefficient-x1x2")
+@named("doe-reference-coefficient-x1x2")
 def check_reference_x1x2() -> CheckResult:
     """The X1*X2 coefficient: least squares gives -5.45 (the paper's -5.54 is a typo)."""
     coef = {c.term: c.estimate for c in reference_analysis().surface.coefficients()}
@@ -102,7 +92,7 @@ def check_reference_x1x2() -> CheckResult:
                    relative=False, unit="deg", source=_SOURCE + ", Eq. 6 corrected")
 
 
-@_named("doe-reference-pred-r2-leave-one-out")
+@named("doe-reference-pred-r2-leave-one-out")
 def check_pred_r2_leave_one_out() -> CheckResult:
     """Predicted R² vs PRESS from 17 explicit leave-one-out least-squares refits."""
     from soilbin.doe.terms import model_matrix
@@ -120,7 +110,7 @@ def check_pred_r2_leave_one_out() -> CheckResult:
                    ROUNDOFF_RTOL, source="PRESS = sum of squared leave-one-out errors")
 
 
-@_named("doe-reference-adeq-precision")
+@named("doe-reference-adeq-precision")
 def check_adeq_precision_definition() -> CheckResult:
     """Adequate precision vs (max ŷ - min ŷ) / sqrt(mean V(ŷ)) with V from the hat matrix."""
     from soilbin.doe.terms import model_matrix
@@ -140,7 +130,7 @@ def check_adeq_precision_definition() -> CheckResult:
                    "average prediction standard error")
 
 
-@_named("doe-reference-anova-vs-statsmodels")
+@named("doe-reference-anova-vs-statsmodels")
 def check_statsmodels_type3() -> CheckResult:
     """Largest relative difference of the term SS from statsmodels anova_lm(typ=3)."""
     import pandas as pd
@@ -163,7 +153,7 @@ def check_statsmodels_type3() -> CheckResult:
                    source="statsmodels OLS + anova_lm(typ=3)")
 
 
-@_named("doe-box-behnken-table3-order")
+@named("doe-box-behnken-table3-order")
 def check_box_behnken_matches_table3() -> CheckResult:
     """The 3-factor, 5-centre-point Box-Behnken design in standard order equals Table 3."""
     from soilbin.doe import reference
@@ -180,7 +170,7 @@ def check_box_behnken_matches_table3() -> CheckResult:
                    source="Table 3 run order (Design-Expert standard order)")
 
 
-@_named("doe-optimize-target-hit")
+@named("doe-optimize-target-hit")
 def check_target_optimum_hits_target() -> CheckResult:
     """Optimising Y1 to 34.98 deg reaches it (desirability 1 means the target is hit)."""
     from soilbin.doe.optimization import Goal, optimize

@@ -23,25 +23,17 @@ least-squares line of the exact rendered profile over the fitting band
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from functools import lru_cache
 
 import numpy as np
 
-from soilbin.verification import CheckResult, compare
+from soilbin.verification import CheckResult, compare, named
 
 __all__ = ["CHECKS"]
 
 PHOTO_TOL_DEG = 0.5
 SILHOUETTE_TOL_DEG = 0.1
 _SOURCE = "synthetic heap rendered at a known angle (soilbin.imaging.synthetic)"
-
-
-def _named(name: str) -> Callable[[Callable[[], CheckResult]], Callable[[], CheckResult]]:
-    def mark(check: Callable[[], CheckResult]) -> Callable[[], CheckResult]:
-        check.check_name = name
-        return check
-    return mark
 
 
 def _measure(**spec):
@@ -55,7 +47,7 @@ def _measure(**spec):
     return photo, measure_repose_angle(photo.image, options=options), options
 
 
-@_named("image-synthetic-cone-35deg")
+@named("image-synthetic-cone-35deg")
 def check_cone_35deg() -> CheckResult:
     """Mean angle of a 35 deg cone (dark on light, plate, ruler, disc, noise, blur, gradient)."""
     _, result, _ = _measure(left_angle_deg=35.0, right_angle_deg=35.0, seed=1)
@@ -76,19 +68,19 @@ def _asymmetric(side: str) -> CheckResult:
                    relative=False, unit="deg", source=_SOURCE)
 
 
-@_named("image-asymmetric-30-40deg-left")
+@named("image-asymmetric-30-40deg-left")
 def check_asymmetric_left() -> CheckResult:
     """Left flank of a heap rising at 30 deg on the left and 40 deg on the right."""
     return _asymmetric("left")
 
 
-@_named("image-asymmetric-30-40deg-right")
+@named("image-asymmetric-30-40deg-right")
 def check_asymmetric_right() -> CheckResult:
     """Right flank of the same asymmetric heap."""
     return _asymmetric("right")
 
 
-@_named("image-light-heap-16bit-45deg")
+@named("image-light-heap-16bit-45deg")
 def check_light_heap_16bit() -> CheckResult:
     """A light 45 deg heap on a dark background, 16-bit greyscale (automatic polarity)."""
     _, result, _ = _measure(left_angle_deg=45.0, right_angle_deg=45.0, polarity="light-heap",
@@ -97,7 +89,7 @@ def check_light_heap_16bit() -> CheckResult:
                    relative=False, unit="deg", source=_SOURCE)
 
 
-@_named("image-concave-flank-25deg")
+@named("image-concave-flank-25deg")
 def check_concave_flank() -> CheckResult:
     """A 25 deg heap with concave flanks (bow 3 % of the flank length), strong texture."""
     photo, result, options = _measure(left_angle_deg=25.0, right_angle_deg=25.0,
@@ -109,7 +101,7 @@ def check_concave_flank() -> CheckResult:
                    relative=False, unit="deg", source=_SOURCE + ", fitted-band truth")
 
 
-@_named("image-tilt-corrected-35deg")
+@named("image-tilt-corrected-35deg")
 def check_tilt_corrected() -> CheckResult:
     """A 35 deg cone photographed with a 4 deg camera roll, levelled by its base line."""
     _, result, _ = _measure(left_angle_deg=35.0, right_angle_deg=35.0, tilt_deg=4.0,
@@ -120,7 +112,7 @@ def check_tilt_corrected() -> CheckResult:
                    source=_SOURCE + "; measured = error of the worse flank")
 
 
-@_named("image-side-view-silhouette-30deg")
+@named("image-side-view-silhouette-30deg")
 def check_side_view_silhouette() -> CheckResult:
     """A binary side-view silhouette of a 30 deg cone (the virtual test's input)."""
     from soilbin.imaging.measure import measure_repose_side_view
