@@ -160,13 +160,24 @@ if "NUMBA_THREADING_LAYER" not in os.environ:
                                     else "tbb" if TBB_AVAILABLE else "default")
 
 
+def check_thread_count(threads: int | None, *, name: str = "threads", hint: str = "") -> None:
+    """Refuse a thread count outside 1..the cores Numba sees (None: all, accepted).
+
+    ``name`` is the field or flag the user set (e.g. ``"--threads"``), ``hint`` an ending
+    for the message (e.g. ``", or be left out for all of them"``).
+    """
+    most = numba.config.NUMBA_NUM_THREADS
+    if threads is not None and not 1 <= threads <= most:
+        from soilbin.errors import InputError
+
+        sep = " " if name.startswith("-") else " = "
+        raise InputError(f"{name}{sep}{threads}: must lie in 1..{most} (the number of cores "
+                         f"Numba sees){hint}")
+
+
 def set_thread_count(threads: int | None) -> int:
     """Set the number of Numba threads (None: all cores); return the number in use."""
     if threads is not None:
-        if threads < 1 or threads > numba.config.NUMBA_NUM_THREADS:
-            from soilbin.errors import InputError
-
-            raise InputError(f"threads = {threads}: must lie in 1..{numba.config.NUMBA_NUM_THREADS}"
-                             " (the number of cores Numba sees)")
+        check_thread_count(threads)
         numba.set_num_threads(threads)
     return numba.get_num_threads()

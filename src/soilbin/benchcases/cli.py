@@ -37,11 +37,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _settle(args: argparse.Namespace) -> int:
     from soilbin.benchcases.settling import lattice_side_for, run_settling
     from soilbin.errors import InputError
+    from soilbin.numba_setup import check_thread_count
     from soilbin.strict_json import json_text
 
     if args.particles < 14 or args.steps < 2:
         raise InputError(f"--particles {args.particles} / --steps {args.steps}: need at least 14 "
                          "particles and 2 steps")
+    check_thread_count(args.threads, name="--threads")
     nx = lattice_side_for(args.particles)
     if args.compare_liggghts:
         import numba

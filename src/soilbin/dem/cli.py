@@ -42,6 +42,7 @@ def _demo(args: argparse.Namespace) -> int:
     from soilbin.dem.solver import SolverDEM
     from soilbin.dem.vtk_output import StateVtkWriter
     from soilbin.errors import InputError
+    from soilbin.numba_setup import check_thread_count
     from soilbin.outdir import prepare_output_dir, remove_previous_outputs
     from soilbin.strict_json import json_text
 
@@ -49,13 +50,8 @@ def _demo(args: argparse.Namespace) -> int:
                                ("--steps", args.steps, 1), ("--frames", args.frames, 1)):
         if value < least:
             raise InputError(f"{flag} {value}: must be at least {least}")
-    if args.threads is not None:  # before the table and the removal of the earlier demo
-        import numba
-
-        most = numba.config.NUMBA_NUM_THREADS
-        if not 1 <= args.threads <= most:
-            raise InputError(f"--threads {args.threads}: must lie in 1..{most} (the number "
-                             "of cores Numba sees)")
+    # before the table and the removal of the earlier demo
+    check_thread_count(args.threads, name="--threads")
     # before the verification table: a folder that cannot take the bed is said at once
     out = prepare_output_dir(args.out, what="--out")
     summary: dict = {}

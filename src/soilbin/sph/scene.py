@@ -340,13 +340,10 @@ def _check_run(run: RunSection) -> None:
                          f"would write {run.duration / run.vtk_interval:.3g} VTK frames, "
                          f"more than {VTK_FRAMES_MAX}; use at least "
                          f"{run.duration / VTK_FRAMES_MAX:.3g} s or run.vtk = false")
-    if run.threads is not None:
-        import numba
+    from soilbin.numba_setup import check_thread_count
 
-        most = numba.config.NUMBA_NUM_THREADS
-        if not 1 <= run.threads <= most:
-            raise InputError(f"run.threads = {run.threads}: must lie in 1..{most} (the "
-                             "number of cores Numba sees), or be left out for all of them")
+    check_thread_count(run.threads, name="run.threads",
+                       hint=", or be left out for all of them")
 
 
 def _check_contact(c: ContactSection) -> None:
