@@ -139,6 +139,9 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
     # every design first: one the DoE refuses (a Box-Behnken of 2 factors) must leave no
     # campaign folder behind, whose fingerprint would then refuse the corrected campaign
     rows = {t.key: design_rows(campaign, t) for t in campaign.test}
+    # the targets too (photos measured): an unreadable photo must leave no store without
+    # targets, which `soilbin report` could not read
+    targets = {t.key: resolve_target(t, base_dir=Path(base_dir)) for t in campaign.test}
     store = CampaignStore.open(out_dir, fingerprint=fingerprint(campaign),
                                campaign_text=campaign_toml_text(campaign),
                                fingerprint_data=fingerprint_data(campaign), new=new)
@@ -153,7 +156,6 @@ def run_campaign(campaign: CampaignSpec, *, out_dir: str | Path, base_dir: str |
         if not saved.exists() or saved.read_text(encoding="utf-8") != text:
             from soilbin.atomic import write_text_atomic
             write_text_atomic(saved, text)
-        targets = {t.key: resolve_target(t, base_dir=Path(base_dir)) for t in campaign.test}
         store.set_meta("targets", json.dumps(targets))
         for t in campaign.test:
             store.add_runs(rows[t.key])

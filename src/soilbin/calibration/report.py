@@ -275,13 +275,20 @@ def report_from_folder(campaign_dir: str | Path) -> Path:
     Raises
     ------
     InputError
-        Not a campaign folder, a ``campaign.toml`` edited since the runs (its fingerprint
-        differs from the store's; the changed sections are named), or its design runs are
-        not finished.
+        Not a campaign folder, a store no campaign has run in (no fingerprint or no
+        targets: a campaign stopped before its runs), a damaged store, a ``campaign.toml``
+        edited since the runs (its fingerprint differs from the store's; the changed
+        sections are named), or its design runs are not finished. The store is opened
+        read-only: the report never changes it.
     """
     from soilbin.calibration.analysis import analyze_test
     from soilbin.calibration.spec import fingerprint, fingerprint_data, load_campaign
-    from soilbin.calibration.store import CampaignStore, changed_sections
+    from soilbin.calibration.store import (
+        DATABASE_NAME,
+        CampaignStore,
+        changed_sections,
+        no_campaign_message,
+    )
     from soilbin.calibration.verification_runs import verification_stats
     from soilbin.errors import InputError
     from soilbin.outdir import prepare_output_dir
@@ -289,10 +296,15 @@ def report_from_folder(campaign_dir: str | Path) -> Path:
     directory = Path(campaign_dir)
     store = CampaignStore.open(directory)
     try:
+        # a campaign stopped before its targets were stored (or a store made by hand)
+        missing = [k for k in ("fingerprint", "targets") if store.meta(k) is None]
+        if missing:
+            raise InputError(no_campaign_message(
+                directory, f"its {DATABASE_NAME} has no {' and no '.join(missing)}"))
         prepare_output_dir(directory / "report", what="report folder")
         campaign = load_campaign(directory / "campaign.toml")
         stored = store.meta("fingerprint")
-        if stored is not None and stored != fingerprint(campaign):
+        if stored != fingerprint(campaign):
             # the report would show the edited levels beside runs made at the old ones
             changed = changed_sections(store.meta("fingerprint_data"),
                                         fingerprint_data(campaign))
@@ -300,7 +312,7 @@ def report_from_folder(campaign_dir: str | Path) -> Path:
                 f"{directory / 'campaign.toml'}: does not match the campaign whose runs "
                 f"the store holds (changed: {changed}); put back the campaign.toml as "
                 "run, or run soilbin calibrate with the edited file")
-        targets = json.loads(store.meta("targets") or "{}")
+        targets = json.loads(store.meta("targets"))
         analyses = {t.key: analyze_test(store, campaign, t, target=targets[t.key])
                     for t in campaign.test}
         verification = {k: verification_stats(store, k, parameters=a.calibrated,

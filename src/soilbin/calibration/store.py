@@ -129,7 +129,8 @@ class CampaignStore:
         directory : path-like
             The campaign folder.
         fingerprint : str, optional
-            The campaign's fingerprint; None opens an existing store read-as-is (report).
+            The campaign's fingerprint; None opens an existing store read-only (report:
+            the file is not changed, and a store no campaign has written is refused).
         campaign_text : str
             The campaign as TOML, kept in the folder.
         fingerprint_data : dict, optional
@@ -143,14 +144,14 @@ class CampaignStore:
         InputError
             The folder holds a campaign with another fingerprint (and ``new`` is False),
             (``fingerprint`` None) it holds no campaign, another process runs a campaign
-            in it, or the store cannot be written.
+            in it, the store is damaged, or it cannot be written.
         """
         directory = Path(directory)
         path = directory / DATABASE_NAME
         if fingerprint is None:
             if not path.exists():
                 raise InputError(f"{directory}: not a campaign folder (no {DATABASE_NAME})")
-            return cls(directory, _connect(path))
+            return cls(directory, _connect(path, read_only=True))
         from soilbin.outdir import prepare_output_dir
 
         prepare_output_dir(directory, what="campaign folder")
@@ -330,18 +331,24 @@ LOCK_WAIT_S = 60.0
 """How long opening the store waits for another process's write to finish [s]."""
 
 
-def _connect(path: Path) -> sqlite3.Connection:
-    """Open the store at ``path`` (created with its tables if absent).
+def _connect(path: Path, *, read_only: bool = False) -> sqlite3.Connection:
+    """Open the store at ``path`` (created with its tables if absent, unless ``read_only``:
+    then the file is only read, and must hold the tables).
 
     Raises
     ------
     InputError
-        ``path`` is not a soilbin campaign store: not an SQLite file, a damaged one, or
-        a database of something else (the file is left as it is); or it stayed locked by
-        another process for :data:`LOCK_WAIT_S`.
+        ``path`` is not a soilbin campaign store: not an SQLite file, a damaged one
+        (``PRAGMA quick_check`` fails), or a database of something else (the file is left
+        as it is); (``read_only``) it has no tables yet; or it stayed locked by another
+        process for :data:`LOCK_WAIT_S`.
     """
     try:
-        db = sqlite3.connect(path, timeout=LOCK_WAIT_S)
+        if read_only:
+            db = sqlite3.connect(f"{Path(path).resolve().as_uri()}?mode=ro", uri=True,
+                                 timeout=LOCK_WAIT_S)
+        else:
+            db = sqlite3.connect(path, timeout=LOCK_WAIT_S)
     except sqlite3.OperationalError as exc:  # "unable to open database file"
         raise InputError(f"{path}: cannot open the campaign store ({exc}); is the folder "
                          "writable?") from None
@@ -353,6 +360,16 @@ def _connect(path: Path) -> sqlite3.Connection:
         if tables and not {"meta", "runs"} <= tables:
             raise InputError(_not_a_store(path, "an SQLite database with other tables: "
                                           + ", ".join(sorted(tables))))
+        # a damaged page passes the query above and breaks a later read
+        problems = [row[0] for row in db.execute("PRAGMA quick_check")]
+        if problems != ["ok"]:
+            # sqlite's answer spans lines: one line for the message
+            raise InputError(_damaged(path, " ".join(problems[0].split())
+                                      if problems else "no answer"))
+        if read_only:
+            if not tables:  # an empty file: a store no campaign has written
+                raise InputError(no_campaign_message(path.parent, f"{path.name} is empty"))
+            return db
         db.execute("PRAGMA journal_mode=WAL")
         db.execute("PRAGMA synchronous=NORMAL")
         db.executescript(_SCHEMA)
@@ -365,6 +382,8 @@ def _connect(path: Path) -> sqlite3.Connection:
                          "another --out), or the folder is not writable") from None
     except sqlite3.DatabaseError as exc:  # "file is not a database", "malformed"
         db.close()
+        if "malformed" in str(exc):
+            raise InputError(_damaged(path, str(exc))) from None
         raise InputError(_not_a_store(path, str(exc))) from None
     except InputError:
         db.close()
@@ -439,6 +458,18 @@ def _not_a_store(path: Path, reason: str) -> str:
     return (f"{path}: not a soilbin campaign store ({reason}); use another campaign folder "
             "(calibrate --out DIR), or move or remove this file if it is not needed "
             "(soilbin leaves it as it is)")
+
+
+def _damaged(path: Path, reason: str) -> str:
+    return (f"{path}: the campaign store is damaged ({reason}); its runs cannot be read. "
+            "Restore the campaign folder from a backup, or run the campaign again in "
+            "another folder (calibrate --out DIR); soilbin leaves this file as it is")
+
+
+def no_campaign_message(directory: Path, reason: str) -> str:
+    """The refusal of ``soilbin report`` on a folder whose store no campaign has filled."""
+    return (f"{directory}: no campaign has run in this folder ({reason}); run soilbin "
+            "calibrate first, or give the folder of a campaign that has run")
 
 
 def _meta(db: sqlite3.Connection, key: str) -> str | None:
