@@ -43,3 +43,19 @@ def test_with_a_yield_strength_or_hertz_mindlin_it_loads(tmp_path, table):
     assert getattr(scene.bin, table).yield_strength == 2.14e6
     scene, _ = load_scene(_scene(tmp_path, table, bin_keys='normal_model = "hertz_mindlin"'))
     assert getattr(scene.bin, table).yield_strength is None
+
+
+@pytest.mark.parametrize("seed", ["4294967296", "99999999999999999999"])
+def test_a_fill_seed_above_32_bits_is_refused_at_load(tmp_path, seed):
+    # numba's generator keeps the low 32 bits: 2**32 filled as seed 0 did, and a seed
+    # above int64 failed deep in numba
+    from soilbin.tillage.scene import load_scene
+
+    path = _scene(tmp_path, "soil", extra="yield_strength = 2.14e6\n",
+                  bin_keys=f"seed = {seed}")
+    with pytest.raises(InputError, match=rf"field 'bin.seed' = {seed}: .*less than or equal "
+                       "to 4294967295"):
+        load_scene(path)
+    scene, _ = load_scene(_scene(tmp_path, "soil", extra="yield_strength = 2.14e6\n",
+                                 bin_keys="seed = 4294967295"))
+    assert scene.bin.seed == 2**32 - 1

@@ -298,7 +298,8 @@ class _LabTestBase(ConfigModel):
         description="rolling resistance: none, constant_torque (type A), epsd (type C) or "
         "liggghts_cdt (LIGGGHTS' cdt, for cross-engine checks)")
     settle: SettleCriteria = field(SettleCriteria(), description="settling criteria")
-    seed: int = field(0, unit="-", ge=0, description="random seed of the particle generation")
+    seed: int = field(0, unit="-", ge=0, le=2**32 - 1,  # numba's generator keeps 32 bits
+                      description="random seed of the particle generation")
     device: Literal["cpu", "cuda"] = field(
         "cpu", description="DEM device: cpu, or cuda for an NVIDIA GPU (docs/cuda.md)")
 

@@ -163,7 +163,8 @@ class SoilBinConfig(ConfigModel):
     time_step_fraction: float = field(
         0.4, unit="-", description="time step / critical step, above 0 and at most "
         "MAX_TIME_STEP_FRACTION (0.5)")
-    seed: int = field(0, unit="-", ge=0, description="random seed of the fill")
+    seed: int = field(0, unit="-", ge=0, le=2**32 - 1,  # numba's generator keeps 32 bits
+                      description="random seed of the fill")
 
     error_source: ClassVar[str] = "soil bin"
 
