@@ -38,12 +38,44 @@ def write_columns_csv(path: str | Path, columns: dict[str, np.ndarray]) -> Path:
     return write_text_atomic(path, "\n".join(lines) + "\n")
 
 
-def read_columns_csv(path: str | Path) -> dict[str, np.ndarray]:
-    """Read a table written by :func:`write_columns_csv` back into named float columns."""
-    with open(path, newline="", encoding="utf-8") as f:
-        reader = csv.reader(f)
-        names = next(reader)
-        data = np.array([[float(c) for c in row] for row in reader])
-    if data.size == 0:
-        return {k: np.zeros(0) for k in names}
-    return {k: data[:, i] for i, k in enumerate(names)}
+def read_columns_csv(path: str | Path, *, what: str = "a soilbin table"
+                     ) -> dict[str, np.ndarray]:
+    """Read a table written by :func:`write_columns_csv` back into named float columns.
+
+    ``what`` names the table for the messages (e.g. "a `soilbin till` table"). A UTF-8
+    byte-order mark (a table saved again by a spreadsheet) is skipped.
+
+    Raises
+    ------
+    InputError
+        The file is not UTF-8 CSV, is empty, has a row of the wrong length or a cell that
+        is not a number (a blank one included), with its line (the header is line 1) and
+        column.
+    """
+    from soilbin.errors import InputError
+
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as f:
+            rows = list(csv.reader(f))
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise InputError(f"{str(path)!r} is not {what}: {exc}") from None
+    if not rows or not any(cell.strip() for cell in rows[0]):
+        raise InputError(f"{str(path)!r} is empty (no header line): it is not {what} "
+                         "(a run stopped before writing it?)")
+    names = rows[0]
+    data = np.empty((len(rows) - 1, len(names)))
+    for i, row in enumerate(rows[1:]):
+        line = i + 2
+        if len(row) != len(names):
+            raise InputError(f"{str(path)!r} line {line} (sample {i + 1}) has {len(row)} "
+                             f"values, the header {len(names)} columns: it is not {what} "
+                             "(a truncated or hand-edited file?)")
+        for j, cell in enumerate(row):
+            try:
+                data[i, j] = float(cell)
+            except ValueError:
+                raise InputError(f"{str(path)!r} line {line} (sample {i + 1}), column "
+                                 f"{names[j]!r}: {cell!r} is not a number: every cell of "
+                                 f"{what} is a number (a damaged or hand-edited "
+                                 "file?)") from None
+    return {name: data[:, j] for j, name in enumerate(names)}

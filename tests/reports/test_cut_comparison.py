@@ -831,7 +831,9 @@ def test_a_table_saved_with_a_byte_order_mark_reads_the_same(tmp_path):
     plain, bom = tmp_path / "plain.csv", tmp_path / "bom.csv"
     plain.write_text("time_s,force_N\n0.0,1.5\n0.1,2.5\n", encoding="utf-8")
     bom.write_text("time_s,force_N\n0.0,1.5\n0.1,2.5\n", encoding="utf-8-sig")
-    a = cc._read_columns(plain, command="till")
-    b = cc._read_columns(bom, command="till")
+    from soilbin.tables import read_columns_csv
+
+    a = read_columns_csv(plain)
+    b = read_columns_csv(bom)
     assert list(b) == ["time_s", "force_N"] == list(a)
     np.testing.assert_array_equal(b["force_N"], [1.5, 2.5])

@@ -29,3 +29,21 @@ def test_columns_of_unequal_length_are_refused(tmp_path):
     with pytest.raises(ValueError, match=r"a: 2, b: 3"):
         write_columns_csv(tmp_path / "t.csv", {"a": np.zeros(2), "b": np.zeros(3)})
     assert not (tmp_path / "t.csv").exists()
+
+
+def test_a_damaged_table_is_refused_with_its_line_and_column(tmp_path):
+    import pytest
+
+    from soilbin.errors import InputError
+
+    path = tmp_path / "t.csv"
+    path.write_text("a,b\n1,2\n3,\n")
+    with pytest.raises(InputError, match=r"line 3 \(sample 2\), column 'b': '' is not a "
+                       r"number: every cell of a soilbin table"):
+        read_columns_csv(path)
+    path.write_text("a,b\n1\n")
+    with pytest.raises(InputError, match=r"line 2 \(sample 1\) has 1 values, the header 2"):
+        read_columns_csv(path)
+    path.write_text("")
+    with pytest.raises(InputError, match=r"is empty \(no header line\)"):
+        read_columns_csv(path)

@@ -46,6 +46,7 @@ import numpy as np
 
 from soilbin.errors import InputError
 from soilbin.strict_json import finite_json, json_text
+from soilbin.tables import read_columns_csv
 
 LAYERS = ("top", "middle", "deep")
 METHODS = ("DEM", "SPH")
@@ -137,7 +138,7 @@ def _read_table(path: Path, *, command: str, required: tuple[str, ...]
     if not path.is_file():
         raise InputError(f"{str(path)!r} is missing: the folder is not the output of a "
                          f"finished `soilbin {command}` run")
-    columns = _read_columns(path, command=command)
+    columns = read_columns_csv(path, what=f"a `soilbin {command}` table")
     missing = [name for name in required if name not in columns]
     if missing:
         raise InputError(f"{str(path)!r} has no column {missing[0]!r}"
@@ -168,41 +169,6 @@ def _read_table(path: Path, *, command: str, required: tuple[str, ...]
             f"after the {t[k - 1]:.9g} s of line {k + 1}: the sample times of a "
             f"`soilbin {command}` table must increase (two runs written into one file?)")
     return columns
-
-
-def _read_columns(path: Path, *, command: str) -> dict[str, np.ndarray]:
-    """:func:`soilbin.tables.read_columns_csv`, refusing a damaged file with its line
-    (the header is line 1) and column: empty, a row of the wrong length, a cell that is
-    not a number (a blank one included)."""
-    import csv
-
-    table = f"a `soilbin {command}` table"
-    try:
-        # utf-8-sig: a table saved again by a spreadsheet ("CSV UTF-8") starts with a BOM
-        with open(path, newline="", encoding="utf-8-sig") as f:
-            rows = list(csv.reader(f))
-    except (UnicodeDecodeError, csv.Error) as exc:
-        raise InputError(f"{str(path)!r} is not {table}: {exc}") from None
-    if not rows or not any(cell.strip() for cell in rows[0]):
-        raise InputError(f"{str(path)!r} is empty (no header line): it is not {table} "
-                         "(a run stopped before writing it?)")
-    names = rows[0]
-    data = np.empty((len(rows) - 1, len(names)))
-    for i, row in enumerate(rows[1:]):
-        line = i + 2
-        if len(row) != len(names):
-            raise InputError(f"{str(path)!r} line {line} (sample {i + 1}) has {len(row)} "
-                             f"values, the header {len(names)} columns: it is not {table} "
-                             "(a truncated or hand-edited file?)")
-        for j, cell in enumerate(row):
-            try:
-                data[i, j] = float(cell)
-            except ValueError:
-                raise InputError(f"{str(path)!r} line {line} (sample {i + 1}), column "
-                                 f"{names[j]!r}: {cell!r} is not a number: every cell of "
-                                 f"{table} is a number (a damaged or hand-edited "
-                                 "file?)") from None
-    return {name: data[:, j] for j, name in enumerate(names)}
 
 
 def _read_summary(path: Path, *, command: str) -> dict:
