@@ -151,6 +151,18 @@ class Material(ConfigModel):
         return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
 
 
+def missing_yield_strength(table: str, name: str | None, *, alternative: str) -> str:
+    """The refusal of a material table ``table`` without ``yield_strength`` under the
+    HSCM, whose K1 = 5 R* min(Y1, Y2) needs it of both materials; ``alternative`` says how
+    to choose Hertz-Mindlin instead where the table is (e.g. 'choose normal_model =
+    "hertz_mindlin"')."""
+    named = f" (material '{name}')" if name else ""
+    return (f"{table}.yield_strength{named} is missing: normal_model = \"hscm\" needs the "
+            "yield strength [Pa] of both materials (K1 = 5 R* min(Y1, Y2)); add "
+            f"yield_strength to [{table}] (a material table replaces the default material "
+            f"whole, it is not merged with it), or {alternative}")
+
+
 class ContactPair(ConfigModel):
     """Interaction parameters of two materials."""
 

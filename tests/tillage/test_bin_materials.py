@@ -27,8 +27,8 @@ def test_a_material_without_yield_strength_is_refused_at_load(tmp_path, capsys, 
     with pytest.raises(InputError) as info:
         load_scene(path)
     message = str(info.value)
-    assert message.startswith(f"{path}: bin: {table}.yield_strength")
-    assert f"add bin.{table}.yield_strength" in message and "hscm" in message
+    assert message.startswith(f"{path}: bin: bin.{table}.yield_strength")
+    assert f"add yield_strength to [bin.{table}]" in message and "hscm" in message
     assert main(["till", path, "--estimate"]) == 2
     err = capsys.readouterr().err
     assert f"bin.{table}.yield_strength" in err and path in err

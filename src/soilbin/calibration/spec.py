@@ -50,7 +50,7 @@ from pydantic import field_validator, model_validator
 from soilbin.config import ConfigModel, field, load_toml, validate
 from soilbin.errors import InputError
 from soilbin.labtests.config import TINY_HEAP_FLOOR_DIAMETERS, ParticleMix
-from soilbin.materials import Material
+from soilbin.materials import Material, missing_yield_strength
 
 ParameterName = Literal["restitution", "rolling_friction", "static_friction"]
 PairName = Literal["soil_soil", "soil_plate"]
@@ -313,14 +313,9 @@ def _check_yield_strengths(campaign: CampaignSpec, test: VirtualTestSpec, model,
         from_campaign = (campaign.materials is not None
                          and getattr(campaign.materials, campaign_key) is not None)
         table = f"materials.{campaign_key}" if from_campaign else f"test.settings.{key}"
-        named = f" (material '{material['name']}')" if material.get("name") else ""
-        raise ValueError(
-            f"{table}.yield_strength{named} is missing: "
-            f"test '{test.key}' uses normal_model = \"hscm\", which needs the yield "
-            "strength [Pa] of both materials (K1 = 5 R* min(Y1, Y2)); add yield_strength "
-            f"to [{table}] (a material table replaces the default material whole, it is "
-            "not merged with it), or set normal_model = \"hertz_mindlin\" in "
-            "[test.settings]")
+        raise ValueError(f"test '{test.key}': " + missing_yield_strength(
+            table, material.get("name"),
+            alternative='set normal_model = "hertz_mindlin" in [test.settings]'))
 
 
 def run_config_base(campaign: CampaignSpec, test: VirtualTestSpec) -> dict:

@@ -39,7 +39,7 @@ from soilbin.labtests.heap_profile import (
     MIN_HEAP_HEIGHT_DIAMETERS_ALLOWED,
     MIN_PARTICLE_COUNT,
 )
-from soilbin.materials import ContactPair, Material, RollingModelName
+from soilbin.materials import ContactPair, Material, RollingModelName, missing_yield_strength
 
 TemplateName = Literal["single", "two_sphere", "three_sphere"]
 """The reference templates of ``soilbin.dem.clumps``: ``single`` (a), ``two_sphere`` (b),
@@ -319,11 +319,9 @@ class _LabTestBase(ConfigModel):
             for table, material in (("soil", self.soil), ("plate_material",
                                                           self.plate_material)):
                 if material.yield_strength is None:
-                    raise ValueError(
-                        f"{table}.yield_strength (material '{material.name}') is missing: "
-                        "normal_model = \"hscm\" needs the yield strength [Pa] of both "
-                        "materials (K1 = 5 R* min(Y1, Y2)); add yield_strength to "
-                        f"[{table}], or choose normal_model = \"hertz_mindlin\"")
+                    raise ValueError(missing_yield_strength(
+                        table, material.name,
+                        alternative='choose normal_model = "hertz_mindlin"'))
         return self
 
 

@@ -58,7 +58,7 @@ from soilbin.labtests.config import (
     ParticleMix,
     SettleCriteria,
 )
-from soilbin.materials import ContactPair, Material, RollingModelName
+from soilbin.materials import ContactPair, Material, RollingModelName, missing_yield_strength
 from soilbin.strict_json import json_text
 
 BIN_FORMAT = 2
@@ -201,12 +201,9 @@ class SoilBinConfig(ConfigModel):
             for table, material in (("soil", self.soil), ("tool_material",
                                                           self.tool_material)):
                 if material.yield_strength is None:
-                    raise ValueError(
-                        f"{table}.yield_strength (material '{material.name}') is missing: "
-                        "normal_model = \"hscm\" needs the yield strength [Pa] of both "
-                        f"materials; add bin.{table}.yield_strength (a [bin.{table}] table "
-                        "replaces the default material whole), or choose bin."
-                        "normal_model = \"hertz_mindlin\"")
+                    raise ValueError(missing_yield_strength(
+                        f"bin.{table}", material.name,
+                        alternative='choose bin.normal_model = "hertz_mindlin"'))
         if self.soil_height_mm > self.height_mm:
             raise ValueError(f"soil_height_mm = {self.soil_height_mm} mm: must not exceed "
                              f"the trough's height_mm = {self.height_mm} mm")
