@@ -3,7 +3,7 @@
 The data goes to a temporary file in the same folder, is flushed to disk, and then
 replaces the target in one ``os.replace`` (atomic on POSIX and Windows); the folder is
 flushed too, so that the new name survives a power cut. A file of this user's rewritten
-keeps its read/write permissions. A symbolic link at the target is replaced by a new
+keeps its read/write/execute permissions. A symbolic link at the target is replaced by a new
 file with the default permissions (the file it pointed to is left as it was).
 """
 

@@ -34,7 +34,7 @@ def test_particles_round_trip_through_meshio(tmp_path):
     np.testing.assert_array_equal(back.point_data["template_id"], p["template_ids"])
     np.testing.assert_array_equal(back.point_data["force_N"], force)
     assert back.cells[0].type == "vertex" and len(back.cells[0].data) == 40
-    with pytest.raises(InputError, match="radius"):
+    with pytest.raises(InputError, match="radii"):
         vtk_write_particles(tmp_path / "bad.vtu", **{**p, "radii": np.ones(3)})
 
 
@@ -239,12 +239,12 @@ def test_a_pvd_with_a_broken_dataset_is_refused_by_name(tmp_path, dataset, says)
 @pytest.mark.parametrize(("change", "names"), [
     ({"positions": np.arange(120.0) * 0.1}, "'positions': shape (120,)"),
     ({"positions": np.zeros((40, 2))}, "'positions': shape (40, 2)"),
-    ({"velocities": np.zeros((40, 2))}, "'velocity': shape (40, 2)"),
-    ({"velocities": np.zeros(120)}, "'velocity': shape (120,)"),
+    ({"velocities": np.zeros((40, 2))}, "'velocities': shape (40, 2)"),
+    ({"velocities": np.zeros(120)}, "'velocities': shape (120,)"),
 ])
 def test_particle_positions_and_velocities_must_be_3_vectors(tmp_path, change, names):
     """Positions were reshaped to (-1, 3) and a velocity of 2 components was written."""
-    with pytest.raises(InputError, match=r"allowed: \(\d+, 3\)") as info:
+    with pytest.raises(InputError, match=r"allowed: \(n, 3\)") as info:
         vtk_write_particles(tmp_path / "p.vtu", **{**particles(), **change})
     assert names in str(info.value)
     assert not (tmp_path / "p.vtu").exists()

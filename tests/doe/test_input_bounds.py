@@ -108,6 +108,9 @@ def test_factor_range_that_overflows_is_refused(tmp_path):
         load_factors(_factors(tmp_path, b_low=-1e308, b_high=1e308))
     with pytest.raises(InputError, match=r"high \+ low is not a finite number"):
         Factor(name="B", low=1e308, high=1.7e308)
+    # reversed and huge: the reversal is what to fix first (was "not a finite number")
+    with pytest.raises(InputError, match=r"low = 1e\+308 must be less than high"):
+        Factor(name="B", low=1e308, high=-1e308)
 
 
 # ------------------------------------------------------------------------ results tables

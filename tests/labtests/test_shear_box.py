@@ -94,3 +94,14 @@ def test_a_modulus_below_1e6_pa_is_refused_naming_the_box_key():
     with pytest.raises(InputError, match=r"field 'youngs_modulus' = 500000.0 Pa: .*1000000"):
         validate(ShearBoxConfig, {"youngs_modulus": 5.0e5})
     assert validate(ShearBoxConfig, {"youngs_modulus": 1.0e6}).youngs_modulus == 1.0e6
+
+
+def test_a_seed_out_of_range_is_refused_by_name():
+    # a negative seed reached numpy's default_rng as a bare ValueError
+    from soilbin.config import validate
+    from soilbin.errors import InputError
+
+    for seed in (-1, 2**32):
+        with pytest.raises(InputError, match=rf"field 'seed' = {seed}"):
+            validate(ShearBoxConfig, {"seed": seed})
+    assert validate(ShearBoxConfig, {"seed": 2**32 - 1}).seed == 2**32 - 1

@@ -33,8 +33,8 @@ def _check_field(name: str, values: np.ndarray, count: int, *,
     """``values`` as an array of ``count`` rows (of 3 components where ``vector``)."""
     a = np.asarray(values)
     if vector and (a.ndim != 2 or a.shape[1] != 3):
-        raise InputError(f"VTK field '{name}': shape {a.shape}; allowed: ({count}, 3), "
-                         "one 3-vector per point")
+        raise InputError(f"VTK field '{name}': shape {a.shape}; allowed: (n, 3), one "
+                         "3-vector per point")
     if a.shape[:1] != (count,):
         raise InputError(f"VTK field '{name}': first dimension {a.shape[:1]} must equal the "
                          f"number of points {count}")
@@ -74,9 +74,9 @@ def vtk_write_particles(path: str | Path, *, positions: np.ndarray, radii: np.nd
     x = np.asarray(positions, dtype=np.float64)
     n = len(x) if x.ndim else 0
     x = _check_field("positions", x, n, vector=True)
-    data = {"radius": _check_field("radius", radii, n).astype(np.float64)}
+    data = {"radius": _check_field("radii", radii, n).astype(np.float64)}
     if velocities is not None:
-        data["velocity"] = _check_field("velocity", velocities, n,
+        data["velocity"] = _check_field("velocities", velocities, n,
                                         vector=True).astype(np.float64)
     if template_ids is not None:
         data["template_id"] = _check_field("template_id", template_ids, n).astype(np.int32)

@@ -346,15 +346,10 @@ def _check_design_options(args: argparse.Namespace) -> None:
     if args.standard_order and args.seed is not None and kind != "latin-hypercube":
         raise InputError("--seed sets the random run order, which --standard-order turns "
                          "off; give one of them")
-    _check_seed(args.seed)
+    if args.seed is not None:
+        from soilbin.doe.designs import check_seed
 
-
-def _check_seed(seed: int | None) -> None:
-    """Refuse a negative ``--seed`` (numpy's and scipy's generators take any seed >= 0)."""
-    from soilbin.errors import InputError
-
-    if seed is not None and seed < 0:
-        raise InputError(f"--seed {seed}: must be a whole number >= 0")
+        check_seed(args.seed, name="--seed")
 
 
 def _parse_hold(text: str | None) -> dict[str, float]:
@@ -415,7 +410,10 @@ def _check_counts(args: argparse.Namespace) -> None:
     if args.starts > MAX_STARTS:
         raise InputError(f"--starts {args.starts}: at most {MAX_STARTS} (each start is one "
                          "simplex search, ~10 ms)")
-    _check_seed(args.seed)
+    if args.seed is not None:
+        from soilbin.doe.designs import check_seed
+
+        check_seed(args.seed, name="--seed")
 
 
 # -------------------------------------------------------------------------- commands

@@ -204,7 +204,8 @@ def check_seed(seed: int, name: str = "seed") -> int:
     with a traceback on a negative one.
     """
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise InputError(f"{name} = {seed!r}: must be a whole number >= 0")
+        sep = " " if name.startswith("-") else " = "  # a flag reads "--seed -1"
+        raise InputError(f"{name}{sep}{seed!r}: must be a whole number >= 0")
     return int(seed)
 
 

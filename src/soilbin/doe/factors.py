@@ -139,6 +139,9 @@ class Factor(ConfigModel):
         for label, value in (("low", self.low), ("high", self.high), ("centre", self.centre)):
             if value is not None and not math.isfinite(value):
                 raise ValueError(f"factor {self.name!r}: {label} = {value!r} is not finite")
+        if not self.low < self.high:
+            raise ValueError(f"factor {self.name!r}: low = {self._quantity(self.low)} must be "
+                             f"less than high = {self._quantity(self.high)}")
         # low = -1e308, high = 1e308 are finite, but the range and midpoint overflow and the
         # design's levels would be inf / nan.
         with np.errstate(over="ignore"):
@@ -147,9 +150,6 @@ class Factor(ConfigModel):
             raise ValueError(f"factor {self.name!r}: low = {self.low!r}, high = {self.high!r}: "
                              "high - low or high + low is not a finite number; rescale the "
                              "factor (another unit)")
-        if not self.low < self.high:
-            raise ValueError(f"factor {self.name!r}: low = {self._quantity(self.low)} must be "
-                             f"less than high = {self._quantity(self.high)}")
         if self.centre is not None and not self.low < self.centre < self.high:
             raise ValueError(f"factor {self.name!r}: centre = {self._quantity(self.centre)} "
                              f"must lie strictly between low = {self.low} and high = "
