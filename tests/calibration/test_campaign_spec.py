@@ -305,20 +305,7 @@ test = "repose"
 value_deg = 34.98
 [test.settings]
 {settings}
-""" + """
-[[test.factor]]
-name = "restitution"
-low = 0.35
-high = 0.75
-[[test.factor]]
-name = "rolling_friction"
-low = 0.05
-high = 0.15
-[[test.factor]]
-name = "static_friction"
-low = 0.3
-high = 0.7
-"""
+"""  # + the stand-in campaigns' factors (the standin_factors fixture)
 NO_YIELD = 'name = "{name}"\ndensity = 2600.0\npoisson_ratio = 0.36\nshear_modulus = 1.0e7\n'
 
 
@@ -328,15 +315,15 @@ NO_YIELD = 'name = "{name}"\ndensity = 2600.0\npoisson_ratio = 0.36\nshear_modul
     ("", "[test.settings.soil]\n" + NO_YIELD.format(name="soil"), "test.settings.soil"),
 ], ids=["materials.soil", "materials.plate", "test.settings.soil"])
 def test_a_material_without_yield_strength_names_the_campaign_table(
-        write_campaign, tmp_path, capsys, materials, settings, table):
+        write_campaign, standin_factors, tmp_path, capsys, materials, settings, table):
     """The lab test's message said 'add yield_strength to [soil]', a table a campaign file
     does not have; [materials.*] replaces the default material whole."""
-    text = REPOSE_CAMPAIGN.format(materials=materials, settings=settings)
+    text = REPOSE_CAMPAIGN.format(materials=materials, settings=settings) + standin_factors
     msg = _refused(write_campaign, tmp_path, capsys, text)
     assert f"{table}.yield_strength" in msg and f"add yield_strength to [{table}]" in msg
     assert "[soil]" not in msg and "not merged with it" in msg
     # the Hertz-Mindlin law needs no yield strength
     text = REPOSE_CAMPAIGN.format(materials=materials, settings=settings.replace(
         "[test.settings.soil]", 'normal_model = "hertz_mindlin"\n[test.settings.soil]')
-        or 'normal_model = "hertz_mindlin"')
+        or 'normal_model = "hertz_mindlin"') + standin_factors
     assert load_campaign(write_campaign(text, "ok.toml")).test[0].test == "repose"
