@@ -27,7 +27,7 @@ from soilbin.atomic import write_text_atomic
 from soilbin.benchcases.liggghts import require_liggghts, run_liggghts
 from soilbin.benchcases.settling import run_settling
 from soilbin.errors import SoilbinError
-from soilbin.outdir import check_output_file, prepare_output_dir
+from soilbin.outdir import check_output_file
 from soilbin.strict_json import json_text
 
 
@@ -70,8 +70,7 @@ def main(argv=None) -> int:
     try:  # a missing reference or an unwritable --json is said now, not after a run
         require_liggghts(ranks=max(args.threads))
         if args.json:  # checked without touching an earlier file of that name
-            check_output_file(args.json, what="--json", purpose="the rows")
-            prepare_output_dir(os.path.dirname(os.path.abspath(args.json)), what="--json")
+            check_output_file(args.json, what="--json", purpose="the rows", writable=True)
     except SoilbinError as err:
         print(f"run_settling.py: {err}", file=sys.stderr)
         return 2

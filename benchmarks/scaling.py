@@ -22,7 +22,6 @@ histories build up again: the tiles start with an empty list), then times ``--st
 """
 
 import argparse
-import os
 import sys
 import time
 
@@ -39,7 +38,7 @@ from soilbin.benchcases.settling import (
     warm_up,
 )
 from soilbin.errors import InputError
-from soilbin.outdir import check_output_file, prepare_output_dir
+from soilbin.outdir import check_output_file
 from soilbin.strict_json import json_text
 
 SETTLED_SIDE = 27
@@ -107,8 +106,7 @@ def main(argv=None) -> int:
     rows: list = []
     try:  # an unwritable --json is said now, not after the first case's minutes
         if args.json:  # checked without touching an earlier file of that name
-            check_output_file(args.json, what="--json", purpose="the rows")
-            prepare_output_dir(os.path.dirname(os.path.abspath(args.json)), what="--json")
+            check_output_file(args.json, what="--json", purpose="the rows", writable=True)
     except InputError as err:
         print(f"scaling.py: {err}", file=sys.stderr)
         return 2

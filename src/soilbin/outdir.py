@@ -76,8 +76,11 @@ def remove_previous_outputs(folder: str | Path, *, names: Iterable[str] = (),
             path.unlink(missing_ok=True)
 
 
-def check_output_file(path: str | Path, *, what: str, purpose: str) -> Path:
+def check_output_file(path: str | Path, *, what: str, purpose: str,
+                      writable: bool = False) -> Path:
     """Refuse an output file path that cannot be written, before the work that fills it.
+
+    An earlier file of that name is left as it is.
 
     Parameters
     ----------
@@ -87,11 +90,15 @@ def check_output_file(path: str | Path, *, what: str, purpose: str) -> Path:
         How the user named it, for the message (e.g. ``"--csv"``).
     purpose : str
         What the file holds, for the message (e.g. ``"the CSV table"``).
+    writable : bool
+        Also create the file's folder and check that a file can be made in it
+        (:func:`prepare_output_dir`).
 
     Raises
     ------
     InputError
-        ``path`` is a folder, or a file stands where one of its folders should be.
+        ``path`` is a folder, or a file stands where one of its folders should be;
+        (``writable``) its folder cannot be made or written to.
     """
     path = Path(path)
     if path.is_dir():
@@ -99,4 +106,6 @@ def check_output_file(path: str | Path, *, what: str, purpose: str) -> Path:
     for place in path.parents:
         if place.exists() and not place.is_dir():
             raise InputError(f"{what} {path}: {place} is a file, not a folder")
+    if writable:
+        prepare_output_dir(path.absolute().parent, what=what)
     return path
